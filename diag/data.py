@@ -19,7 +19,7 @@ from propsim.errors import UserError
 
 LABELS = ("healthy", "faulty")
 CLASS_SETS = {"binary": ("healthy", "faulty"), "three": ("healthy", "prop_a", "prop_b")}
-OPTIONAL_COLUMNS = ("condition", "thrust", "airframe")
+OPTIONAL_COLUMNS = ("condition", "thrust", "airframe", "evidence")
 
 
 @dataclass(frozen=True)
@@ -29,6 +29,7 @@ class Clip:
     condition: Optional[str] = None
     thrust: Optional[str] = None
     airframe: Optional[str] = None
+    evidence: Optional[str] = None  # real, injected or synthetic (docs/real_recordings.md)
     source: str = ""  # the dataset folder it came from
 
 

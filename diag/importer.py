@@ -44,8 +44,8 @@ SAMPLE_RATE = FeatureSettings().sample_rate
 MIN_SAMPLES = FeatureSettings().n_fft  # one analysis window
 SILENCE_DBFS = -90.0  # below this RMS a file holds no drone (16-bit dither sits near -101 dBFS)
 LAYOUTS = ("kaist",)
-COLUMNS = ["path", "label", "condition", "airframe", "faulty_rotor", "duration_s", "sample_rate",
-           "source_file", "source_rate", "start_s"]
+COLUMNS = ["path", "label", "condition", "evidence", "airframe", "faulty_rotor", "duration_s",
+           "sample_rate", "source_file", "source_rate", "start_s"]
 # Extensions looked at inside folders; a file named on the command line is tried whatever its name.
 AUDIO_EXTENSIONS = {f".{f.lower()}" for f in sf.available_formats()} | {".oga", ".aif", ".wave"}
 KAIST_NAME = re.compile(r"^(?P<drone>[^_]+)_(?P<maneuver>[^_]+)_(?P<state>N|MF[1-4]|PC[1-4])(_|$)",
@@ -162,7 +162,7 @@ def _import_file(index: int, source: str, path: Path, labeller, settings: Settin
         clip = samples[start:start + _clip_length(len(samples), settings.clip_seconds)]
         name = f"clips/{index:05d}_{stem}_{k:03d}.wav"
         write_wav(staging / name, clip, SAMPLE_RATE)
-        rows.append({"path": name, **meta, "airframe": airframe,
+        rows.append({"path": name, **meta, "evidence": "real", "airframe": airframe,
                      "duration_s": round(len(clip) / SAMPLE_RATE, 6), "sample_rate": SAMPLE_RATE,
                      "source_file": str(Path(source) / where) if where else source,
                      "source_rate": rate, "start_s": round(start / SAMPLE_RATE, 6)})

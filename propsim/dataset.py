@@ -25,7 +25,7 @@ from .errors import UserError
 from .recipe import sample_recipe
 from .synth import mean_shaft_rpm, render
 
-MANIFEST_COLUMNS = ["path", "label", "condition", "airframe", "thrust", "duration_s",
+MANIFEST_COLUMNS = ["path", "label", "condition", "evidence", "airframe", "thrust", "duration_s",
                     "sample_rate", "faulty_rotor", "rpm", "seed", "damaged_length_in",
                     "fault_onset_s", "snr_db", "room_rt60_s", "rotor_rpm", "recipe"]
 
@@ -73,7 +73,7 @@ def manifest_row(sidecar: dict, path: str) -> dict:
     fault = sidecar["fault"]
     return {
         "path": path, "label": "healthy" if fault is None else "faulty",
-        "condition": sidecar["condition"], "airframe": sidecar["airframe"],
+        "condition": sidecar["condition"], "evidence": "synthetic", "airframe": sidecar["airframe"],
         "thrust": sidecar["thrust"], "duration_s": sidecar["duration_s"],
         "sample_rate": sidecar["sample_rate"],
         "faulty_rotor": "" if fault is None else fault["rotor"],

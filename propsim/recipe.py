@@ -86,7 +86,7 @@ def sample_recipe(frame: Airframe, condition: str, thrust: str, seed: int,
               for p, s, r in zip(body, spread, draws.pop("residual_imbalance_db"))]
 
     length = damaged_length_in if damaged_length_in is not None else frame.damaged_length_in(condition)
-    fault = None if length is None else _fault(frame, faulty_rotor, length, fault_onset_s)
+    fault = None if length is None else fault_physics(frame, faulty_rotor, length, fault_onset_s)
     return {
         "recipe_version": RECIPE_VERSION, "propsim_version": __version__,
         "airframe": frame.name, "condition": condition, "thrust": thrust, "seed": int(seed),
@@ -102,7 +102,8 @@ def sample_recipe(frame: Airframe, condition: str, thrust: str, seed: int,
     }
 
 
-def _fault(frame: Airframe, rotor: int, length_in: float, onset_s: Optional[float]) -> dict:
+def fault_physics(frame: Airframe, rotor: int, length_in: float,
+                  onset_s: Optional[float]) -> dict:
     """The broken blade's physics: its radii, the faster spin, the once-per-turn imbalance."""
     prop = frame.propeller
     radius = prop.diameter_in / 2

@@ -144,14 +144,14 @@ def rotor_signal(recipe: dict, index: int, grid: SampleGrid, gust: np.ndarray,
     residual = 10 ** (rotor["residual_imbalance_db"] / 20)
     gains = 1 + residual * rng.standard_normal(blades)
     orders = np.arange(1, int(HIGHEST_TONE * fs / top_hz) + 1)
-    tonal = angle.read(_tone_table(recipe, gains, orders, phases, jitter, residual))
+    tonal = angle.read(tone_table(recipe, gains, orders, phases, jitter, residual))
     noise = fast_broadband(rng, grid.length, BROADBAND_CORNER_HZ, fs)
     modulation = 1 + BPF_MODULATION * angle.cos(blades)
     if fault is not None:
         broken = _broken_weight(fault, grid.times)
         share = blade_thrust_share(np.array(fault["blade_radii_in"]), recipe["diameter_in"] / 2)
         orders = np.arange(1, int(HIGHEST_TONE * fs / (top_hz * fault["rpm_factor"])) + 1)
-        damaged = _tone_table(recipe, gains * share, orders, phases, jitter, fault["imbalance"])
+        damaged = tone_table(recipe, gains * share, orders, phases, jitter, fault["imbalance"])
         tonal += broken * (angle.read(damaged) - tonal)
         # the unequal blades also stir the air unequally: broadband modulated once per turn
         modulation += broken * min(0.5, fault["imbalance"]) * angle.cos(1)
@@ -210,7 +210,7 @@ def _profile_peak(recipe: dict) -> float:
     return max(factor for _, factor in profile) if profile else 1.0
 
 
-def _tone_table(recipe, gains, orders, phases, jitter, imbalance) -> np.ndarray:
+def tone_table(recipe, gains, orders, phases, jitter, imbalance) -> np.ndarray:
     """One revolution of a rotor's tones: blade loading, once-per-turn imbalance, motor lines.
 
     The imbalance shakes the rotor, so it both adds a 1x tone and modulates all tones once
