@@ -46,23 +46,65 @@ def _pretrain(args) -> int:
 
 def _finetune_args(p) -> None:
     p.add_argument("--model", required=True, metavar="MODEL.pt", help="pretrained model file")
-    p.add_argument("--data", required=True, metavar="DIR", help="dataset folder of the new airframe")
-    p.add_argument("--shots", type=int, required=True, metavar="K", help="clips per class")
+    p.add_argument("--data", nargs="+", required=True, metavar="DIR",
+                   help="dataset folder(s) of the new airframe: real clips, injected faults "
+                        "(diag inject), twin clips (propsim generate)")
+    p.add_argument("--shots", type=int, default=None, metavar="K",
+                   help="clips per class; the rest are scored (default: train on every clip, "
+                        "20%% of each folder and class held out for validation)")
     p.add_argument("--out", required=True, metavar="MODEL.pt", help="model file to write")
     p.add_argument("--head-only", action="store_true", help="train the new head alone")
-    p.add_argument("--epochs", type=int, default=None, help="epochs (default 60)")
+    p.add_argument("--epochs", type=int, default=None, help="epochs (default 20)")
     p.add_argument("--seed", type=int, default=0)
 
 
 def _finetune(args) -> int:
-    from .train import finetune, finetune_config
+    from .data import load_datasets
+    from .train import finetune, finetune_all, finetune_config
 
     extra = {} if args.epochs is None else {"epochs": _positive(args.epochs, "epochs")}
     cfg = finetune_config(head_only=args.head_only, seed=args.seed, **extra)
-    result = finetune(args.model, args.data, args.shots, args.out, cfg)
+    if args.shots is None:
+        result = finetune_all(args.model, args.data, args.out, cfg)
+        m = result["metrics"]
+        print(f"wrote {args.out}: fine-tuned on {m['n_train']} clips, validation accuracy "
+              f"{m.get('val_accuracy', float('nan')):.4f} on {m['n_val']}; evidence "
+              f"{_evidence_line(result['train'], result['val'])}")
+        return 0
+    result = finetune(args.model, load_datasets(args.data), _positive(args.shots, "shots"),
+                      args.out, cfg)
     test = result["metrics"].get("test")
     tail = f"; accuracy on the other {test['n']} clips {test['accuracy']:.4f}" if test else ""
     print(f"wrote {args.out}: fine-tuned on {args.shots} clips per class{tail}")
+    return 0
+
+
+def _evidence_line(*parts) -> str:
+    from .data import evidence_counts
+
+    counts = evidence_counts(parts[0].subset(c for p in parts for c in p.clips))
+    return ", ".join(f"{kind} {'/'.join(f'{n} {label}' for label, n in labels.items())}"
+                     for kind, labels in counts.items())
+
+
+def _inject_args(p) -> None:
+    p.add_argument("--data", required=True, metavar="DIR", help="dataset with healthy clips")
+    p.add_argument("--airframe", required=True, metavar="AIRFRAME.yaml",
+                   help="the drone's twin (propsim fit) or an airframe with its propellers")
+    p.add_argument("--out", required=True, metavar="DIR", help="dataset folder to write")
+    p.add_argument("--per-clip", type=int, default=2, help="faulty clips per healthy clip (2)")
+    p.add_argument("--seed", type=int, default=0)
+
+
+def _inject(args) -> int:
+    from propsim.airframe import load_airframe
+
+    from .inject_data import inject_dataset
+
+    made = inject_dataset(args.data, load_airframe(args.airframe), args.out,
+                          _positive(args.per_clip, "per-clip"), args.seed)
+    print(f"wrote {args.out}/manifest.csv: {len(made)} injected faulty clips "
+          f"(evidence: injected, not recorded breaks)")
     return 0
 
 
@@ -103,12 +145,23 @@ def _run_args(p) -> None:
     p.add_argument("experiment", nargs="?", metavar="EXPERIMENT.yaml",
                    help="experiment file (default: the built-in quickstart, "
                         "configs/experiments/quickstart.yaml)")
+    p.add_argument("--recordings", metavar="DIR",
+                   help="real-recordings root for a kind: real experiment (default: the "
+                        "file's recordings.root, or $PROPDIAG_REALDATA)")
 
 
 def _run(args) -> int:
+    from .real_experiment import is_real_experiment
     from .run import run_experiment
 
-    run_dir = run_experiment(args.experiment)
+    if is_real_experiment(args.experiment):
+        from .real_run import run_real
+
+        run_dir = run_real(args.experiment, args.recordings)
+        if run_dir is None:
+            return 0  # skipped, and said why
+    else:
+        run_dir = run_experiment(args.experiment)
     print(f"wrote {run_dir / 'report.md'} and {run_dir / 'metrics.json'}")
     return 0
 
@@ -259,7 +312,7 @@ COMMANDS: dict[str, Command] = {
     "run": Command("the whole job of an experiment: generate, pretrain, fine-tune, evaluate, "
                    "report", _run_args, _run),
     "pretrain": Command("train a model on one or many dataset folders", _pretrain_args, _pretrain),
-    "finetune": Command("adapt a model to a new airframe from K clips per class",
+    "finetune": Command("adapt a model to a new airframe: K clips per class, or every clip",
                         _finetune_args, _finetune),
     "evaluate": Command("score a model on a dataset folder", _evaluate_args, _evaluate),
     "predict": Command("judge audio files", _predict_args, _predict),
@@ -269,6 +322,8 @@ COMMANDS: dict[str, Command] = {
                      _watch_args, _watch),
     "import": Command("turn recordings into a dataset folder (clips, labels, manifest)",
                       _import_args, _import),
+    "inject": Command("faulty stand-ins: a broken rotor added to healthy clips at the rpm heard "
+                      "in each", _inject_args, _inject),
     "rpm": Command("hear the shaft rpm and blade-pass frequency of a recording", _rpm_args, _rpm),
 }
 

@@ -91,6 +91,16 @@ def class_index(clip: Clip, classes: Sequence[str], where: str = "") -> int:
     return list(classes).index(name)
 
 
+def evidence_counts(dataset: Dataset) -> dict:
+    """Clips per evidence kind and label, e.g. {"real": {"healthy": 20}, "injected": {...}}:
+    what a model trained on ``dataset`` has heard (a model file keeps it)."""
+    counts: dict = {}
+    for clip in dataset.clips:
+        kind = counts.setdefault(clip.evidence or "unstated", {})
+        kind[clip.label] = kind.get(clip.label, 0) + 1
+    return {k: dict(sorted(v.items())) for k, v in sorted(counts.items())}
+
+
 def check_classes(dataset: Dataset, classes: Sequence[str]) -> None:
     """Training needs at least one clip of every class."""
     counts = np.bincount(targets(dataset, classes), minlength=len(classes))

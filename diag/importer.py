@@ -24,7 +24,6 @@ import platform
 import re
 import shutil
 import sys
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Optional, Sequence
@@ -33,7 +32,7 @@ import numpy as np
 import soundfile as sf
 import yaml
 
-from propsim.audio_io import umask, write_csv, write_text, write_wav
+from propsim.audio_io import staging_folder, write_csv, write_text, write_wav
 from propsim.errors import UserError
 
 from .audio import read_audio, resample
@@ -96,7 +95,7 @@ def import_recordings(sources: Sequence[str], out: str | Path, settings: Setting
     labeller = _labeller(settings)
     files = _find_files(sources)
     result = Result(out)
-    staging = _staging_folder(out)
+    staging = staging_folder(out)
     try:
         for index, (source, path) in enumerate(files):
             rows, reason = _import_file(index, source, path, labeller, settings, staging)
@@ -120,6 +119,14 @@ def import_recordings(sources: Sequence[str], out: str | Path, settings: Setting
     return result
 
 
+def audio_files(folder: str | Path) -> list[Path]:
+    """The audio files under ``folder`` (by extension, hidden ones left out), sorted."""
+    root = Path(folder)
+    return [p for p in sorted(root.rglob("*"))
+            if p.is_file() and p.suffix.lower() in AUDIO_EXTENSIONS
+            and not any(part.startswith(".") for part in p.relative_to(root).parts)]
+
+
 def _find_files(sources: Sequence[str]) -> list[tuple[str, Path]]:
     """(source argument, file) pairs in a fixed order: sources as given, folders sorted."""
     if not sources:
@@ -130,9 +137,7 @@ def _find_files(sources: Sequence[str]) -> list[tuple[str, Path]]:
         if root.is_file():
             found.append((source, root))
         elif root.is_dir():
-            found.extend((source, p) for p in sorted(root.rglob("*"))
-                         if p.is_file() and p.suffix.lower() in AUDIO_EXTENSIONS
-                         and not any(part.startswith(".") for part in p.relative_to(root).parts))
+            found.extend((source, p) for p in audio_files(root))
         else:
             raise UserError(f"{source}: no such file or folder")
     return found
@@ -259,17 +264,6 @@ def kaist_fields(name: str, include_motor_faults: bool = False):
 
 
 # --- output -------------------------------------------------------------------------------
-
-def _staging_folder(out: Path) -> Path:
-    try:
-        out.parent.mkdir(parents=True, exist_ok=True)
-        staging = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.", suffix=".part"))
-        staging.chmod(0o777 & ~umask())  # mkdtemp makes it private; the dataset is not
-    except OSError as exc:
-        raise UserError(f"{out}: cannot write the output folder: {exc.strerror or exc}") from None
-    (staging / "clips").mkdir()
-    return staging
-
 
 def _description(sources, settings: Settings, result: Result) -> str:
     """dataset.yaml: how the folder was made, with no timestamps (same input, same bytes)."""

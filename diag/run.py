@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from propsim.airframe import load_airframe
+from propsim.airframe import Airframe, load_airframe
 from propsim.audio_io import write_json
 from propsim.dataset import generate
 
@@ -42,7 +42,8 @@ def run_experiment(path: str | Path | None = None, progress: bool | None = None)
     say(f"{exp.name}: generating or reusing datasets in {exp.data_dir}/")
     data = prepare_data(exp, progress)
     key = _experiment_key(exp)
-    data["pretrained"] = pretrain_fleet(exp, data, run_dir, key, progress)
+    data["pretrained"] = pretrain_fleet(exp.name, data["fleet"], exp.training,
+                                        exp.protocol.seeds[0], run_dir, key, progress)
     seeds = [_seed_result(exp, data, seed, run_dir, key, progress) for seed in exp.protocol.seeds]
     latency = None
     if exp.latency.episodes:
@@ -63,12 +64,7 @@ def say(message: str) -> None:
 def prepare_data(exp: Experiment, progress=None) -> dict:
     """Generate (or reuse) every dataset the experiment needs; folder names say what is inside."""
     def made(airframe_path, generation):
-        frame = load_airframe(airframe_path)
-        counts = generation.clips.as_counts()
-        name = (f"{frame.name}_{generation.duration_s:g}s_h{counts['healthy']}a{counts['prop_a']}"
-                f"b{counts['prop_b']}_seed{generation.seed}")
-        return generate(frame, Path(exp.data_dir) / name, counts, generation.duration_s,
-                        generation.seed, exp.workers, progress)
+        return generated(airframe_path, generation, exp.data_dir, exp.workers, progress)
 
     return {"source": made(exp.source, exp.paper_data), "target": made(exp.target, exp.paper_data),
             "fleet": [made(f, exp.fleet_data) for f in exp.fleet],
@@ -76,19 +72,31 @@ def prepare_data(exp: Experiment, progress=None) -> dict:
                        for f in (exp.source, exp.target, *exp.fleet)}}
 
 
-def pretrain_fleet(exp: Experiment, data: dict, run_dir: Path, key: str, progress) -> Path:
-    """propnet pretrained on the fleet, once per experiment (first seed): the one model a
-    user would ship, which every seed then fine-tunes. Reused when the experiment is unchanged."""
+def generated(airframe, generation, data_dir: str | Path, workers: int, progress=None) -> Path:
+    """The dataset of ``airframe`` (a path or an Airframe) made as ``generation`` says, in a
+    folder of ``data_dir`` whose name says what is inside; reused when already there."""
+    frame = airframe if isinstance(airframe, Airframe) else load_airframe(airframe)
+    counts = generation.clips.as_counts()
+    name = (f"{frame.name}_{generation.duration_s:g}s_h{counts['healthy']}a{counts['prop_a']}"
+            f"b{counts['prop_b']}_seed{generation.seed}")
+    return generate(frame, Path(data_dir) / name, counts, generation.duration_s,
+                    generation.seed, workers, progress)
+
+
+def pretrain_fleet(name: str, fleet: list, training, seed: int, run_dir: Path, key: str,
+                   progress) -> Path:
+    """propnet pretrained on the ``fleet`` datasets, once per experiment (its first seed): the
+    one model a user would ship, which every seed then fine-tunes. Reused when the experiment
+    is unchanged."""
     out = run_dir / "models" / "propnet_fleet.pt"
-    stamp, key = out.with_suffix(".key"), f"{key}-seed{exp.protocol.seeds[0]}"
+    stamp, key = out.with_suffix(".key"), f"{key}-seed{seed}"
     if out.exists() and stamp.exists() and stamp.read_text() == key:
         return out
     out.parent.mkdir(parents=True, exist_ok=True)
-    t = exp.training
-    say(f"{exp.name}: pretraining propnet on {len(data['fleet'])} fleet airframes")
-    pretrain(data["fleet"], out, TrainConfig(
-        model="propnet", epochs=t.pretrain_epochs, seed=exp.protocol.seeds[0],
-        window_s=t.window_s, batch_size=t.batch_size, progress=progress))
+    say(f"{name}: pretraining propnet on {len(fleet)} fleet airframes")
+    pretrain(fleet, out, TrainConfig(
+        model="propnet", epochs=training.pretrain_epochs, seed=seed, window_s=training.window_s,
+        batch_size=training.batch_size, progress=progress))
     stamp.write_text(key)
     return out
 

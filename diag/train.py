@@ -10,6 +10,7 @@ shuffling, crops and frequency stretches, so a run on CPU repeats bit for bit.
 from __future__ import annotations
 
 import copy
+from collections import Counter
 import math
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
@@ -22,8 +23,8 @@ from tqdm import tqdm
 from propsim.dataset import progress_disabled
 from propsim.errors import UserError
 
-from .data import (CLASS_SETS, Dataset, check_classes, load_datasets, select_shots,
-                   split_counts, split_fraction, targets)
+from .data import (CLASS_SETS, Dataset, check_classes, evidence_counts, load_datasets,
+                   select_shots, split_counts, split_fraction, targets)
 from .evaluate import score
 from .features import FeatureSettings, bin_frequencies, clip_spectrogram
 from .model_file import check_features, load_model, save_model
@@ -96,7 +97,8 @@ def pretrain(datasets: Sequence, out: str | Path, config: TrainConfig | None = N
     history = fit(model, groups, train, val, cache, classes, cfg)
     metrics = {**history, "n_train": len(train), "n_val": len(val)}
     record = {**cfg.to_dict(), "classes": _class_set(cfg.classes or "binary"),
-              "datasets": sorted({c.source for c in data.clips})}
+              "datasets": sorted({c.source for c in data.clips}),
+              "evidence": evidence_counts(data)}
     save_model(out, model, cfg.model, settings, classes, record, metrics)
     return {"model": str(out), "metrics": metrics, "train": train, "val": val}
 
@@ -115,17 +117,41 @@ def finetune(model_file: str | Path, dataset, shots: int, out: str | Path,
     left after shots and validation is the test set, scored into the metrics.
     """
     cfg = config or finetune_config()
-    loaded = load_model(model_file)
-    if cfg.features:
-        wanted = FeatureSettings(**{**loaded.features.to_dict(), **cfg.features})
-        check_features(loaded.features, wanted, f"{model_file}")
-    classes = CLASS_SETS[_class_set(cfg.classes)] if cfg.classes else tuple(loaded.classes)
+    loaded, classes = _load_for_tuning(model_file, cfg)
     data = load_datasets([dataset])
     check_classes(data, classes)
     train, rest = select_shots(data, shots, classes, cfg.seed)
     val, test = rest.subset([]), rest
     if cfg.val_per_class:
         val, test = split_counts(rest, [cfg.val_per_class, None], classes, cfg.seed)
+    return _adapt(loaded, classes, train, val, test, out, cfg, model_file, {"shots": shots})
+
+
+def finetune_all(model_file: str | Path, datasets: Sequence, out: str | Path,
+                 config: TrainConfig | None = None) -> dict:
+    """Adapt a model file to every clip of ``datasets`` (folders or Dataset objects), less
+    ``config.val_fraction`` of each (folder, class) group for validation: the way to fine-tune
+    on real clips together with injected and twin faults (docs/real_recordings.md)."""
+    cfg = config or finetune_config()
+    loaded, classes = _load_for_tuning(model_file, cfg)
+    data = load_datasets(list(datasets))
+    check_classes(data, classes)
+    train, val = split_fraction(data, cfg.val_fraction, classes, cfg.seed)
+    return _adapt(loaded, classes, train, val, val.subset([]), out, cfg, model_file, {})
+
+
+def _load_for_tuning(model_file, cfg: TrainConfig):
+    loaded = load_model(model_file)
+    if cfg.features:
+        wanted = FeatureSettings(**{**loaded.features.to_dict(), **cfg.features})
+        check_features(loaded.features, wanted, f"{model_file}")
+    classes = CLASS_SETS[_class_set(cfg.classes)] if cfg.classes else tuple(loaded.classes)
+    return loaded, classes
+
+
+def _adapt(loaded, classes, train: Dataset, val: Dataset, test: Dataset, out, cfg: TrainConfig,
+           model_file, extra_metrics: dict) -> dict:
+    """The fine-tuning both entry points share: new head, two learning rates, the loop."""
     model = loaded.model
     torch.manual_seed(cfg.seed)
     if cfg.new_head or len(classes) != len(loaded.classes):
@@ -133,19 +159,24 @@ def finetune(model_file: str | Path, dataset, shots: int, out: str | Path,
     groups = _finetune_groups(model, cfg)
     cache = FeatureCache(loaded.features, cfg.progress)
     history = fit(model, groups, train, val, cache, classes, cfg)
-    metrics = {**history, "shots": shots, "n_train": len(train), "n_val": len(val),
+    metrics = {**history, **extra_metrics, "n_train": len(train), "n_val": len(val),
                "n_test": len(test)}
     if cfg.evaluate_rest and len(test):
         metrics["test"] = score(clip_probabilities(model, cache.specs(test)), test, classes)
     record = {**cfg.to_dict(), "classes": list(classes), "pretrained_from": str(model_file),
-              "pretrained_config": loaded.train_config, "datasets": [data.name]}
+              "pretrained_config": loaded.train_config,
+              "datasets": sorted({c.source for c in train.clips + val.clips}),
+              "evidence": evidence_counts(train.subset(train.clips + val.clips))}
     save_model(out, model, loaded.name, loaded.features, classes, record, metrics)
     return {"model": str(out), "metrics": metrics, "train": train, "val": val, "test": test}
 
 
 def fit(model, groups: list, train: Dataset, val: Dataset, cache: "FeatureCache",
         classes: Sequence[str], cfg: TrainConfig) -> dict:
-    """The training loop: AdamW, class-balanced loss, early stopping on validation loss.
+    """The training loop: AdamW, a balanced loss, early stopping on validation loss.
+
+    The loss weighs every class alike and, within a class, every kind of evidence alike
+    (``balance_weights``): 20 real healthy clips count as much as 200 twin clips.
 
     Leaves ``model`` holding the weights of its best validation epoch (epoch 0: the weights it
     started with; the last epoch without validation) and returns the history.
@@ -154,14 +185,13 @@ def fit(model, groups: list, train: Dataset, val: Dataset, cache: "FeatureCache"
     specs, labels = cache.specs(train), torch.as_tensor(targets(train, classes))
     val_specs, val_labels = cache.specs(val), torch.as_tensor(targets(val, classes))
     frames = _window_frames(model, cache.settings, cfg, train.clips, specs)
-    counts = torch.bincount(labels, minlength=len(classes)).clamp_min(1)
-    weight = len(labels) / (len(classes) * counts.float())  # healthy is a third of propsim data
+    weight, val_weight = balance_weights(train, classes), balance_weights(val, classes)
     freqs = torch.as_tensor(bin_frequencies(cache.settings), dtype=torch.float32)
     opt = torch.optim.AdamW(groups, weight_decay=cfg.weight_decay)
     best, best_state, since, history, start = math.inf, None, 0, [], []
     if len(val):  # epoch 0: the starting weights compete too, so fine-tuning never makes
         # a pretrained model worse on the validation clips than it was
-        start = [{"epoch": 0, **_validate(model, val_specs, val_labels)}]
+        start = [{"epoch": 0, **_validate(model, val_specs, val_labels, val_weight)}]
         best, best_state = start[0]["val_loss"], copy.deepcopy(model.state_dict())
     bar = tqdm(range(cfg.epochs), desc=f"train {type(model).__name__}", unit="epoch",
                disable=progress_disabled(cfg.progress))
@@ -171,7 +201,7 @@ def fit(model, groups: list, train: Dataset, val: Dataset, cache: "FeatureCache"
             refresh_batchnorm(model, specs, frames, cfg.batch_size)
         row = {"epoch": epoch + 1, "train_loss": round(loss, 5)}
         if len(val):
-            row.update(_validate(model, val_specs, val_labels))
+            row.update(_validate(model, val_specs, val_labels, val_weight))
             if row["val_loss"] < best - 1e-6:
                 best, best_state, since = row["val_loss"], copy.deepcopy(model.state_dict()), 0
             else:
@@ -196,7 +226,8 @@ def _train_epoch(model, opt, specs, labels, weight, frames, freqs, cfg, gen) -> 
     for start in range(0, len(order), cfg.batch_size):
         batch = order[start:start + cfg.batch_size].tolist()
         x = augment([specs[i] for i in batch], frames, freqs, cfg.freq_stretch, gen)
-        loss = F.cross_entropy(model(x), labels[batch], weight=weight)
+        losses = F.cross_entropy(model(x), labels[batch], reduction="none")
+        loss = (losses * weight[batch]).sum() / weight[batch].sum()
         opt.zero_grad(set_to_none=True)
         loss.backward()
         opt.step()
@@ -229,9 +260,22 @@ def refresh_batchnorm(model, specs: list, frames: int, batch_size: int) -> None:
     model.eval()
 
 
-def _validate(model, specs, labels) -> dict:
+def balance_weights(dataset: Dataset, classes: Sequence[str]) -> torch.Tensor:
+    """A weight per clip: each class weighs the same in all, and within a class each kind of
+    evidence (real, injected, synthetic) weighs the same. Without an evidence column these are
+    plain class weights (healthy is a third of propsim data)."""
+    labels = targets(dataset, classes).tolist()
+    groups = [(label, clip.evidence) for label, clip in zip(labels, dataset.clips)]
+    sizes = Counter(groups)
+    kinds = {label: sum(1 for g in sizes if g[0] == label) for label in set(labels)}
+    return torch.tensor([len(groups) / (len(kinds) * kinds[g[0]] * sizes[g]) for g in groups],
+                        dtype=torch.float32)
+
+
+def _validate(model, specs, labels, weight) -> dict:
     probs = clip_probabilities(model, specs)
-    loss = F.nll_loss(probs.clamp_min(1e-7).log(), labels).item()
+    losses = F.nll_loss(probs.clamp_min(1e-7).log(), labels, reduction="none")
+    loss = ((losses * weight).sum() / weight.sum()).item()
     accuracy = (probs.argmax(dim=1) == labels).float().mean().item()
     return {"val_loss": round(loss, 5), "val_accuracy": round(accuracy, 5)}
 

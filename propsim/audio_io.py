@@ -12,6 +12,8 @@ from pathlib import Path
 import numpy as np
 from scipy.io import wavfile
 
+from .errors import UserError
+
 
 def write_wav(path: Path, samples: np.ndarray, sample_rate: int) -> None:
     """Mono float32 WAV (IEEE float, what soundfile calls subtype FLOAT), written to a temporary
@@ -66,3 +68,16 @@ def umask() -> int:
     mask = os.umask(0)
     os.umask(mask)
     return mask
+
+
+def staging_folder(out: Path) -> Path:
+    """An empty folder beside ``out`` (with ``clips/`` inside) to build a dataset in, then
+    rename to ``out`` with os.replace: ``out`` is either the whole dataset or absent."""
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        staging = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.", suffix=".part"))
+        staging.chmod(0o777 & ~umask())  # mkdtemp makes it private; the dataset is not
+    except OSError as exc:
+        raise UserError(f"{out}: cannot write the output folder: {exc.strerror or exc}") from None
+    (staging / "clips").mkdir()
+    return staging

@@ -24,14 +24,15 @@ from scipy.signal import welch
 from .airframe import Airframe
 from .errors import UserError
 from .recipe import fault_physics
-from .rotor import blade_thrust_share
+from .rotor import GRAVITY, blade_thrust_share, hover_rpm
 from .rpm import track_rpm
 from .synth import HIGHEST_TONE, TABLE_SIZE, RevolutionLookup, tone_table
 
-LEVEL_DB = (-6.0, 3.0)  # the broken rotor's blade-pass tone re one rotor heard in the clip
+LEVEL_DB = (-6.0, 3.0)  # the broken rotor's tones re one rotor's tones heard in the clip
 TRACK_FRAME_S, TRACK_HOP_S = 0.5, 0.1  # the heard rpm follows the clip at this resolution
-TONE_BAND = 0.03  # relative half-width of the band that holds the rotors' blade-pass tones
-MIN_TONE_DB = 3.0  # a blade-pass tone weaker than this above the noise is not heard
+TONE_BAND = 0.03  # relative half-width of the band that holds the rotors' tones at a harmonic
+TONE_HARMONICS = 8  # blade-pass harmonics whose tone power sets the level
+RPM_MARGIN = 1.25  # the rpm is searched this far beyond the airframe's low and high thrust
 
 
 def draw_injection(frame: Airframe, condition: str, rng: np.random.Generator) -> dict:
@@ -42,11 +43,16 @@ def draw_injection(frame: Airframe, condition: str, rng: np.random.Generator) ->
     if length is None:
         raise UserError(f"condition: faults to inject are prop_a or prop_b, got {condition!r}")
     fault = fault_physics(frame, 0, length, None)
+    prop = frame.propeller
+    rpm = [hover_rpm(getattr(frame.thrust, level) * frame.mass_kg * GRAVITY / frame.rotors.count,
+                     prop.diameter_in, prop.thrust_coefficient) for level in ("low", "high")]
+    bpf_range = [rpm[0] / RPM_MARGIN * prop.blades / 60, rpm[1] * RPM_MARGIN * prop.blades / 60]
     return {"condition": condition, "airframe": frame.name, "blades": frame.propeller.blades,
             "rotors": frame.rotors.count, "diameter_in": frame.propeller.diameter_in,
             "envelope_decay": frame.propeller.harmonic_decay, "motor_poles": frame.motor.poles,
             "motor_tone_db": frame.motor.tone_level_db,
             "harmonic_jitter_db": frame.variation.harmonic_jitter_db,
+            "bpf_range_hz": [round(f, 2) for f in bpf_range],
             "blade_radii_in": fault["blade_radii_in"], "rpm_factor": fault["rpm_factor"],
             "imbalance": fault["imbalance"], "level_db": float(rng.uniform(*LEVEL_DB)),
             "phase_seed": int(rng.integers(2**63))}
@@ -55,26 +61,31 @@ def draw_injection(frame: Airframe, condition: str, rng: np.random.Generator) ->
 def inject(samples: np.ndarray, fs: int, injection: dict) -> tuple[np.ndarray, dict]:
     """``samples`` with the broken rotor added; also what was heard (rpm, tone level).
 
-    Raises UserError when no blade-pass tone is heard: there is no rate to put the fault at.
+    The rpm is searched within ``injection["bpf_range_hz"]`` (the airframe's thrust range), so
+    a clip whose fundamental is buried is not read an octave off. Raises UserError when no
+    blade-pass tone stands above the noise: there is no rate to put the fault at.
     """
     x = np.asarray(samples, dtype=np.float64)
     blades = injection["blades"]
-    heard = track_rpm(x, fs, blades, TRACK_FRAME_S, TRACK_HOP_S)
-    amplitude, tone_db = _rotor_tone_amplitude(x, fs, heard.median_bpf_hz, injection["rotors"])
-    if tone_db < MIN_TONE_DB:
-        raise UserError(f"no blade-pass tone heard ({tone_db:.1f} dB above the noise at "
-                        f"{heard.median_bpf_hz:.0f} Hz): nowhere to put a fault")
+    heard = track_rpm(x, fs, blades, TRACK_FRAME_S, TRACK_HOP_S, *injection["bpf_range_hz"])
+    tone_power, tone_db = _tone_power(x, fs, heard.median_bpf_hz)
+    if tone_power <= 0:
+        raise UserError(f"no blade-pass tones heard above the noise near "
+                        f"{heard.median_bpf_hz:.0f} Hz: nowhere to put a fault")
     times = np.arange(len(x)) / fs
     shaft_hz = np.interp(times, heard.times_s, heard.rpm / 60) * injection["rpm_factor"]
-    rotor = _broken_rotor(shaft_hz, fs, injection)
-    gain = amplitude * injection["rpm_factor"] ** 2 * 10 ** (injection["level_db"] / 20)
+    rotor, rotor_power = _broken_rotor(shaft_hz, fs, injection)
+    # one rotor's share of the heard tones; a faster rotor is louder (amplitude ~ rpm^2)
+    wanted = tone_power / injection["rotors"] * injection["rpm_factor"] ** 4
+    gain = np.sqrt(wanted / rotor_power) * 10 ** (injection["level_db"] / 20)
     out = np.clip(x + gain * rotor, -1.0, 1.0)
     return out.astype(np.float32), {"heard_rpm": round(heard.median_rpm, 2),
-                                    "bpf_tone_db": round(tone_db, 2)}
+                                    "tone_db": round(tone_db, 2)}
 
 
-def _broken_rotor(shaft_hz: np.ndarray, fs: int, injection: dict) -> np.ndarray:
-    """One rotor's tones with the broken blade, scaled to a blade-pass tone of amplitude 1."""
+def _broken_rotor(shaft_hz: np.ndarray, fs: int, injection: dict) -> tuple[np.ndarray, float]:
+    """One rotor's tones with the broken blade, and their power at the blade-pass harmonics
+    (TONE_HARMONICS of them: the part of it that compares with the heard tones)."""
     rng = np.random.default_rng(injection["phase_seed"])
     blades = injection["blades"]
     orders = np.arange(1, int(HIGHEST_TONE * fs / shaft_hz.max()) + 1)
@@ -82,22 +93,31 @@ def _broken_rotor(shaft_hz: np.ndarray, fs: int, injection: dict) -> np.ndarray:
     jitter = 10 ** (rng.normal(0.0, injection["harmonic_jitter_db"], len(orders)) / 20)
     share = blade_thrust_share(np.array(injection["blade_radii_in"]), injection["diameter_in"] / 2)
     table = tone_table(injection, share, orders, phases, jitter, injection["imbalance"])
-    bpf_amplitude = np.abs(np.fft.rfft(table[:-1])[blades]) * 2 / TABLE_SIZE
+    amplitudes = np.abs(np.fft.rfft(table[:-1])) * 2 / TABLE_SIZE
+    harmonics = amplitudes[blades: blades * TONE_HARMONICS + 1: blades]
     turns = np.cumsum(shaft_hz) / fs + rng.uniform()
-    return RevolutionLookup(turns).read(table) / bpf_amplitude
+    return RevolutionLookup(turns).read(table), float(np.sum(harmonics ** 2) / 2)
 
 
-def _rotor_tone_amplitude(x: np.ndarray, fs: int, bpf: float, rotors: int) -> tuple[float, float]:
-    """(amplitude of one rotor's blade-pass tone, the tone's dB above the noise near it).
+def _tone_power(x: np.ndarray, fs: int, bpf: float) -> tuple[float, float]:
+    """(power of the rotors' tones at the first TONE_HARMONICS blade-pass harmonics, their
+    level in dB above the noise in the same bands).
 
-    The rotors' tones sit within TONE_BAND of the heard BPF; their power, less the noise
-    density there, is shared by ``rotors`` incoherent sources: A = sqrt(2 P / rotors).
+    Each harmonic's band (TONE_BAND wide, where the rotors' slightly different speeds put their
+    tones) holds tones plus noise; the noise density is the median half-way to the next
+    harmonics.
     """
     freqs, density = welch(x, fs, nperseg=min(len(x), 4096))
     df = freqs[1] - freqs[0]
-    band = np.abs(freqs / bpf - 1) < TONE_BAND
-    beside = (np.abs(freqs / bpf - 1) > 2 * TONE_BAND) & (np.abs(freqs / bpf - 1) < 0.3)
-    noise = float(np.median(density[beside])) if beside.any() else 0.0
-    tone = max(float(density[band].sum() - noise * band.sum()) * df, 0.0)
-    snr_db = 10 * np.log10(tone / (noise * band.sum() * df + 1e-30) + 1e-30)
-    return float(np.sqrt(2 * tone / rotors)), float(snr_db)
+    tone = noise_total = 0.0
+    for h in range(1, TONE_HARMONICS + 1):
+        if (h + 0.6) * bpf > HIGHEST_TONE * fs:
+            break
+        band = np.abs(freqs - h * bpf) < min(TONE_BAND * h, 0.3) * bpf
+        beside = np.abs(np.abs(freqs - h * bpf) - 0.5 * bpf) < 0.1 * bpf
+        if not band.any() or not beside.any():
+            break
+        noise = float(np.median(density[beside])) * band.sum() * df
+        tone += max(float(density[band].sum()) * df - noise, 0.0)
+        noise_total += noise
+    return tone, float(10 * np.log10(tone / (noise_total + 1e-30) + 1e-30))

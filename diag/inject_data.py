@@ -1,0 +1,106 @@
+"""`diag inject`: faulty stand-ins made from the healthy clips of a real dataset.
+
+Each healthy clip gives ``per_clip`` faulty clips: ``propsim.inject`` adds one rotor with a
+broken blade (prop_a or prop_b of ``airframe``, taken in turn) at the rpm heard in that clip.
+The rows say ``evidence: injected`` and name the clip they came from, so that nobody mistakes
+them for recorded breaks, and a split can keep a clip and its injected copies on one side.
+Clips with no audible blade-pass tone are listed and skipped. The folder is built under a
+temporary name and renamed into place, like ``diag import``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import sys
+from pathlib import Path
+from typing import Optional, Sequence
+
+import numpy as np
+import yaml
+from tqdm import tqdm
+
+from propsim.airframe import Airframe
+from propsim.audio_io import staging_folder, write_csv, write_text, write_wav
+from propsim.dataset import clip_seeds, progress_disabled
+from propsim.errors import UserError
+from propsim.inject import draw_injection, inject
+
+from .audio import load_audio
+from .data import Dataset, load_dataset
+
+COLUMNS = ["path", "label", "condition", "evidence", "airframe", "faulty_rotor", "duration_s",
+           "sample_rate", "source_file", "heard_rpm", "tone_db", "injection"]
+FAULTS = ("prop_a", "prop_b")
+
+
+def inject_dataset(data: Dataset | str | Path, frame: Airframe, out: str | Path,
+                   per_clip: int = 2, seed: int = 0, faults: Sequence[str] = FAULTS,
+                   progress: Optional[bool] = None, log=None) -> Dataset:
+    """Write the injected dataset ``out`` from the healthy clips of ``data``; return it."""
+    log = log or sys.stderr
+    data = data if isinstance(data, Dataset) else load_dataset(data)
+    healthy = [c for c in data.clips if c.label == "healthy"]
+    if not healthy:
+        raise UserError(f"{data.name}: no healthy clips to inject faults into")
+    if per_clip < 1:
+        raise UserError(f"per-clip: must be at least 1, got {per_clip}")
+    out = Path(out)
+    if out.exists() and (not out.is_dir() or any(out.iterdir())):
+        raise UserError(f"{out}: already exists and is not empty; use another --out folder")
+    seeds = clip_seeds(seed, len(healthy) * per_clip)
+    staging = staging_folder(out)
+    rows, skipped = [], []
+    try:
+        for i, clip in enumerate(tqdm(healthy, desc="inject", unit="clip",
+                                      disable=progress_disabled(progress))):
+            samples = load_audio(clip.path, frame.sample_rate)
+            for k in range(per_clip):
+                n = i * per_clip + k
+                injection = draw_injection(frame, faults[n % len(faults)],
+                                           np.random.default_rng(seeds[n]))
+                try:
+                    faulty, heard = inject(samples, frame.sample_rate, injection)
+                except UserError as exc:
+                    skipped.append((str(clip.path), str(exc)))
+                    print(f"diag inject: skipped {clip.path}: {exc}", file=log)
+                    break
+                name = f"clips/{n:05d}_{injection['condition']}_{clip.path.stem[:60]}.wav"
+                write_wav(staging / name, faulty, frame.sample_rate)
+                rows.append(_row(name, clip, injection, heard, len(faulty), frame.sample_rate))
+        if not rows:
+            raise UserError(f"{data.name}: no clip had a blade-pass tone to put a fault at "
+                            f"({len(skipped)} skipped)")
+        write_csv(staging / "manifest.csv", rows, COLUMNS)
+        write_text(staging / "dataset.yaml", _description(data, frame, per_clip, seed, rows,
+                                                          skipped))
+        if out.exists():
+            out.rmdir()  # empty, checked above
+        os.replace(staging, out)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+    return load_dataset(out)
+
+
+def _row(name: str, clip, injection: dict, heard: dict, n: int, fs: int) -> dict:
+    return {"path": name, "label": "faulty", "condition": injection["condition"],
+            "evidence": "injected", "airframe": clip.airframe or "", "faulty_rotor": "",
+            "duration_s": round(n / fs, 6), "sample_rate": fs, "source_file": str(clip.path),
+            **heard, "injection": json.dumps(injection, separators=(",", ":"))}
+
+
+def _description(data: Dataset, frame: Airframe, per_clip: int, seed: int, rows: list,
+                 skipped: list) -> str:
+    """dataset.yaml: how the folder was made (no timestamps: same input, same bytes)."""
+    counts = {}
+    for row in rows:
+        counts[row["condition"]] = counts.get(row["condition"], 0) + 1
+    return yaml.safe_dump({
+        "made_by": "diag inject",
+        "evidence": "injected: real healthy clips with a simulated broken rotor added",
+        "settings": {"source": data.name, "per_clip": per_clip, "seed": seed,
+                     "airframe": frame.to_dict()},
+        "clips": len(rows), "clips_by_condition": dict(sorted(counts.items())),
+        "skipped": [{"file": f, "reason": r} for f, r in skipped],
+    }, sort_keys=False)

@@ -1,0 +1,88 @@
+"""An experiment on real recordings (``kind: real`` in configs/experiments/, e.g. real_bebop.yaml).
+
+A user with a few healthy clips of their own drone: pretrain on a synthetic fleet, fit a twin
+to at most 20 real clips, fine-tune on those clips, faults injected into them and the twin's
+clips, then count false alarms on every other clip of the drone and on drones never heard,
+and detections of injected and twin faults on clips held out. Loaded with the strict loader of
+``propsim.schema``, like the synthetic experiments (``diag.experiment``).
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from propsim.schema import build, load_yaml_file, spec, to_dict
+
+from .experiment import Clips, Generation, Training, resolve_path
+from .flight import REPO_ROOT
+
+REALDATA_VARIABLE = "PROPDIAG_REALDATA"  # where the recordings are, if not in the file
+
+
+@dataclass(frozen=True)
+class Drone:
+    folder: str  # under the recordings root
+    blades: int = spec(ge=2, le=6)
+
+
+@dataclass(frozen=True)
+class Recordings:
+    root: str = "../shared/realdata"  # relative to the repository root
+    drone: Drone = field(default_factory=lambda: Drone("alemadi/bebop", 3))
+    others: tuple[Drone, ...] = ()  # drones never heard: false alarms only
+    train_clips: int = spec(20, ge=2, le=20)  # the issue's "at most 20 real clips"
+    recording_separator: str = "-"  # a clip's file name starts with its recording's name
+    augmented_prefix: str = "mixed_"  # clips the dataset authors mixed with other noise
+
+
+@dataclass(frozen=True)
+class RealExperiment:
+    name: str
+    kind: str = spec("real", choices=("real",))
+    description: str = ""
+    recordings: Recordings = field(default_factory=Recordings)
+    base: str = "configs/airframes/quad_6in_3blade.yaml"  # the twin's starting point
+    fleet: tuple[str, ...] = ()
+    fleet_data: Generation = field(default_factory=lambda: Generation(Clips(16, 8, 8), 1.0, 1))
+    twin_data: Generation = field(default_factory=lambda: Generation(Clips(16, 8, 8), 1.0, 2))
+    injected_per_clip: int = spec(8, ge=1)  # faulty stand-ins per real training clip
+    training: Training = field(default_factory=Training)
+    seeds: tuple[int, ...] = (0,)
+    workers: int = spec(2, ge=1)
+    data_dir: str = "data"
+    runs_dir: str = "runs"
+    source_file: str = ""
+
+    def problem(self):
+        if not self.fleet:
+            return "fleet", "needs at least one airframe to pretrain on"
+        if not self.seeds:
+            return "seeds", "needs at least one seed"
+        return None
+
+    def to_dict(self) -> dict:
+        return to_dict(self)
+
+    def recordings_root(self, override: str | Path | None = None) -> Path:
+        """Where the recordings are: ``override``, else $PROPDIAG_REALDATA, else the file's."""
+        chosen = override or os.environ.get(REALDATA_VARIABLE) or self.recordings.root
+        path = Path(chosen)
+        return path if path.is_absolute() else (REPO_ROOT / path).resolve()
+
+
+def load_real_experiment(path: str | Path) -> RealExperiment:
+    path = Path(path)
+    exp = build(RealExperiment, load_yaml_file(path), "", str(path))
+    return RealExperiment(**{**exp.__dict__, "base": str(resolve_path(exp.base, path)),
+                             "fleet": tuple(str(resolve_path(f, path)) for f in exp.fleet),
+                             "source_file": str(path)})
+
+
+def is_real_experiment(path: str | Path | None) -> bool:
+    """Does the experiment file say ``kind: real``? (A missing file is left to the loader.)"""
+    if path is None or not Path(path).is_file():
+        return False
+    data = load_yaml_file(path)
+    return isinstance(data, dict) and data.get("kind") == "real"

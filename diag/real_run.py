@@ -1,0 +1,199 @@
+"""`diag run` on a ``kind: real`` experiment: the real-recordings path, measured.
+
+Per seed: the drone's clips are split by recording (clips of one recording never sit on both
+sides), at most ``train_clips`` of them are the user's clips, the rest are held out. A twin is
+fitted to the user's clips (``propsim.fit``), faults are injected into them
+(``propsim.inject``), and the fleet-pretrained propnet is fine-tuned on all three kinds of
+evidence. Three models are scored on the same held-out sets:
+
+- ``naive``: the fleet-pretrained model as shipped (no twin, no real clip);
+- ``twin``: fine-tuned on the twin's clips alone;
+- ``full``: fine-tuned on the real clips, their injected faults and the twin's clips.
+
+False alarms are counted on the held-out clips of the drone (raw and, apart, those the dataset
+authors mixed with other noise) and on every clip of the drones never heard; detections on
+faults injected into held-out clips and on a fresh set of twin clips. A finished seed is saved
+and skipped by a rerun, as in ``diag.run``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from propsim.airframe import load_airframe
+from propsim.audio_io import write_json
+from propsim.fit import fit_twin, write_twin
+
+from .data import Dataset, load_dataset
+from .evaluate import predict
+from .experiment import Generation
+from .importer import Settings, audio_files, import_recordings
+from .inject_data import inject_dataset
+from .real_experiment import RealExperiment, load_real_experiment
+from .run import generated, pretrain_fleet, say
+from .train import finetune_all, finetune_config
+
+PIPELINES = ("naive", "twin", "full")
+TARGET_FALSE_ALARMS, TARGET_DETECTION = 0.02, 0.95  # the issue's bar for the full pipeline
+
+
+def run_real(path: str | Path, recordings: str | Path | None = None,
+             progress: bool | None = None) -> Path | None:
+    """Run the experiment; None (after one message) when its recordings are not there."""
+    exp = load_real_experiment(path)
+    root = exp.recordings_root(recordings)
+    drone = root / exp.recordings.drone.folder
+    if not drone.is_dir():
+        say(f"{exp.name}: skipped: no recordings at {drone} (give --recordings PATH or set "
+            f"PROPDIAG_REALDATA)")
+        return None
+    started = time.perf_counter()
+    run_dir = Path(exp.runs_dir) / exp.name
+    (run_dir / "seeds").mkdir(parents=True, exist_ok=True)
+    key = _key(exp)
+    say(f"{exp.name}: generating or reusing the fleet's datasets in {exp.data_dir}/")
+    fleet = [generated(f, exp.fleet_data, exp.data_dir, exp.workers, progress) for f in exp.fleet]
+    pretrained = pretrain_fleet(exp.name, fleet, exp.training, exp.seeds[0], run_dir, key,
+                                progress)
+    others = {d.folder: _imported(audio_files(root / d.folder), run_dir / "data" /
+                                  d.folder.replace("/", "_")) for d in exp.recordings.others}
+    seeds = [_seed_result(exp, drone, others, pretrained, seed, run_dir, key, progress)
+             for seed in exp.seeds]
+    summary = summarise(exp, seeds, time.perf_counter() - started)
+    write_json(run_dir / "metrics.json", summary)
+    from .real_report import write_real_report
+    write_real_report(exp, summary, run_dir)
+    say(f"{exp.name}: done in {summary['wall_s']:.0f} s")
+    return run_dir
+
+
+def split_by_recording(files: list[Path], n: int, separator: str, seed: int):
+    """(at most ``n`` clips, one per recording drawn at random; every clip of the recordings
+    not drawn). Clips of a drawn recording that are not picked are used nowhere."""
+    recordings: dict = {}
+    for f in files:
+        recordings.setdefault(f.name.split(separator)[0], []).append(f)
+    names = sorted(recordings)
+    rng = np.random.default_rng(seed)
+    chosen = [names[i] for i in rng.permutation(len(names))[:n]]
+    train = sorted(recordings[r][int(rng.integers(len(recordings[r])))] for r in chosen)
+    held = sorted(f for r in names if r not in chosen for f in recordings[r])
+    return train, held
+
+
+def run_real_seed(exp: RealExperiment, drone: Path, others: dict, pretrained: Path, seed: int,
+                  out: Path, progress=None) -> dict:
+    rec = exp.recordings
+    files = audio_files(drone)
+    train_files, held_files = split_by_recording(files, rec.train_clips, rec.recording_separator,
+                                                 seed)
+    augmented = lambda d: d.subset(c for c in d.clips if _augmented(c, rec))  # noqa: E731
+    raw = lambda d: d.subset(c for c in d.clips if not _augmented(c, rec))  # noqa: E731
+    train = _imported(train_files, out / "real_train")
+    held = _imported(held_files, out / "real_held")
+
+    twin_file = out / "twin.yaml"
+    if not twin_file.exists():
+        fitted = fit_twin([c.path for c in raw(train).clips or train.clips],
+                          load_airframe(exp.base), seed=seed, name=f"{drone.name}_twin")
+        write_twin(fitted, twin_file)
+    twin = load_airframe(twin_file)
+    g = exp.twin_data
+    twin_train = load_dataset(generated(twin, g, out, exp.workers, progress))
+    twin_test = load_dataset(generated(twin, Generation(g.clips, g.duration_s, g.seed + 7919),
+                                       out, exp.workers, progress))
+    injected_train = _injected(train, twin, out / "injected_train", exp.injected_per_clip, seed)
+    injected_held = _injected(raw(held), twin, out / "injected_held", 1, seed + 7919)
+
+    models = {"naive": pretrained}
+    tune = finetune_config(seed=seed, epochs=exp.training.finetune_epochs, new_head=False,
+                           body_lr_scale=1.0, patience=12, window_s=exp.training.window_s,
+                           progress=progress)
+    for name, parts in (("twin", [twin_train]), ("full", [train, injected_train, twin_train])):
+        models[name] = out / f"propnet_{name}.pt"
+        if not models[name].exists():
+            finetune_all(pretrained, parts, models[name], tune)
+
+    faulty = lambda d: d.subset(c for c in d.clips if c.label == "faulty")  # noqa: E731
+    healthy = lambda d: d.subset(c for c in d.clips if c.label == "healthy")  # noqa: E731
+    sets = {"held_raw": raw(held), "held_augmented": augmented(held),
+            **{f"other_{Path(k).name}": d for k, d in others.items()},
+            "twin_healthy": healthy(twin_test), "injected": injected_held,
+            "twin_faulty": faulty(twin_test)}
+    scores = {name: {s: flagged(model, d) for s, d in sets.items() if len(d)}
+              for name, model in models.items()}
+    return {"scores": scores, "train_clips": [str(f.name) for f in train_files],
+            "n": {s: len(d) for s, d in sets.items()}, "twin": str(twin_file)}
+
+
+def flagged(model, dataset: Dataset) -> float:
+    """Fraction of the clips the model calls faulty: false alarms on healthy clips,
+    detections on faulty ones."""
+    rows = predict(model, [c.path for c in dataset.clips])
+    return float(np.mean([r["predicted"] != "healthy" for r in rows]))
+
+
+def summarise(exp: RealExperiment, seeds: list[dict], wall_s: float) -> dict:
+    sets = list(seeds[0]["scores"]["full"])
+    table = {p: {s: _stats([r["scores"][p].get(s) for r in seeds]) for s in sets}
+             for p in PIPELINES}
+    return {"experiment": exp.name, "seeds": list(exp.seeds), "flagged": table,
+            "n": seeds[0]["n"], "wall_s": round(wall_s, 1), "config": exp.to_dict(),
+            "targets": {"false_alarms": TARGET_FALSE_ALARMS, "detection": TARGET_DETECTION}}
+
+
+def _seed_result(exp, drone, others, pretrained, seed, run_dir, key, progress) -> dict:
+    saved = run_dir / "seeds" / f"seed{seed}.json"
+    if saved.exists():
+        result = json.loads(saved.read_text())
+        if result.get("experiment_key") == key:
+            say(f"{exp.name}: seed {seed} already done ({saved})")
+            return result
+    say(f"{exp.name}: seed {seed}: twin, injected faults, fine-tuning, scoring")
+    out = run_dir / "seeds" / f"seed{seed}"
+    out.mkdir(parents=True, exist_ok=True)
+    started = time.perf_counter()
+    result = {"seed": seed, "experiment_key": key,
+              **run_real_seed(exp, drone, others, pretrained, seed, out, progress)}
+    result["wall_s"] = round(time.perf_counter() - started, 1)
+    write_json(saved, result)
+    return result
+
+
+def _imported(files: list[Path], out: Path) -> Dataset:
+    if not (out / "manifest.csv").exists():
+        import_recordings([str(f) for f in files], out, Settings(clip_seconds=60.0,
+                                                                 label="healthy"))
+    return load_dataset(out)
+
+
+def _injected(data: Dataset, twin, out: Path, per_clip: int, seed: int) -> Dataset:
+    if (out / "manifest.csv").exists():
+        return load_dataset(out)
+    return inject_dataset(data, twin, out, per_clip, seed)
+
+
+def _augmented(clip, rec) -> bool:
+    """Was the clip mixed with other noise by the dataset's authors? (Its name says so; the
+    importer keeps the file's stem after a running number.)"""
+    return clip.path.name.split("_", 1)[1].startswith(rec.augmented_prefix)
+
+
+def _stats(values) -> dict | None:
+    values = [v for v in values if v is not None]
+    if not values:
+        return None
+    return {"mean": float(np.mean(values)), "max": float(np.max(values)),
+            "min": float(np.min(values)), "n": len(values)}
+
+
+def _key(exp: RealExperiment) -> str:
+    relevant = {k: v for k, v in exp.to_dict().items()
+                if k not in ("description", "seeds", "source_file", "runs_dir")}
+    relevant["recordings"] = {k: v for k, v in relevant["recordings"].items() if k != "root"}
+    return hashlib.sha256(json.dumps(relevant, sort_keys=True).encode()).hexdigest()[:16]
