@@ -31,14 +31,20 @@ from .audio import load_audio
 from .data import Dataset, load_dataset
 
 COLUMNS = ["path", "label", "condition", "evidence", "airframe", "faulty_rotor", "duration_s",
-           "sample_rate", "source_file", "heard_rpm", "tone_db", "injection"]
+           "sample_rate", "source_file", "heard_rpm", "tone_db", "signature_db", "injection"]
 FAULTS = ("prop_a", "prop_b")
 
 
 def inject_dataset(data: Dataset | str | Path, frame: Airframe, out: str | Path,
                    per_clip: int = 2, seed: int = 0, faults: Sequence[str] = FAULTS,
-                   progress: Optional[bool] = None, log=None) -> Dataset:
-    """Write the injected dataset ``out`` from the healthy clips of ``data``; return it."""
+                   min_signature_db: Optional[float] = None, progress: Optional[bool] = None,
+                   log=None) -> Dataset:
+    """Write the injected dataset ``out`` from the healthy clips of ``data``; return it.
+
+    With ``min_signature_db``, a fault quieter than that against the clip's own noise
+    (``propsim.inject.signature_db``) is left out: a training label on a fault nobody could
+    hear teaches the model noise.
+    """
     log = log or sys.stderr
     data = data if isinstance(data, Dataset) else load_dataset(data)
     healthy = [c for c in data.clips if c.label == "healthy"]
@@ -66,15 +72,19 @@ def inject_dataset(data: Dataset | str | Path, frame: Airframe, out: str | Path,
                     skipped.append((str(clip.path), str(exc)))
                     print(f"diag inject: skipped {clip.path}: {exc}", file=log)
                     break
+                if min_signature_db is not None and heard["signature_db"] < min_signature_db:
+                    continue
                 name = f"clips/{n:05d}_{injection['condition']}_{clip.path.stem[:60]}.wav"
                 write_wav(staging / name, faulty, frame.sample_rate)
                 rows.append(_row(name, clip, injection, heard, len(faulty), frame.sample_rate))
         if not rows:
-            raise UserError(f"{data.name}: no clip had a blade-pass tone to put a fault at "
-                            f"({len(skipped)} skipped)")
+            raise UserError(f"{data.name}: no faulty clip made ({len(skipped)} clips had no "
+                            f"blade-pass tone; the faults of the others were quieter than "
+                            f"{min_signature_db} dB)")
         write_csv(staging / "manifest.csv", rows, COLUMNS)
-        write_text(staging / "dataset.yaml", _description(data, frame, per_clip, seed, rows,
-                                                          skipped))
+        write_text(staging / "dataset.yaml", _description(
+            data, frame, {"per_clip": per_clip, "seed": seed,
+                          "min_signature_db": min_signature_db}, rows, skipped))
         if out.exists():
             out.rmdir()  # empty, checked above
         os.replace(staging, out)
@@ -90,7 +100,7 @@ def _row(name: str, clip, injection: dict, heard: dict, n: int, fs: int) -> dict
             **heard, "injection": json.dumps(injection, separators=(",", ":"))}
 
 
-def _description(data: Dataset, frame: Airframe, per_clip: int, seed: int, rows: list,
+def _description(data: Dataset, frame: Airframe, settings: dict, rows: list,
                  skipped: list) -> str:
     """dataset.yaml: how the folder was made (no timestamps: same input, same bytes)."""
     counts = {}
@@ -99,8 +109,7 @@ def _description(data: Dataset, frame: Airframe, per_clip: int, seed: int, rows:
     return yaml.safe_dump({
         "made_by": "diag inject",
         "evidence": "injected: real healthy clips with a simulated broken rotor added",
-        "settings": {"source": data.name, "per_clip": per_clip, "seed": seed,
-                     "airframe": frame.to_dict()},
+        "settings": {"source": data.name, **settings, "airframe": frame.to_dict()},
         "clips": len(rows), "clips_by_condition": dict(sorted(counts.items())),
         "skipped": [{"file": f, "reason": r} for f, r in skipped],
     }, sort_keys=False)

@@ -12,8 +12,11 @@ SETS = {  # what each set is, and whether a flagged clip is a false alarm or a d
     "held_raw": ("held-out clips of the drone (raw)", "false alarm"),
     "held_augmented": ("held-out clips of the drone mixed with other noise", "false alarm"),
     "twin_healthy": ("healthy twin clips (fresh seeds)", "false alarm"),
-    "injected": ("faults injected into held-out raw clips", "detection"),
-    "twin_faulty": ("twin faults, prop_a and prop_b (fresh seeds)", "detection"),
+    "injected_audible": ("injected faults, audible (signature >= 0 dB)", "detection"),
+    "injected_prop_a": ("injected prop_a faults, all", "detection"),
+    "injected_prop_b": ("injected prop_b faults, all", "detection"),
+    "twin_prop_a": ("twin prop_a faults (fresh seeds)", "detection"),
+    "twin_prop_b": ("twin prop_b faults (fresh seeds)", "detection"),
 }
 PIPELINE_NAMES = {"naive": "naive: fleet pretraining only",
                   "twin": "twin clips only", "full": "real + injected + twin (ours)"}

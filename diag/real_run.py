@@ -18,6 +18,7 @@ and skipped by a rerun, as in ``diag.run``.
 
 from __future__ import annotations
 
+import csv
 import hashlib
 import json
 import time
@@ -39,6 +40,7 @@ from .run import generated, pretrain_fleet, say
 from .train import finetune_all, finetune_config
 
 PIPELINES = ("naive", "twin", "full")
+AUDIBLE_DB = 0.0  # an injected fault at least this loud against the clip's noise (signature_db)
 TARGET_FALSE_ALARMS, TARGET_DETECTION = 0.02, 0.95  # the issue's bar for the full pipeline
 
 
@@ -107,24 +109,32 @@ def run_real_seed(exp: RealExperiment, drone: Path, others: dict, pretrained: Pa
     twin_train = load_dataset(generated(twin, g, out, exp.workers, progress))
     twin_test = load_dataset(generated(twin, Generation(g.clips, g.duration_s, g.seed + 7919),
                                        out, exp.workers, progress))
-    injected_train = _injected(train, twin, out / "injected_train", exp.injected_per_clip, seed)
-    injected_held = _injected(raw(held), twin, out / "injected_held", 1, seed + 7919)
+    injected_train = _injected(train, twin, out / "injected_train", exp.injected_per_clip, seed,
+                               exp.injected_min_signature_db)
+    injected_held = _injected(raw(held), twin, out / "injected_held", 2, seed + 7919)
 
     models = {"naive": pretrained}
+    # No validation split: 20 real clips leave too few to choose an epoch by, so every epoch
+    # runs, each a few hundred crops long.
     tune = finetune_config(seed=seed, epochs=exp.training.finetune_epochs, new_head=False,
-                           body_lr_scale=1.0, patience=12, window_s=exp.training.window_s,
-                           progress=progress)
+                           body_lr_scale=1.0, val_fraction=0.0, min_epoch_clips=256,
+                           window_s=exp.training.window_s, progress=progress)
     for name, parts in (("twin", [twin_train]), ("full", [train, injected_train, twin_train])):
         models[name] = out / f"propnet_{name}.pt"
         if not models[name].exists():
             finetune_all(pretrained, parts, models[name], tune)
 
-    faulty = lambda d: d.subset(c for c in d.clips if c.label == "faulty")  # noqa: E731
-    healthy = lambda d: d.subset(c for c in d.clips if c.label == "healthy")  # noqa: E731
+    condition = lambda d, c: d.subset(x for x in d.clips if x.condition == c)  # noqa: E731
+    loud = _signatures(out / "injected_held")
     sets = {"held_raw": raw(held), "held_augmented": augmented(held),
             **{f"other_{Path(k).name}": d for k, d in others.items()},
-            "twin_healthy": healthy(twin_test), "injected": injected_held,
-            "twin_faulty": faulty(twin_test)}
+            "twin_healthy": condition(twin_test, "healthy"),
+            "injected_audible": injected_held.subset(
+                c for c in injected_held.clips if loud[c.path] >= AUDIBLE_DB),
+            "injected_prop_a": condition(injected_held, "prop_a"),
+            "injected_prop_b": condition(injected_held, "prop_b"),
+            "twin_prop_a": condition(twin_test, "prop_a"),
+            "twin_prop_b": condition(twin_test, "prop_b")}
     scores = {name: {s: flagged(model, d) for s, d in sets.items() if len(d)}
               for name, model in models.items()}
     return {"scores": scores, "train_clips": [str(f.name) for f in train_files],
@@ -172,10 +182,18 @@ def _imported(files: list[Path], out: Path) -> Dataset:
     return load_dataset(out)
 
 
-def _injected(data: Dataset, twin, out: Path, per_clip: int, seed: int) -> Dataset:
+def _injected(data: Dataset, twin, out: Path, per_clip: int, seed: int,
+              min_signature_db: float | None = None) -> Dataset:
     if (out / "manifest.csv").exists():
         return load_dataset(out)
-    return inject_dataset(data, twin, out, per_clip, seed)
+    return inject_dataset(data, twin, out, per_clip, seed, min_signature_db=min_signature_db)
+
+
+def _signatures(folder: Path) -> dict:
+    """signature_db of every clip of an injected dataset, by clip path."""
+    with open(folder / "manifest.csv", newline="") as handle:
+        return {(folder / row["path"]).resolve(): float(row["signature_db"])
+                for row in csv.DictReader(handle)}
 
 
 def _augmented(clip, rec) -> bool:

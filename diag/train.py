@@ -130,13 +130,16 @@ def finetune(model_file: str | Path, dataset, shots: int, out: str | Path,
 def finetune_all(model_file: str | Path, datasets: Sequence, out: str | Path,
                  config: TrainConfig | None = None) -> dict:
     """Adapt a model file to every clip of ``datasets`` (folders or Dataset objects), less
-    ``config.val_fraction`` of each (folder, class) group for validation: the way to fine-tune
-    on real clips together with injected and twin faults (docs/real_recordings.md)."""
+    ``config.val_fraction`` of each (folder, class) group for validation (0: none, all
+    ``config.epochs`` run): the way to fine-tune on real clips together with injected and twin
+    faults (docs/real_recordings.md)."""
     cfg = config or finetune_config()
     loaded, classes = _load_for_tuning(model_file, cfg)
     data = load_datasets(list(datasets))
     check_classes(data, classes)
-    train, val = split_fraction(data, cfg.val_fraction, classes, cfg.seed)
+    train, val = data, data.subset([])
+    if cfg.val_fraction:
+        train, val = split_fraction(data, cfg.val_fraction, classes, cfg.seed)
     return _adapt(loaded, classes, train, val, val.subset([]), out, cfg, model_file, {})
 
 

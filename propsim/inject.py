@@ -33,6 +33,7 @@ TRACK_FRAME_S, TRACK_HOP_S = 0.5, 0.1  # the heard rpm follows the clip at this 
 TONE_BAND = 0.03  # relative half-width of the band that holds the rotors' tones at a harmonic
 TONE_HARMONICS = 8  # blade-pass harmonics whose tone power sets the level
 RPM_MARGIN = 1.25  # the rpm is searched this far beyond the airframe's low and high thrust
+SIGNATURE_ORDERS = 2  # the signature is measured at the shaft orders up to this many BPFs
 
 
 def draw_injection(frame: Airframe, condition: str, rng: np.random.Generator) -> dict:
@@ -78,9 +79,28 @@ def inject(samples: np.ndarray, fs: int, injection: dict) -> tuple[np.ndarray, d
     # one rotor's share of the heard tones; a faster rotor is louder (amplitude ~ rpm^2)
     wanted = tone_power / injection["rotors"] * injection["rpm_factor"] ** 4
     gain = np.sqrt(wanted / rotor_power) * 10 ** (injection["level_db"] / 20)
-    out = np.clip(x + gain * rotor, -1.0, 1.0)
+    added = gain * rotor
+    out = np.clip(x + added, -1.0, 1.0)
+    signature = signature_db(x, added, fs, float(np.median(shaft_hz)), blades)
     return out.astype(np.float32), {"heard_rpm": round(heard.median_rpm, 2),
-                                    "tone_db": round(tone_db, 2)}
+                                    "tone_db": round(tone_db, 2),
+                                    "signature_db": round(signature, 2)}
+
+
+def signature_db(clip: np.ndarray, added: np.ndarray, fs: int, shaft_hz: float,
+                 blades: int) -> float:
+    """How loud the damage is in the clip: the added power at the broken rotor's shaft orders
+    that a healthy rotor does not make (1x, 2x, ... but not the BPF multiples), over the clip's
+    own power in the same bands, in dB. At 0 dB those bands rise by 3 dB; far below it the
+    fault is buried in the drone's noise, and a label on it says more than the audio does."""
+    orders = [k for k in range(1, SIGNATURE_ORDERS * blades + 2) if k % blades]
+    freqs, clip_power = welch(clip, fs, nperseg=min(len(clip), 4096))
+    _, added_power = welch(added, fs, nperseg=min(len(added), 4096))
+    bands = np.zeros(len(freqs), bool)
+    for k in orders:
+        bands |= np.abs(freqs - k * shaft_hz) < TONE_BAND * k * shaft_hz
+    return float(10 * np.log10(added_power[bands].sum() / (clip_power[bands].sum() + 1e-30)
+                               + 1e-30))
 
 
 def _broken_rotor(shaft_hz: np.ndarray, fs: int, injection: dict) -> tuple[np.ndarray, float]:

@@ -37,8 +37,9 @@ twin_data:
   duration_s: 1.0
   seed: 2
 injected_per_clip: 8
+injected_min_signature_db: 0.0  # faults buried in the noise teach noise: left out of training
 training:
   pretrain_epochs: 30
-  finetune_epochs: 40
+  finetune_epochs: 30
   window_s: 1.0
 seeds: [0, 1, 2]
