@@ -19,7 +19,8 @@ SETS = {  # what each set is, and whether a flagged clip is a false alarm or a d
     "twin_prop_b": ("twin prop_b faults (fresh seeds)", "detection"),
 }
 PIPELINE_NAMES = {"naive": "naive: fleet pretraining only",
-                  "twin": "twin clips only", "full": "real + injected + twin (ours)"}
+                  "twin": "twin clips only", "real": "real + injected",
+                  "full": "real + injected + twin (ours)"}
 
 
 def write_real_report(exp: RealExperiment, summary: dict, run_dir: Path) -> Path:
@@ -44,6 +45,8 @@ def write_real_report(exp: RealExperiment, summary: dict, run_dir: Path) -> Path
               "- naive: synthetic fleet clips only.",
               "- twin: the fleet, then the twin's synthetic clips (the twin is fitted to the "
               "user's real clips; no real clip is trained on).",
+              "- real: the fleet, then the user's real healthy clips and faults *injected* into "
+              "them.",
               "- full: the fleet, then the user's real healthy clips, faults *injected* into "
               "those clips (a simulated broken rotor added at the rpm heard in each), and the "
               "twin's clips. No recorded propeller break: the detections above are of injected "

@@ -8,6 +8,7 @@ evidence. Three models are scored on the same held-out sets:
 
 - ``naive``: the fleet-pretrained model as shipped (no twin, no real clip);
 - ``twin``: fine-tuned on the twin's clips alone;
+- ``real``: fine-tuned on the real clips and the faults injected into them, no twin;
 - ``full``: fine-tuned on the real clips, their injected faults and the twin's clips.
 
 False alarms are counted on the held-out clips of the drone (raw and, apart, those the dataset
@@ -39,7 +40,7 @@ from .real_experiment import RealExperiment, load_real_experiment
 from .run import generated, pretrain_fleet, say
 from .train import finetune_all, finetune_config
 
-PIPELINES = ("naive", "twin", "full")
+PIPELINES = ("naive", "twin", "real", "full")
 AUDIBLE_DB = 0.0  # an injected fault at least this loud against the clip's noise (signature_db)
 TARGET_FALSE_ALARMS, TARGET_DETECTION = 0.02, 0.95  # the bar for the full pipeline
 
@@ -119,7 +120,8 @@ def run_real_seed(exp: RealExperiment, drone: Path, others: dict, pretrained: Pa
     tune = finetune_config(seed=seed, epochs=exp.training.finetune_epochs, new_head=False,
                            body_lr_scale=1.0, val_fraction=0.0, min_epoch_clips=256,
                            window_s=exp.training.window_s, progress=progress)
-    for name, parts in (("twin", [twin_train]), ("full", [train, injected_train, twin_train])):
+    for name, parts in (("twin", [twin_train]), ("real", [train, injected_train]),
+                        ("full", [train, injected_train, twin_train])):
         models[name] = out / f"propnet_{name}.pt"
         if not models[name].exists():
             finetune_all(pretrained, parts, models[name], tune)

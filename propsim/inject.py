@@ -33,6 +33,7 @@ TRACK_FRAME_S, TRACK_HOP_S = 0.5, 0.1  # the heard rpm follows the clip at this 
 TONE_BAND = 0.03  # relative half-width of the band that holds the rotors' tones at a harmonic
 TONE_HARMONICS = 8  # blade-pass harmonics whose tone power sets the level
 RPM_MARGIN = 1.25  # the rpm is searched this far beyond the airframe's low and high thrust
+MIN_TONE_DB = -3.0  # tones weaker than this against the noise in their bands are not heard
 SIGNATURE_ORDERS = 2  # the signature is measured at the shaft orders up to this many BPFs
 
 
@@ -70,9 +71,9 @@ def inject(samples: np.ndarray, fs: int, injection: dict) -> tuple[np.ndarray, d
     blades = injection["blades"]
     heard = track_rpm(x, fs, blades, TRACK_FRAME_S, TRACK_HOP_S, *injection["bpf_range_hz"])
     tone_power, tone_db = _tone_power(x, fs, heard.median_bpf_hz)
-    if tone_power <= 0:
+    if tone_db < MIN_TONE_DB:
         raise UserError(f"no blade-pass tones heard above the noise near "
-                        f"{heard.median_bpf_hz:.0f} Hz: nowhere to put a fault")
+                        f"{heard.median_bpf_hz:.0f} Hz ({tone_db:.1f} dB): nowhere to put a fault")
     times = np.arange(len(x)) / fs
     shaft_hz = np.interp(times, heard.times_s, heard.rpm / 60) * injection["rpm_factor"]
     rotor, rotor_power = _broken_rotor(shaft_hz, fs, injection)
@@ -81,24 +82,28 @@ def inject(samples: np.ndarray, fs: int, injection: dict) -> tuple[np.ndarray, d
     gain = np.sqrt(wanted / rotor_power) * 10 ** (injection["level_db"] / 20)
     added = gain * rotor
     out = np.clip(x + added, -1.0, 1.0)
-    signature = signature_db(x, added, fs, float(np.median(shaft_hz)), blades)
+    signature = signature_db(x, added, fs, float(np.median(shaft_hz)), heard.median_bpf_hz,
+                             blades)
     return out.astype(np.float32), {"heard_rpm": round(heard.median_rpm, 2),
                                     "tone_db": round(tone_db, 2),
                                     "signature_db": round(signature, 2)}
 
 
-def signature_db(clip: np.ndarray, added: np.ndarray, fs: int, shaft_hz: float,
+def signature_db(clip: np.ndarray, added: np.ndarray, fs: int, shaft_hz: float, bpf_hz: float,
                  blades: int) -> float:
     """How loud the damage is in the clip: the added power at the broken rotor's shaft orders
     that a healthy rotor does not make (1x, 2x, ... but not the BPF multiples), over the clip's
-    own power in the same bands, in dB. At 0 dB those bands rise by 3 dB; far below it the
-    fault is buried in the drone's noise, and a label on it says more than the audio does."""
+    own power in the same bands, in dB; bands that fall on the clip's own blade-pass harmonics
+    (``bpf_hz``) are left out. At 0 dB those bands rise by 3 dB; far below it the fault is
+    buried in the drone's noise, and a label on it says more than the audio does."""
     orders = [k for k in range(1, SIGNATURE_ORDERS * blades + 2) if k % blades]
     freqs, clip_power = welch(clip, fs, nperseg=min(len(clip), 4096))
     _, added_power = welch(added, fs, nperseg=min(len(added), 4096))
     bands = np.zeros(len(freqs), bool)
     for k in orders:
         bands |= np.abs(freqs - k * shaft_hz) < TONE_BAND * k * shaft_hz
+    for h in range(1, int(freqs[-1] / bpf_hz) + 1):
+        bands &= np.abs(freqs - h * bpf_hz) >= TONE_BAND * h * bpf_hz
     return float(10 * np.log10(added_power[bands].sum() / (clip_power[bands].sum() + 1e-30)
                                + 1e-30))
 
@@ -137,7 +142,7 @@ def _tone_power(x: np.ndarray, fs: int, bpf: float) -> tuple[float, float]:
         beside = np.abs(np.abs(freqs - h * bpf) - 0.5 * bpf) < 0.1 * bpf
         if not band.any() or not beside.any():
             break
-        noise = float(np.median(density[beside])) * band.sum() * df
-        tone += max(float(density[band].sum()) * df - noise, 0.0)
-        noise_total += noise
+        tone += float(density[band].sum()) * df
+        noise_total += float(np.median(density[beside])) * band.sum() * df
+    tone = max(tone - noise_total, 0.0)  # summed first: per-band clipping would bias it up
     return tone, float(10 * np.log10(tone / (noise_total + 1e-30) + 1e-30))

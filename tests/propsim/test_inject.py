@@ -1,0 +1,90 @@
+"""propsim.inject: a broken rotor added at the rpm heard in a clip, checked by FFT."""
+
+import json
+
+import numpy as np
+import pytest
+import soundfile as sf
+
+from propsim.errors import UserError
+from propsim.inject import draw_injection, inject
+from propsim.recipe import sample_recipe
+from propsim.synth import mean_shaft_rpm, render
+
+from spectrum import band_db, power_spectrum
+
+
+@pytest.fixture(scope="module")
+def healthy_clip(quad_a):
+    recipe = sample_recipe(quad_a, "healthy", "medium", 11, 2.0)
+    return render(recipe), float(np.mean(mean_shaft_rpm(recipe)))
+
+
+def _injected(frame, clip, condition, seed=0):
+    injection = draw_injection(frame, condition, np.random.default_rng(seed))
+    return injection, *inject(clip, frame.sample_rate, injection)
+
+
+def test_the_fault_sits_at_the_heard_shaft_rate_of_the_broken_rotor(quad_a, healthy_clip):
+    clip, rpm = healthy_clip
+    injection, faulty, heard = _injected(quad_a, clip, "prop_a")
+    assert heard["heard_rpm"] == pytest.approx(rpm, rel=0.01)
+    broken_shaft = rpm / 60 * injection["rpm_factor"]  # +21% for prop_a of a 10 in prop
+    freqs, before = power_spectrum(clip, quad_a.sample_rate)
+    _, after = power_spectrum(faulty, quad_a.sample_rate)
+    for order in (1, 3):  # orders a healthy two-blade rotor does not make
+        assert band_db(freqs, after, order * broken_shaft) > band_db(freqs, before,
+                                                                     order * broken_shaft) + 10
+    # the healthy rotors' blade-pass tone is still there, not drowned
+    bpf = 2 * rpm / 60
+    assert band_db(freqs, after, bpf) == pytest.approx(band_db(freqs, before, bpf), abs=1.0)
+
+
+def test_a_larger_break_is_louder(quad_a, healthy_clip):
+    clip, _ = healthy_clip
+    quiet = [_injected(quad_a, clip, "prop_b", seed)[2]["signature_db"] for seed in range(4)]
+    loud = [_injected(quad_a, clip, "prop_a", seed)[2]["signature_db"] for seed in range(4)]
+    assert np.mean(loud) > np.mean(quiet) + 6
+
+
+def test_same_clip_and_parameters_give_the_same_samples(quad_a, healthy_clip):
+    clip, _ = healthy_clip
+    injection = draw_injection(quad_a, "prop_b", np.random.default_rng(3))
+    again = json.loads(json.dumps(injection))  # the manifest keeps it as JSON
+    first, _ = inject(clip, quad_a.sample_rate, injection)
+    second, _ = inject(clip, quad_a.sample_rate, again)
+    assert np.array_equal(first, second) and first.dtype == np.float32
+    other, _ = inject(clip, quad_a.sample_rate, draw_injection(quad_a, "prop_b",
+                                                               np.random.default_rng(4)))
+    assert not np.array_equal(first, other)
+
+
+def test_noise_without_tones_is_refused(quad_a):
+    noise = np.random.default_rng(0).normal(0, 0.1, 16000).astype(np.float32)
+    with pytest.raises(UserError, match="no blade-pass tones heard"):
+        _injected(quad_a, noise, "prop_a")
+
+
+def test_only_faults_can_be_injected(quad_a):
+    with pytest.raises(UserError, match="prop_a or prop_b"):
+        draw_injection(quad_a, "healthy", np.random.default_rng(0))
+
+
+def test_real_bebop_clips_take_a_fault_at_their_own_rpm(realdata):
+    """Real healthy Bebop 2 clips (3 blades): the heard rpm is plausible and prop_a is louder."""
+    from pathlib import Path
+
+    from propsim.airframe import load_airframe
+
+    frame = load_airframe(Path(__file__).resolve().parents[2] / "configs" / "airframes" /
+                          "quad_6in_3blade.yaml")
+    files = sorted(p for p in (realdata / "alemadi" / "bebop").glob("B_*.wav"))[:12:3]
+    loud, quiet = [], []
+    for f in files:
+        samples, rate = sf.read(f, dtype="float32")
+        _, faulty, heard = _injected(frame, samples, "prop_a")
+        assert 6000 < heard["heard_rpm"] < 11000  # ~8,450 rpm heard by diag rpm
+        assert faulty.shape == samples.shape and np.abs(faulty).max() <= 1.0
+        loud.append(heard["signature_db"])
+        quiet.append(_injected(frame, samples, "prop_b")[2]["signature_db"])
+    assert np.mean(loud) > np.mean(quiet)
