@@ -22,7 +22,6 @@ import csv
 import os
 import platform
 import re
-import shutil
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -32,7 +31,7 @@ import numpy as np
 import soundfile as sf
 import yaml
 
-from propsim.audio_io import staging_folder, write_csv, write_text, write_wav
+from propsim.audio_io import new_dataset_folder, write_csv, write_text, write_wav
 from propsim.errors import UserError
 
 from .audio import read_audio, resample
@@ -90,13 +89,10 @@ def import_recordings(sources: Sequence[str], out: str | Path, settings: Setting
     log = log or sys.stderr
     settings.check()
     out = Path(out)
-    if out.exists() and (not out.is_dir() or any(out.iterdir())):
-        raise UserError(f"{out}: already exists and is not empty; use another --out folder")
     labeller = _labeller(settings)
     files = _find_files(sources)
     result = Result(out)
-    staging = staging_folder(out)
-    try:
+    with new_dataset_folder(out) as staging:
         for index, (source, path) in enumerate(files):
             rows, reason = _import_file(index, source, path, labeller, settings, staging)
             if reason:
@@ -111,11 +107,6 @@ def import_recordings(sources: Sequence[str], out: str | Path, settings: Setting
                             f"({len(files)} audio files{why})")
         write_csv(staging / "manifest.csv", result.rows, COLUMNS)
         write_text(staging / "dataset.yaml", _description(sources, settings, result))
-        if out.exists():
-            out.rmdir()  # empty, checked above
-        os.replace(staging, out)
-    finally:
-        shutil.rmtree(staging, ignore_errors=True)
     return result
 
 

@@ -11,8 +11,6 @@ temporary name and renamed into place, like ``diag import``.
 from __future__ import annotations
 
 import json
-import os
-import shutil
 import sys
 from pathlib import Path
 from typing import Optional, Sequence
@@ -22,7 +20,7 @@ import yaml
 from tqdm import tqdm
 
 from propsim.airframe import Airframe
-from propsim.audio_io import staging_folder, write_csv, write_text, write_wav
+from propsim.audio_io import new_dataset_folder, write_csv, write_text, write_wav
 from propsim.dataset import clip_seeds, progress_disabled
 from propsim.errors import UserError
 from propsim.inject import draw_injection, inject
@@ -52,13 +50,9 @@ def inject_dataset(data: Dataset | str | Path, frame: Airframe, out: str | Path,
         raise UserError(f"{data.name}: no healthy clips to inject faults into")
     if per_clip < 1:
         raise UserError(f"per-clip: must be at least 1, got {per_clip}")
-    out = Path(out)
-    if out.exists() and (not out.is_dir() or any(out.iterdir())):
-        raise UserError(f"{out}: already exists and is not empty; use another --out folder")
     seeds = clip_seeds(seed, len(healthy) * per_clip)
-    staging = staging_folder(out)
     rows, skipped = [], []
-    try:
+    with new_dataset_folder(Path(out)) as staging:
         for i, clip in enumerate(tqdm(healthy, desc="inject", unit="clip",
                                       disable=progress_disabled(progress))):
             samples = load_audio(clip.path, frame.sample_rate)
@@ -85,11 +79,6 @@ def inject_dataset(data: Dataset | str | Path, frame: Airframe, out: str | Path,
         write_text(staging / "dataset.yaml", _description(
             data, frame, {"per_clip": per_clip, "seed": seed,
                           "min_signature_db": min_signature_db}, rows, skipped))
-        if out.exists():
-            out.rmdir()  # empty, checked above
-        os.replace(staging, out)
-    finally:
-        shutil.rmtree(staging, ignore_errors=True)
     return load_dataset(out)
 
 

@@ -48,8 +48,9 @@ class RealExperiment:
     fleet_data: Generation = field(default_factory=lambda: Generation(Clips(16, 8, 8), 1.0, 1))
     twin_data: Generation = field(default_factory=lambda: Generation(Clips(16, 8, 8), 1.0, 2))
     injected_per_clip: int = spec(8, ge=1)  # faulty stand-ins per real training clip
-    # training keeps injected faults at least this loud against the clip's own noise
-    injected_min_signature_db: float = 0.0
+    # training keeps faults (injected or twin) at least this loud against the clip's own noise
+    min_signature_db: float = 0.0
+    distracted_per_clip: int = spec(4, ge=1)  # copies of each real clip with a sound added
     training: Training = field(default_factory=Training)
     seeds: tuple[int, ...] = (0,)
     workers: int = spec(2, ge=1)

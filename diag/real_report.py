@@ -46,10 +46,10 @@ def write_real_report(exp: RealExperiment, summary: dict, run_dir: Path) -> Path
               "- twin: the fleet, then the twin's synthetic clips (the twin is fitted to the "
               "user's real clips; no real clip is trained on).",
               "- real: the fleet, then the user's real healthy clips and faults *injected* into "
-              "them.",
-              "- full: the fleet, then the user's real healthy clips, faults *injected* into "
-              "those clips (a simulated broken rotor added at the rpm heard in each), and the "
-              "twin's clips. No recorded propeller break: the detections above are of injected "
+              "them, each also with sounds that are not the drone added (voices, birds, engines, "
+              "wind: harmonic complexes and noise bursts; the label stays).",
+              "- full: all of real, and the twin's clips. Injected faults are a simulated "
+              "broken rotor added at the rpm heard in each clip. No recorded propeller break: the detections above are of injected "
               "and synthetic faults. Each model file lists its evidence "
               "(`train_config.evidence`).", ""]
     path = run_dir / "report.md"

@@ -7,9 +7,11 @@ fitted to the user's clips (``propsim.fit``), faults are injected into them
 evidence. Three models are scored on the same held-out sets:
 
 - ``naive``: the fleet-pretrained model as shipped (no twin, no real clip);
-- ``twin``: fine-tuned on the twin's clips alone;
-- ``real``: fine-tuned on the real clips and the faults injected into them, no twin;
-- ``full``: fine-tuned on the real clips, their injected faults and the twin's clips.
+- ``twin``: fine-tuned on the twin's clips alone, all of them;
+- ``real``: fine-tuned on the real clips and the faults injected into them, each also with
+  sounds that are not the drone added (``propsim.distractor``), no twin;
+- ``full``: all of ``real`` and the twin's clips, less the twin's faults that are quieter
+  than ``min_signature_db`` against the same clip without the fault.
 
 False alarms are counted on the held-out clips of the drone (raw and, apart, those the dataset
 authors mixed with other noise) and on every clip of the drones never heard; detections on
@@ -30,8 +32,10 @@ import numpy as np
 from propsim.airframe import load_airframe
 from propsim.audio_io import write_json
 from propsim.fit import fit_twin, write_twin
+from propsim.inject import recipe_signature_db
 
 from .data import Dataset, load_dataset
+from .distract_data import distract_dataset
 from .evaluate import predict
 from .experiment import Generation
 from .importer import Settings, audio_files, import_recordings
@@ -107,12 +111,16 @@ def run_real_seed(exp: RealExperiment, drone: Path, others: dict, pretrained: Pa
         write_twin(fitted, twin_file)
     twin = load_airframe(twin_file)
     g = exp.twin_data
-    twin_train = load_dataset(generated(twin, g, out, exp.workers, progress))
+    twin_all = load_dataset(generated(twin, g, out, exp.workers, progress))
+    twin_train = _audible_twin(twin_all, exp.min_signature_db)
     twin_test = load_dataset(generated(twin, Generation(g.clips, g.duration_s, g.seed + 7919),
                                        out, exp.workers, progress))
     injected_train = _injected(train, twin, out / "injected_train", exp.injected_per_clip, seed,
-                               exp.injected_min_signature_db)
+                               exp.min_signature_db)
     injected_held = _injected(raw(held), twin, out / "injected_held", 2, seed + 7919)
+    # the user's clips and their injected faults again, with sounds that are not the drone
+    distracted = [_distracted(train, out / "distracted_train", exp.distracted_per_clip, seed),
+                  _distracted(injected_train, out / "distracted_injected", 1, seed + 1)]
 
     models = {"naive": pretrained}
     # No validation split: 20 real clips leave too few to choose an epoch by, so every epoch
@@ -120,8 +128,8 @@ def run_real_seed(exp: RealExperiment, drone: Path, others: dict, pretrained: Pa
     tune = finetune_config(seed=seed, epochs=exp.training.finetune_epochs, new_head=False,
                            body_lr_scale=1.0, val_fraction=0.0, min_epoch_clips=256,
                            window_s=exp.training.window_s, progress=progress)
-    for name, parts in (("twin", [twin_train]), ("real", [train, injected_train]),
-                        ("full", [train, injected_train, twin_train])):
+    real = [train, injected_train, *distracted]
+    for name, parts in (("twin", [twin_all]), ("real", real), ("full", [*real, twin_train])):
         models[name] = out / f"propnet_{name}.pt"
         if not models[name].exists():
             finetune_all(pretrained, parts, models[name], tune)
@@ -140,6 +148,9 @@ def run_real_seed(exp: RealExperiment, drone: Path, others: dict, pretrained: Pa
     scores = {name: {s: flagged(model, d) for s, d in sets.items() if len(d)}
               for name, model in models.items()}
     return {"scores": scores, "train_clips": [str(f.name) for f in train_files],
+            "trained_on": {"injected_faults": len(injected_train),
+                           "twin_faults": sum(c.label == "faulty" for c in twin_train.clips),
+                           "twin_healthy": sum(c.label == "healthy" for c in twin_train.clips)},
             "n": {s: len(d) for s, d in sets.items()}, "twin": str(twin_file)}
 
 
@@ -189,6 +200,22 @@ def _injected(data: Dataset, twin, out: Path, per_clip: int, seed: int,
     if (out / "manifest.csv").exists():
         return load_dataset(out)
     return inject_dataset(data, twin, out, per_clip, seed, min_signature_db=min_signature_db)
+
+
+def _distracted(data: Dataset, out: Path, per_clip: int, seed: int) -> Dataset:
+    if (out / "manifest.csv").exists():
+        return load_dataset(out)
+    return distract_dataset(data, out, per_clip, seed)
+
+
+def _audible_twin(twin: Dataset, min_signature_db: float) -> Dataset:
+    """The twin's clips less the faults quieter than ``min_signature_db`` against the same
+    clip without the fault (``propsim.inject.recipe_signature_db``)."""
+    with open(Path(twin.name) / "manifest.csv", newline="") as handle:
+        recipes = {(Path(twin.name) / r["path"]).resolve(): json.loads(r["recipe"])
+                   for r in csv.DictReader(handle)}
+    return twin.subset(c for c in twin.clips if c.label == "healthy"
+                       or recipe_signature_db(recipes[c.path]) >= min_signature_db)
 
 
 def _signatures(folder: Path) -> dict:

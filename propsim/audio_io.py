@@ -6,7 +6,9 @@ import csv
 import io
 import json
 import os
+import shutil
 import tempfile
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -70,14 +72,25 @@ def umask() -> int:
     return mask
 
 
-def staging_folder(out: Path) -> Path:
-    """An empty folder beside ``out`` (with ``clips/`` inside) to build a dataset in, then
-    rename to ``out`` with os.replace: ``out`` is either the whole dataset or absent."""
+@contextmanager
+def new_dataset_folder(out: Path):
+    """Yield an empty staging folder (with ``clips/``) beside ``out`` to build a dataset in;
+    when the block ends without an error it is renamed to ``out``, else removed: ``out`` is
+    either the whole dataset or absent. An ``out`` that holds files is refused."""
+    out = Path(out)
+    if out.exists() and (not out.is_dir() or any(out.iterdir())):
+        raise UserError(f"{out}: already exists and is not empty; use another --out folder")
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
         staging = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.", suffix=".part"))
         staging.chmod(0o777 & ~umask())  # mkdtemp makes it private; the dataset is not
     except OSError as exc:
         raise UserError(f"{out}: cannot write the output folder: {exc.strerror or exc}") from None
-    (staging / "clips").mkdir()
-    return staging
+    try:
+        (staging / "clips").mkdir()
+        yield staging
+        if out.exists():
+            out.rmdir()  # empty, checked above
+        os.replace(staging, out)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)

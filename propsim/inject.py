@@ -26,7 +26,7 @@ from .errors import UserError
 from .recipe import fault_physics
 from .rotor import GRAVITY, blade_thrust_share, hover_rpm
 from .rpm import track_rpm
-from .synth import HIGHEST_TONE, TABLE_SIZE, RevolutionLookup, tone_table
+from .synth import HIGHEST_TONE, TABLE_SIZE, RevolutionLookup, render, tone_table
 
 LEVEL_DB = (-6.0, 3.0)  # the broken rotor's tones re one rotor's tones heard in the clip
 TRACK_FRAME_S, TRACK_HOP_S = 0.5, 0.1  # the heard rpm follows the clip at this resolution
@@ -87,6 +87,18 @@ def inject(samples: np.ndarray, fs: int, injection: dict) -> tuple[np.ndarray, d
     return out.astype(np.float32), {"heard_rpm": round(heard.median_rpm, 2),
                                     "tone_db": round(tone_db, 2),
                                     "signature_db": round(signature, 2)}
+
+
+def recipe_signature_db(recipe: dict) -> float:
+    """``signature_db`` of a synthetic faulty clip: against its healthy counterpart, the same
+    recipe without the fault (same rpm, room, noise and gain; ``recipe.py``)."""
+    fault = recipe["fault"]
+    healthy = render({**recipe, "fault": None})
+    faulty = render(recipe)
+    rpm = np.array([r["rpm"] for r in recipe["rotors"]])
+    return signature_db(healthy, faulty.astype(np.float64) - healthy, recipe["sample_rate"],
+                        rpm[fault["rotor"]] * fault["rpm_factor"] / 60,
+                        rpm.mean() * recipe["blades"] / 60, recipe["blades"])
 
 
 def signature_db(clip: np.ndarray, added: np.ndarray, fs: int, shaft_hz: float, bpf_hz: float,

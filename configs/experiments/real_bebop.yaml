@@ -37,7 +37,8 @@ twin_data:
   duration_s: 1.0
   seed: 2
 injected_per_clip: 8
-injected_min_signature_db: 0.0  # faults buried in the noise teach noise: left out of training
+min_signature_db: 0.0           # faults buried in the noise teach noise: left out of training
+distracted_per_clip: 4          # copies of each real clip with a voice, bird, engine or wind added
 training:
   pretrain_epochs: 30
   finetune_epochs: 30

@@ -63,7 +63,7 @@ def test_the_real_path_runs_end_to_end_on_stand_in_recordings(tmp_path, monkeypa
         "base": str(AIRFRAMES / "quad_7in.yaml"), "fleet": [str(AIRFRAMES / "micro_3in.yaml")],
         "fleet_data": {"clips": {"healthy": 2, "prop_a": 1, "prop_b": 1}, "duration_s": 1.0},
         "twin_data": {"clips": {"healthy": 1, "prop_a": 1, "prop_b": 1}, "duration_s": 1.0},
-        "injected_per_clip": 2, "injected_min_signature_db": -100.0,
+        "injected_per_clip": 2, "min_signature_db": -100.0,
         "training": {"pretrain_epochs": 1, "finetune_epochs": 1}, "seeds": [0]}
     path = tmp_path / "stand_in.yaml"
     path.write_text(yaml.safe_dump(experiment))
