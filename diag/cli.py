@@ -279,6 +279,22 @@ def _import(args) -> int:
     return 0
 
 
+def _distract_args(p) -> None:
+    p.add_argument("--data", required=True, metavar="DIR", help="dataset folder")
+    p.add_argument("--out", required=True, metavar="DIR", help="dataset folder to write")
+    p.add_argument("--per-clip", type=int, default=4, help="copies per clip (4)")
+    p.add_argument("--seed", type=int, default=0)
+
+
+def _distract(args) -> int:
+    from .distract_data import distract_dataset
+
+    made = distract_dataset(args.data, args.out, _positive(args.per_clip, "per-clip"), args.seed)
+    print(f"wrote {args.out}/manifest.csv: {len(made)} clips with a sound that is not the drone "
+          f"added (labels kept)")
+    return 0
+
+
 def _rpm_args(p) -> None:
     p.add_argument("file", metavar="FILE", help="audio file")
     p.add_argument("--blades", type=int, required=True, metavar="B", help="blades per propeller")
@@ -324,6 +340,8 @@ COMMANDS: dict[str, Command] = {
                       _import_args, _import),
     "inject": Command("faulty stand-ins: a broken rotor added to healthy clips at the rpm heard "
                       "in each", _inject_args, _inject),
+    "distract": Command("copies of clips with voices, birds, engines or wind added, labels "
+                        "kept", _distract_args, _distract),
     "rpm": Command("hear the shaft rpm and blade-pass frequency of a recording", _rpm_args, _rpm),
 }
 

@@ -65,8 +65,8 @@ def run_real(path: str | Path, recordings: str | Path | None = None,
     key = _key(exp)
     say(f"{exp.name}: generating or reusing the fleet's datasets in {exp.data_dir}/")
     fleet = [generated(f, exp.fleet_data, exp.data_dir, exp.workers, progress) for f in exp.fleet]
-    pretrained = pretrain_fleet(exp.name, fleet, exp.training, exp.seeds[0], run_dir, key,
-                                progress)
+    pretrained = pretrain_fleet(exp.name, fleet, exp.training, exp.seeds[0], run_dir,
+                                _fleet_key(exp), progress)
     others = {d.folder: _imported(audio_files(root / d.folder), run_dir / "data" /
                                   d.folder.replace("/", "_")) for d in exp.recordings.others}
     seeds = [_seed_result(exp, drone, others, pretrained, seed, run_dir, key, progress)
@@ -240,7 +240,21 @@ def _stats(values) -> dict | None:
 
 
 def _key(exp: RealExperiment) -> str:
+    """Changes whenever anything that shapes a seed's results changes (not the seed list, not
+    where the recordings are)."""
     relevant = {k: v for k, v in exp.to_dict().items()
                 if k not in ("description", "seeds", "source_file", "runs_dir")}
     relevant["recordings"] = {k: v for k, v in relevant["recordings"].items() if k != "root"}
-    return hashlib.sha256(json.dumps(relevant, sort_keys=True).encode()).hexdigest()[:16]
+    return _hash(relevant)
+
+
+def _fleet_key(exp: RealExperiment) -> str:
+    """What shapes the fleet model alone: tuning the rest of the experiment keeps it."""
+    d = exp.to_dict()
+    training = {k: v for k, v in d["training"].items() if k != "finetune_epochs"}
+    return _hash({"fleet": [Path(f).stem for f in d["fleet"]], "fleet_data": d["fleet_data"],
+                  "training": training})
+
+
+def _hash(data: dict) -> str:
+    return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:16]

@@ -88,3 +88,20 @@ def test_finetune_on_every_clip_records_the_evidence(pretrained, healthy, tmp_pa
     result = finetune_all(pretrained[0], [injected, healthy.clips[0].source], tmp_path / "n.pt",
                           finetune_config(val_fraction=0.0, epochs=2, progress=False))
     assert result["metrics"]["epochs_run"] == 2 and result["metrics"]["n_val"] == 0
+
+
+def test_distracted_copies_keep_label_condition_and_evidence(quad_a, tmp_path):
+    from diag.distract_data import distract_dataset
+
+    data = load_dataset(quad_a)
+    few = data.subset(data.clips[:2] + data.clips[-2:])
+    made = distract_dataset(few, tmp_path / "d", per_clip=2, seed=3, progress=False)
+    assert len(made) == 8
+    assert [(c.label, c.condition, c.evidence) for c in made.clips] == \
+           [(c.label, c.condition, c.evidence) for c in few.clips for _ in range(2)]
+    rows = _rows(tmp_path / "d")
+    assert json.loads(rows[0]["distractor"])["kind"] in ("harmonic", "noise")
+    assert rows[0]["source_file"] == str(few.clips[0].path)
+    assert main(["distract", "--data", str(tmp_path / "d"), "--out", str(tmp_path / "e"),
+                 "--per-clip", "1"]) == 0
+    assert len(load_dataset(tmp_path / "e")) == 8
