@@ -41,7 +41,7 @@ from .experiment import Generation
 from .importer import Settings, audio_files, import_recordings
 from .inject_data import inject_dataset
 from .real_experiment import RealExperiment, load_real_experiment
-from .run import generated, pretrain_fleet, say
+from .run import cached_seed, generated, pretrain_fleet, say
 from .train import finetune_all, finetune_config
 
 PIPELINES = ("naive", "twin", "real", "full")
@@ -171,21 +171,13 @@ def summarise(exp: RealExperiment, seeds: list[dict], wall_s: float) -> dict:
 
 
 def _seed_result(exp, drone, others, pretrained, seed, run_dir, key, progress) -> dict:
-    saved = run_dir / "seeds" / f"seed{seed}.json"
-    if saved.exists():
-        result = json.loads(saved.read_text())
-        if result.get("experiment_key") == key:
-            say(f"{exp.name}: seed {seed} already done ({saved})")
-            return result
-    say(f"{exp.name}: seed {seed}: twin, injected faults, fine-tuning, scoring")
-    out = run_dir / "seeds" / f"seed{seed}"
-    out.mkdir(parents=True, exist_ok=True)
-    started = time.perf_counter()
-    result = {"seed": seed, "experiment_key": key,
-              **run_real_seed(exp, drone, others, pretrained, seed, out, progress)}
-    result["wall_s"] = round(time.perf_counter() - started, 1)
-    write_json(saved, result)
-    return result
+    def compute() -> dict:
+        out = run_dir / "seeds" / f"seed{seed}"
+        out.mkdir(parents=True, exist_ok=True)
+        return run_real_seed(exp, drone, others, pretrained, seed, out, progress)
+
+    return cached_seed(exp.name, seed, run_dir, key, "twin, injected faults, fine-tuning, scoring",
+                       compute)
 
 
 def _imported(files: list[Path], out: Path) -> Dataset:

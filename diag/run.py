@@ -102,17 +102,27 @@ def pretrain_fleet(name: str, fleet: list, training, seed: int, run_dir: Path, k
 
 
 def _seed_result(exp, data, seed, run_dir, key, progress) -> dict:
+    def compute() -> dict:
+        models = run_dir / "models" / f"seed{seed}"
+        models.mkdir(parents=True, exist_ok=True)
+        return run_seed(exp, data, seed, models, progress)
+
+    return cached_seed(exp.name, seed, run_dir, key, "training and evaluating", compute)
+
+
+def cached_seed(name: str, seed: int, run_dir: Path, key: str, what: str, compute) -> dict:
+    """A seed's result: from ``run_dir/seeds/seed<N>.json`` when it was made with the same
+    experiment ``key``, else ``compute()`` (timed) and saved there, so that an interrupted run
+    loses one seed at most."""
     saved = run_dir / "seeds" / f"seed{seed}.json"
     if saved.exists():
         result = json.loads(saved.read_text())
         if result.get("experiment_key") == key:
-            say(f"{exp.name}: seed {seed} already done ({saved})")
+            say(f"{name}: seed {seed} already done ({saved})")
             return result
-    say(f"{exp.name}: seed {seed}: training and evaluating")
-    models = run_dir / "models" / f"seed{seed}"
-    models.mkdir(parents=True, exist_ok=True)
+    say(f"{name}: seed {seed}: {what}")
     started = time.perf_counter()
-    result = {"seed": seed, "experiment_key": key, **run_seed(exp, data, seed, models, progress)}
+    result = {"seed": seed, "experiment_key": key, **compute()}
     result["wall_s"] = round(time.perf_counter() - started, 1)
     write_json(saved, result)
     return result
