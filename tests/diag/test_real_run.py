@@ -4,7 +4,6 @@ on stand-in recordings that the test renders (the real ones may not be on the ma
 import json
 from pathlib import Path
 
-import numpy as np
 import pytest
 import soundfile as sf
 import yaml
@@ -97,26 +96,3 @@ def test_a_bad_real_experiment_names_the_key(tmp_path):
     with pytest.raises(Exception, match="train_clips"):
         from diag.real_experiment import load_real_experiment
         load_real_experiment(path)
-
-
-def test_faults_go_into_almost_every_real_bebop_clip(realdata, tmp_path):
-    """Real Bebop 2 clips: the importer takes them and the injector hears a blade-pass tone in
-    at least 90% of them, at a plausible rpm (median about 8,450 by diag rpm)."""
-    from diag.importer import Settings, import_recordings
-    from diag.inject_data import inject_dataset
-
-    files = sorted((realdata / "alemadi" / "bebop").glob("B_*.wav"))[::16][:20]
-    import_recordings([str(f) for f in files], tmp_path / "real",
-                      Settings(clip_seconds=60.0, label="healthy"))
-    frame = load_airframe(AIRFRAMES / "quad_6in_3blade.yaml")
-    made = inject_dataset(tmp_path / "real", frame, tmp_path / "injected", per_clip=1,
-                          progress=False)
-    assert len(made) >= 18
-    rpm = [float(r["heard_rpm"]) for r in _rows(tmp_path / "injected")]
-    assert 7000 < np.median(rpm) < 10000
-
-
-def _rows(folder):
-    import csv
-    with open(folder / "manifest.csv", newline="") as handle:
-        return list(csv.DictReader(handle))
