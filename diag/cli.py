@@ -93,6 +93,9 @@ def _inject_args(p) -> None:
                    help="the drone's twin (propsim fit) or an airframe with its propellers")
     p.add_argument("--out", required=True, metavar="DIR", help="dataset folder to write")
     p.add_argument("--per-clip", type=int, default=2, help="faulty clips per healthy clip (2)")
+    p.add_argument("--min-signature-db", type=float, default=None, metavar="DB",
+                   help="leave out faults quieter than this against the clip's noise (0 is a "
+                        "3 dB rise at the broken rotor's shaft orders; default: keep all)")
     p.add_argument("--seed", type=int, default=0)
 
 
@@ -102,7 +105,8 @@ def _inject(args) -> int:
     from .inject_data import inject_dataset
 
     made = inject_dataset(args.data, load_airframe(args.airframe), args.out,
-                          _positive(args.per_clip, "per-clip"), args.seed)
+                          _positive(args.per_clip, "per-clip"), args.seed,
+                          min_signature_db=args.min_signature_db)
     print(f"wrote {args.out}/manifest.csv: {len(made)} injected faulty clips "
           f"(evidence: injected, not recorded breaks)")
     return 0

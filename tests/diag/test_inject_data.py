@@ -75,7 +75,8 @@ def test_balance_weighs_classes_and_evidence_alike(healthy, tmp_path):
 def test_finetune_on_every_clip_records_the_evidence(pretrained, healthy, tmp_path, capsys):
     injected = tmp_path / "inj"
     assert main(["inject", "--data", str(healthy.clips[0].source), "--airframe",
-                 str(AIRFRAMES / "quad_a.yaml"), "--out", str(injected), "--per-clip", "1"]) == 0
+                 str(AIRFRAMES / "quad_a.yaml"), "--out", str(injected), "--per-clip", "1",
+                 "--min-signature-db", "-100"]) == 0
     out = tmp_path / "tuned.pt"
     assert main(["finetune", "--model", str(pretrained[0]), "--data", healthy.clips[0].source,
                  str(injected), "--out", str(out), "--epochs", "2"]) == 0
