@@ -67,9 +67,10 @@ def _finetune(args) -> int:
     if args.shots is None:
         result = finetune_all(args.model, args.data, args.out, cfg)
         m = result["metrics"]
-        print(f"wrote {args.out}: fine-tuned on {m['n_train']} clips, validation accuracy "
-              f"{m.get('val_accuracy', float('nan')):.4f} on {m['n_val']}; evidence "
-              f"{_evidence_line(result['train'], result['val'])}")
+        held = (f" ({m['n_val']} more held out for validation, accuracy "
+                f"{m['val_accuracy']:.4f})" if m["n_val"] else "")
+        print(f"wrote {args.out}: fine-tuned on {m['n_train']} clips{held}; evidence, all "
+              f"{m['n_train'] + m['n_val']}: {_evidence_line(result['train'], result['val'])}")
         return 0
     result = finetune(args.model, load_datasets(args.data), _positive(args.shots, "shots"),
                       args.out, cfg)
