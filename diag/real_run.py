@@ -4,7 +4,7 @@ Per seed: the drone's clips are split by recording (clips of one recording never
 sides), at most ``train_clips`` of them are the user's clips, the rest are held out. A twin is
 fitted to the user's clips (``propsim.fit``), faults are injected into them
 (``propsim.inject``), and the fleet-pretrained propnet is fine-tuned on all three kinds of
-evidence. Three models are scored on the same held-out sets:
+evidence. Four models are scored on the same held-out sets:
 
 - ``naive``: the fleet-pretrained model as shipped (no twin, no real clip);
 - ``twin``: fine-tuned on the twin's clips alone, all of them;
@@ -95,63 +95,79 @@ def split_by_recording(files: list[Path], n: int, separator: str, seed: int):
 
 def run_real_seed(exp: RealExperiment, drone: Path, others: dict, pretrained: Path, seed: int,
                   out: Path, progress=None) -> dict:
+    """One split: the user's clips and what is made from them, three fine-tunings, scores."""
     rec = exp.recordings
-    files = audio_files(drone)
-    train_files, held_files = split_by_recording(files, rec.train_clips, rec.recording_separator,
-                                                 seed)
-    augmented = lambda d: d.subset(c for c in d.clips if _augmented(c, rec))  # noqa: E731
-    raw = lambda d: d.subset(c for c in d.clips if not _augmented(c, rec))  # noqa: E731
-    train = _imported(train_files, out / "real_train")
-    held = _imported(held_files, out / "real_held")
-
-    twin_file = out / "twin.yaml"
-    if not twin_file.exists():
-        fitted = fit_twin([c.path for c in raw(train).clips or train.clips],
-                          load_airframe(exp.base), seed=seed, name=f"{drone.name}_twin")
-        write_twin(fitted, twin_file)
-    twin = load_airframe(twin_file)
-    g = exp.twin_data
-    twin_all = load_dataset(generated(twin, g, out, exp.workers, progress))
-    twin_train = _audible_twin(twin_all, exp.min_signature_db)
-    twin_test = load_dataset(generated(twin, Generation(g.clips, g.duration_s, g.seed + 7919),
-                                       out, exp.workers, progress))
-    injected_train = _injected(train, twin, out / "injected_train", exp.injected_per_clip, seed,
-                               exp.min_signature_db)
-    injected_held = _injected(raw(held), twin, out / "injected_held", 2, seed + 7919)
-    # the user's clips and their injected faults again, with sounds that are not the drone
-    distracted = [_distracted(train, out / "distracted_train", exp.distracted_per_clip, seed),
-                  _distracted(injected_train, out / "distracted_injected", 1, seed + 1)]
-
+    train_files, held_files = split_by_recording(audio_files(drone), rec.train_clips,
+                                                 rec.recording_separator, seed)
+    data = _seed_data(exp, drone, train_files, held_files, seed, out, progress)
     models = {"naive": pretrained}
     # No validation split: 20 real clips leave too few to choose an epoch by, so every epoch
     # runs, each a few hundred crops long.
     tune = finetune_config(seed=seed, epochs=exp.training.finetune_epochs, new_head=False,
                            body_lr_scale=1.0, val_fraction=0.0, min_epoch_clips=256,
                            window_s=exp.training.window_s, progress=progress)
-    real = [train, injected_train, *distracted]
-    for name, parts in (("twin", [twin_all]), ("real", real), ("full", [*real, twin_train])):
+    real = [data["train"], data["injected_train"], *data["distracted"]]
+    for name, parts in (("twin", [data["twin_all"]]), ("real", real),
+                        ("full", [*real, data["twin_train"]])):
         models[name] = out / f"propnet_{name}.pt"
         if not models[name].exists():
             finetune_all(pretrained, parts, models[name], tune)
-
-    condition = lambda d, c: d.subset(x for x in d.clips if x.condition == c)  # noqa: E731
-    loud = _signatures(out / "injected_held")
-    sets = {"held_raw": raw(held), "held_augmented": augmented(held),
-            **{f"other_{Path(k).name}": d for k, d in others.items()},
-            "twin_healthy": condition(twin_test, "healthy"),
-            "injected_audible": injected_held.subset(
-                c for c in injected_held.clips if loud[c.path] >= AUDIBLE_DB),
-            "injected_prop_a": condition(injected_held, "prop_a"),
-            "injected_prop_b": condition(injected_held, "prop_b"),
-            "twin_prop_a": condition(twin_test, "prop_a"),
-            "twin_prop_b": condition(twin_test, "prop_b")}
+    sets = _held_out_sets(data, others, rec, out)
     scores = {name: {s: flagged(model, d) for s, d in sets.items() if len(d)}
               for name, model in models.items()}
+    twin_train = data["twin_train"].clips
     return {"scores": scores, "train_clips": [str(f.name) for f in train_files],
-            "trained_on": {"injected_faults": len(injected_train),
-                           "twin_faults": sum(c.label == "faulty" for c in twin_train.clips),
-                           "twin_healthy": sum(c.label == "healthy" for c in twin_train.clips)},
-            "n": {s: len(d) for s, d in sets.items()}, "twin": str(twin_file)}
+            "trained_on": {"injected_faults": len(data["injected_train"]),
+                           "twin_faults": sum(c.label == "faulty" for c in twin_train),
+                           "twin_healthy": sum(c.label == "healthy" for c in twin_train)},
+            "n": {s: len(d) for s, d in sets.items()}, "twin": str(out / "twin.yaml")}
+
+
+def _seed_data(exp: RealExperiment, drone: Path, train_files, held_files, seed: int, out: Path,
+               progress) -> dict:
+    """The user's clips, the held-out ones, the twin and its clips, the injected and the
+    distracted clips; each folder under ``out`` is reused when already there."""
+    rec = exp.recordings
+    train = _imported(train_files, out / "real_train")
+    held = _imported(held_files, out / "real_held")
+    twin_file = out / "twin.yaml"
+    if not twin_file.exists():
+        fitted = fit_twin([c.path for c in _raw(train, rec).clips or train.clips],
+                          load_airframe(exp.base), seed=seed, name=f"{drone.name}_twin")
+        write_twin(fitted, twin_file)
+    twin = load_airframe(twin_file)
+    g = exp.twin_data
+    twin_all = load_dataset(generated(twin, g, out, exp.workers, progress))
+    injected_train = _injected(train, twin, out / "injected_train", exp.injected_per_clip, seed,
+                               exp.min_signature_db)
+    return {
+        "train": train, "held": held, "twin_all": twin_all, "injected_train": injected_train,
+        "twin_train": _audible_twin(twin_all, exp.min_signature_db),
+        "twin_test": load_dataset(generated(twin, Generation(g.clips, g.duration_s,
+                                                             g.seed + 7919),
+                                            out, exp.workers, progress)),
+        "injected_held": _injected(_raw(held, rec), twin, out / "injected_held", 2, seed + 7919),
+        # the user's clips and their injected faults again, with sounds that are not the drone
+        "distracted": [_distracted(train, out / "distracted_train", exp.distracted_per_clip,
+                                   seed),
+                       _distracted(injected_train, out / "distracted_injected", 1, seed + 1)]}
+
+
+def _held_out_sets(data: dict, others: dict, rec, out: Path) -> dict:
+    """Every set the models are scored on, by name (real_report.SETS says what each is)."""
+    condition = lambda d, c: d.subset(x for x in d.clips if x.condition == c)  # noqa: E731
+    held, injected, twin_test = data["held"], data["injected_held"], data["twin_test"]
+    loud = _signatures(out / "injected_held")
+    return {"held_raw": _raw(held, rec),
+            "held_augmented": held.subset(c for c in held.clips if _augmented(c, rec)),
+            **{f"other_{Path(k).name}": d for k, d in others.items()},
+            "twin_healthy": condition(twin_test, "healthy"),
+            "injected_audible": injected.subset(
+                c for c in injected.clips if loud[c.path] >= AUDIBLE_DB),
+            "injected_prop_a": condition(injected, "prop_a"),
+            "injected_prop_b": condition(injected, "prop_b"),
+            "twin_prop_a": condition(twin_test, "prop_a"),
+            "twin_prop_b": condition(twin_test, "prop_b")}
 
 
 def flagged(model, dataset: Dataset) -> float:
@@ -217,6 +233,10 @@ def _signatures(folder: Path) -> dict:
                 for row in csv.DictReader(handle)}
 
 
+def _raw(data: Dataset, rec) -> Dataset:
+    return data.subset(c for c in data.clips if not _augmented(c, rec))
+
+
 def _augmented(clip, rec) -> bool:
     """Was the clip mixed with other noise by the dataset's authors? (Its name says so; the
     importer keeps the file's stem after a running number.)"""
@@ -235,8 +255,10 @@ def _key(exp: RealExperiment) -> str:
     """Changes whenever anything that shapes a seed's results changes (not the seed list, not
     where the recordings are)."""
     relevant = {k: v for k, v in exp.to_dict().items()
-                if k not in ("description", "seeds", "source_file", "runs_dir")}
+                if k not in ("description", "seeds", "source_file", "runs_dir", "workers")}
     relevant["recordings"] = {k: v for k, v in relevant["recordings"].items() if k != "root"}
+    relevant["base"] = Path(exp.base).stem  # the checkout may move
+    relevant["fleet"] = [Path(f).stem for f in exp.fleet]
     return _hash(relevant)
 
 
