@@ -55,20 +55,17 @@ def inject_dataset(data: Dataset | str | Path, frame: Airframe, out: str | Path,
     with new_dataset_folder(Path(out)) as staging:
         for i, clip in enumerate(tqdm(healthy, desc="inject", unit="clip",
                                       disable=progress_disabled(progress))):
-            samples = load_audio(clip.path, frame.sample_rate)
-            for k in range(per_clip):
-                n = i * per_clip + k
-                injection = draw_injection(frame, faults[n % len(faults)],
-                                           np.random.default_rng(seeds[n]))
-                try:
-                    faulty, heard = inject(samples, frame.sample_rate, injection)
-                except UserError as exc:
-                    skipped.append((str(clip.path), str(exc)))
-                    print(f"diag inject: skipped {clip.path}: {exc}", file=log)
-                    break
-                if min_signature_db is not None and heard["signature_db"] < min_signature_db:
-                    continue
-                name = f"clips/{n:05d}_{injection['condition']}_{clip.path.stem[:60]}.wav"
+            drawn = [draw_injection(frame, faults[n % len(faults)], np.random.default_rng(
+                seeds[n])) for n in range(i * per_clip, (i + 1) * per_clip)]
+            try:
+                made = _faulty_copies(clip, drawn, frame.sample_rate, min_signature_db)
+            except UserError as exc:
+                skipped.append((str(clip.path), str(exc)))
+                print(f"diag inject: skipped {clip.path}: {exc}", file=log)
+                continue
+            for k, (injection, faulty, heard) in made:
+                name = (f"clips/{i * per_clip + k:05d}_{injection['condition']}_"
+                        f"{clip.path.stem[:60]}.wav")
                 write_wav(staging / name, faulty, frame.sample_rate)
                 rows.append(_row(name, clip, injection, heard, len(faulty), frame.sample_rate))
         if not rows:
@@ -80,6 +77,16 @@ def inject_dataset(data: Dataset | str | Path, frame: Airframe, out: str | Path,
             data, frame, {"per_clip": per_clip, "seed": seed,
                           "min_signature_db": min_signature_db}, rows, skipped))
     return load_dataset(out)
+
+
+def _faulty_copies(clip, drawn: list, fs: int, min_signature_db: Optional[float]) -> list:
+    """(index, (injection, samples, heard)) of each drawn fault loud enough to keep; raises
+    UserError when the clip has no blade-pass tone to put a fault at."""
+    samples = load_audio(clip.path, fs)
+    made = [(k, (injection, *inject(samples, fs, injection))) for k, injection in
+            enumerate(drawn)]
+    return [(k, copy) for k, copy in made
+            if min_signature_db is None or copy[2]["signature_db"] >= min_signature_db]
 
 
 def _row(name: str, clip, injection: dict, heard: dict, n: int, fs: int) -> dict:

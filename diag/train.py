@@ -10,8 +10,8 @@ shuffling, crops and frequency stretches, so a run on CPU repeats bit for bit.
 from __future__ import annotations
 
 import copy
-from collections import Counter
 import math
+from collections import Counter
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Optional, Sequence
