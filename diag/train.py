@@ -157,11 +157,12 @@ def _adapt(loaded, classes, train: Dataset, val: Dataset, test: Dataset, out, cf
     """The fine-tuning both entry points share: new head, two learning rates, the loop."""
     model = loaded.model
     torch.manual_seed(cfg.seed)
-    if cfg.new_head or len(classes) != len(loaded.classes):
+    new_head = cfg.new_head or len(classes) != len(loaded.classes)
+    if new_head:
         model.reset_head(len(classes))
     groups = _finetune_groups(model, cfg)
     cache = FeatureCache(loaded.features, cfg.progress)
-    history = fit(model, groups, train, val, cache, classes, cfg)
+    history = fit(model, groups, train, val, cache, classes, cfg, start_competes=not new_head)
     metrics = {**history, **extra_metrics, "n_train": len(train), "n_val": len(val),
                "n_test": len(test)}
     if cfg.evaluate_rest and len(test):
@@ -175,14 +176,17 @@ def _adapt(loaded, classes, train: Dataset, val: Dataset, test: Dataset, out, cf
 
 
 def fit(model, groups: list, train: Dataset, val: Dataset, cache: "FeatureCache",
-        classes: Sequence[str], cfg: TrainConfig) -> dict:
+        classes: Sequence[str], cfg: TrainConfig, start_competes: bool = False) -> dict:
     """The training loop: AdamW, a balanced loss, early stopping on validation loss.
 
     The loss weighs every class alike and, within a class, every kind of evidence alike
     (``balance_weights``): 20 real healthy clips count as much as 200 twin clips.
 
-    Leaves ``model`` holding the weights of its best validation epoch (epoch 0: the weights it
-    started with; the last epoch without validation) and returns the history.
+    Leaves ``model`` holding the weights of its best validation epoch and returns the history.
+    With ``start_competes`` (fine-tuning a whole pretrained model, head kept) epoch 0, the
+    weights it started with, competes too, so that fine-tuning never leaves it worse on the
+    validation clips than it was; a new head or a new model starts random, and does not.
+    Without validation the last epoch is kept.
     """
     gen = torch.Generator().manual_seed(cfg.seed)
     specs, labels = cache.specs(train), torch.as_tensor(targets(train, classes))
@@ -192,8 +196,7 @@ def fit(model, groups: list, train: Dataset, val: Dataset, cache: "FeatureCache"
     freqs = torch.as_tensor(bin_frequencies(cache.settings), dtype=torch.float32)
     opt = torch.optim.AdamW(groups, weight_decay=cfg.weight_decay)
     best, best_state, since, history, start = math.inf, None, 0, [], []
-    if len(val):  # epoch 0: the starting weights compete too, so fine-tuning never makes
-        # a pretrained model worse on the validation clips than it was
+    if len(val) and start_competes:
         start = [{"epoch": 0, **_validate(model, val_specs, val_labels, val_weight)}]
         best, best_state = start[0]["val_loss"], copy.deepcopy(model.state_dict())
     bar = tqdm(range(cfg.epochs), desc=f"train {type(model).__name__}", unit="epoch",

@@ -88,3 +88,17 @@ def test_augment_crops_to_the_shortest_clip_of_the_batch():
     freqs = torch.arange(1, 11, dtype=torch.float32)
     batch = augment([torch.randn(10, 40), torch.randn(10, 12)], 28, freqs, 0.1, gen)
     assert batch.shape == (2, 10, 12)
+
+
+def test_only_a_whole_pretrained_model_competes_as_epoch_0(pretrained, quad_b, tmp_path):
+    """A learning rate that wrecks the weights: a kept head falls back to the starting model,
+    a new (random) head never does."""
+    wreck = dict(epochs=2, lr=50.0, body_lr_scale=1.0, val_per_class=4, evaluate_rest=False)
+    kept = finetune(pretrained[0], quad_b, 2, tmp_path / "k.pt",
+                    finetune_config(new_head=False, **wreck))["metrics"]
+    assert kept["best_epoch"] == 0
+    before, after = (load_model(p).model.state_dict() for p in (pretrained[0], tmp_path / "k.pt"))
+    assert all(torch.equal(before[k], after[k]) for k in before)
+    fresh = finetune(pretrained[0], quad_b, 2, tmp_path / "n.pt",
+                     finetune_config(new_head=True, **wreck))["metrics"]
+    assert fresh["best_epoch"] >= 1
