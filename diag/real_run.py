@@ -36,13 +36,14 @@ from propsim.inject import recipe_signature_db
 
 from .data import Dataset, load_dataset
 from .distract_data import distract_dataset
-from .evaluate import predict
 from .experiment import Generation
 from .importer import Settings, audio_files, import_recordings
 from .inject_data import inject_dataset
 from .real_experiment import RealExperiment, load_real_experiment
 from .run import cached_seed, generated, pretrain_fleet, say
-from .train import finetune_all, finetune_config
+from .model_file import LoadedModel, load_model
+from .models import clip_probabilities
+from .train import FeatureCache, finetune_all, finetune_config
 
 PIPELINES = ("naive", "twin", "real", "full")
 AUDIBLE_DB = 0.0  # an injected fault at least this loud against the clip's noise (signature_db)
@@ -113,8 +114,10 @@ def run_real_seed(exp: RealExperiment, drone: Path, others: dict, pretrained: Pa
         if not models[name].exists():
             finetune_all(pretrained, parts, models[name], tune)
     sets = _held_out_sets(data, others, rec, out)
-    scores = {name: {s: flagged(model, d) for s, d in sets.items() if len(d)}
-              for name, model in models.items()}
+    # one spectrogram per clip for all four models (they share the fleet model's features)
+    cache = FeatureCache(load_model(pretrained).features, progress)
+    scores = {name: {s: flagged(load_model(model, cache.settings), d, cache)
+                     for s, d in sets.items() if len(d)} for name, model in models.items()}
     twin_train = data["twin_train"].clips
     return {"scores": scores, "train_clips": [str(f.name) for f in train_files],
             "trained_on": {"injected_faults": len(data["injected_train"]),
@@ -170,11 +173,11 @@ def _held_out_sets(data: dict, others: dict, rec, out: Path) -> dict:
             "twin_prop_b": condition(twin_test, "prop_b")}
 
 
-def flagged(model, dataset: Dataset) -> float:
+def flagged(loaded: LoadedModel, dataset: Dataset, cache: FeatureCache) -> float:
     """Fraction of the clips the model calls faulty: false alarms on healthy clips,
     detections on faulty ones."""
-    rows = predict(model, [c.path for c in dataset.clips])
-    return float(np.mean([r["predicted"] != "healthy" for r in rows]))
+    probs = clip_probabilities(loaded.model, cache.specs(dataset))
+    return float(np.mean((probs.argmax(dim=1) != loaded.classes.index("healthy")).numpy()))
 
 
 def summarise(exp: RealExperiment, seeds: list[dict], wall_s: float) -> dict:
@@ -197,40 +200,45 @@ def _seed_result(exp, drone, others, pretrained, seed, run_dir, key, progress) -
 
 
 def _imported(files: list[Path], out: Path) -> Dataset:
-    if not (out / "manifest.csv").exists():
-        import_recordings([str(f) for f in files], out, Settings(clip_seconds=60.0,
-                                                                 label="healthy"))
-    return load_dataset(out)
+    return _reused(out, lambda: import_recordings(
+        [str(f) for f in files], out, Settings(clip_seconds=60.0, label="healthy")))
 
 
 def _injected(data: Dataset, twin, out: Path, per_clip: int, seed: int,
               min_signature_db: float | None = None) -> Dataset:
-    if (out / "manifest.csv").exists():
-        return load_dataset(out)
-    return inject_dataset(data, twin, out, per_clip, seed, min_signature_db=min_signature_db)
+    return _reused(out, lambda: inject_dataset(data, twin, out, per_clip, seed,
+                                               min_signature_db=min_signature_db))
 
 
 def _distracted(data: Dataset, out: Path, per_clip: int, seed: int) -> Dataset:
-    if (out / "manifest.csv").exists():
-        return load_dataset(out)
-    return distract_dataset(data, out, per_clip, seed)
+    return _reused(out, lambda: distract_dataset(data, out, per_clip, seed))
+
+
+def _reused(out: Path, make) -> Dataset:
+    """The dataset folder ``out``, made by ``make()`` unless a finished one is there (a
+    dataset folder is renamed into place whole, so a manifest means it is complete)."""
+    if not (out / "manifest.csv").exists():
+        make()
+    return load_dataset(out)
 
 
 def _audible_twin(twin: Dataset, min_signature_db: float) -> Dataset:
     """The twin's clips less the faults quieter than ``min_signature_db`` against the same
     clip without the fault (``propsim.inject.recipe_signature_db``)."""
-    with open(Path(twin.name) / "manifest.csv", newline="") as handle:
-        recipes = {(Path(twin.name) / r["path"]).resolve(): json.loads(r["recipe"])
-                   for r in csv.DictReader(handle)}
+    recipes = _column(Path(twin.name), "recipe")
     return twin.subset(c for c in twin.clips if c.label == "healthy"
-                       or recipe_signature_db(recipes[c.path]) >= min_signature_db)
+                       or recipe_signature_db(json.loads(recipes[c.path])) >= min_signature_db)
 
 
 def _signatures(folder: Path) -> dict:
     """signature_db of every clip of an injected dataset, by clip path."""
+    return {path: float(value) for path, value in _column(folder, "signature_db").items()}
+
+
+def _column(folder: Path, name: str) -> dict:
+    """One manifest column of a dataset folder, by absolute clip path (as ``Clip.path``)."""
     with open(folder / "manifest.csv", newline="") as handle:
-        return {(folder / row["path"]).resolve(): float(row["signature_db"])
-                for row in csv.DictReader(handle)}
+        return {(folder / row["path"]).resolve(): row[name] for row in csv.DictReader(handle)}
 
 
 def _raw(data: Dataset, rec) -> Dataset:
