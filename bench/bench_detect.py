@@ -24,11 +24,11 @@ import torch  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from diag.detect import StreamingDetector  # noqa: E402
-from diag.env import PropFaultEnv  # noqa: E402
-from diag.features import FeatureSettings  # noqa: E402
-from diag.model_file import LoadedModel  # noqa: E402
-from diag.models import build_model  # noqa: E402
+from diag.core.features import FeatureSettings  # noqa: E402
+from diag.core.model_file import LoadedModel  # noqa: E402
+from diag.core.models import build_model  # noqa: E402
+from diag.online.detect import StreamingDetector  # noqa: E402
+from diag.online.env import PropFaultEnv  # noqa: E402
 
 torch.set_num_threads(1)
 TARGET_X = 100.0

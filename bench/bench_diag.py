@@ -23,8 +23,8 @@ import torch.nn.functional as F
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from diag.features import FeatureSettings, spectrogram  # noqa: E402
-from diag.models import build_model, count_parameters  # noqa: E402
+from diag.core.features import FeatureSettings, spectrogram  # noqa: E402
+from diag.core.models import build_model, count_parameters  # noqa: E402
 from propsim.airframe import load_airframe  # noqa: E402
 from propsim.dataset import render_clip  # noqa: E402
 

@@ -23,8 +23,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import torch  # noqa: E402
 
-from diag.env import PropFaultEnv  # noqa: E402
-from diag.env_wrappers import SpectrogramObservation  # noqa: E402
+from diag.online.env import PropFaultEnv  # noqa: E402
+from diag.online.wrappers import SpectrogramObservation  # noqa: E402
 
 torch.set_num_threads(1)
 

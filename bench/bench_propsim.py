@@ -29,8 +29,8 @@ sys.path.insert(0, str(ROOT))
 from propsim import synth  # noqa: E402
 from propsim.airframe import load_airframe, parse_airframe  # noqa: E402
 from propsim.dataset import generate  # noqa: E402
+from propsim.io.schema import load_yaml_file  # noqa: E402
 from propsim.recipe import sample_recipe  # noqa: E402
-from propsim.schema import load_yaml_file  # noqa: E402
 
 QUAD_A = ROOT / "configs" / "airframes" / "quad_a.yaml"
 DURATION = 6.0

@@ -11,10 +11,11 @@ from __future__ import annotations
 import json
 import os
 import sys
-from typing import Callable, NamedTuple
+from collections.abc import Callable
+from typing import NamedTuple
 
-from propsim.cli import OneLineParser, run_reporting_errors
-from propsim.errors import UserError
+from propsim.io.console import OneLineParser, run_reporting_errors
+from propsim.io.errors import UserError
 
 
 class Command(NamedTuple):
@@ -33,7 +34,7 @@ def _pretrain_args(p) -> None:
 
 
 def _pretrain(args) -> int:
-    from .train import TrainConfig, pretrain
+    from diag.core.train import TrainConfig, pretrain
 
     cfg = TrainConfig(model=args.model, epochs=_positive(args.epochs, "epochs"), seed=args.seed,
                       classes=args.classes)
@@ -59,8 +60,8 @@ def _finetune_args(p) -> None:
 
 
 def _finetune(args) -> int:
-    from .data import load_datasets
-    from .train import finetune, finetune_all, finetune_config
+    from diag.core.data import load_datasets
+    from diag.core.train import finetune, finetune_all, finetune_config
 
     extra = {} if args.epochs is None else {"epochs": _positive(args.epochs, "epochs")}
     cfg = finetune_config(head_only=args.head_only, seed=args.seed, **extra)
@@ -81,7 +82,7 @@ def _finetune(args) -> int:
 
 
 def _evidence_line(*parts) -> str:
-    from .data import evidence_counts
+    from diag.core.data import evidence_counts
 
     counts = evidence_counts(parts[0].subset(c for p in parts for c in p.clips))
     return ", ".join(f"{kind} {'/'.join(f'{n} {label}' for label, n in labels.items())}"
@@ -101,9 +102,8 @@ def _inject_args(p) -> None:
 
 
 def _inject(args) -> int:
+    from diag.recordings.inject import inject_dataset
     from propsim.airframe import load_airframe
-
-    from .inject_data import inject_dataset
 
     made = inject_dataset(args.data, load_airframe(args.airframe), args.out,
                           _positive(args.per_clip, "per-clip"), args.seed,
@@ -121,7 +121,7 @@ def _evaluate_args(p) -> None:
 
 
 def _evaluate(args) -> int:
-    from .evaluate import evaluate, format_table
+    from diag.core.evaluate import evaluate, format_table
 
     result = evaluate(args.model, args.data, plots=args.plots)
     print(json.dumps(result) if args.json else format_table(result))
@@ -135,7 +135,7 @@ def _predict_args(p) -> None:
 
 
 def _predict(args) -> int:
-    from .evaluate import predict
+    from diag.core.evaluate import predict
 
     rows = predict(args.model, args.files)
     if args.json:
@@ -147,20 +147,20 @@ def _predict(args) -> int:
 
 
 def _run_args(p) -> None:
-    p.add_argument("experiment", nargs="?", metavar="EXPERIMENT.yaml",
-                   help="experiment file (default: the built-in quickstart, "
-                        "configs/experiments/quickstart.yaml)")
+    p.add_argument("experiment", nargs="?", metavar="EXPERIMENT",
+                   help="experiment file, or a built-in by name: quickstart, paper, real_bebop "
+                        "(default: quickstart)")
     p.add_argument("--recordings", metavar="DIR",
                    help="real-recordings root for a kind: real experiment (default: the "
                         "file's recordings.root, or $PROPDIAG_REALDATA)")
 
 
 def _run(args) -> int:
-    from .real_experiment import is_real_experiment
-    from .run import run_experiment
+    from diag.experiments.paper.run import run_experiment
+    from diag.experiments.real.config import is_real_experiment
 
     if is_real_experiment(args.experiment):
-        from .real_run import run_real
+        from diag.experiments.real.run import run_real
 
         run_dir = run_real(args.experiment, args.recordings)
         if run_dir is None:
@@ -202,7 +202,7 @@ def _latency_args(p) -> None:
 
 
 def _latency(args) -> int:
-    from .latency import measure_latency
+    from diag.online.latency import measure_latency
 
     result = measure_latency(args.model, args.airframe, args.episodes, seed=args.seed,
                              flight_s=args.flight_s, rule=args.rule,
@@ -243,8 +243,8 @@ def _watch_args(p) -> None:
 
 
 def _watch(args) -> int:
-    from .detect import StreamingDetector
-    from .rules import make_rule
+    from diag.online.detect import StreamingDetector
+    from diag.online.rules import make_rule
 
     rule = make_rule(args.rule, args.threshold, **_rule_settings(args))
     detector = StreamingDetector(args.model, args.window_s, rule)
@@ -274,7 +274,7 @@ def _import_args(p) -> None:
 
 
 def _import(args) -> int:
-    from .importer import Settings, import_recordings
+    from diag.recordings.importer import Settings, import_recordings
 
     settings = Settings(args.clip_seconds, args.overlap, args.label, args.labels, args.layout,
                         args.include_motor_faults, args.airframe)
@@ -292,7 +292,7 @@ def _distract_args(p) -> None:
 
 
 def _distract(args) -> int:
-    from .distract_data import distract_dataset
+    from diag.recordings.distract import distract_dataset
 
     made = distract_dataset(args.data, args.out, _positive(args.per_clip, "per-clip"), args.seed)
     print(f"wrote {args.out}/manifest.csv: {len(made)} clips with a sound that is not the drone "
@@ -309,9 +309,8 @@ def _rpm_args(p) -> None:
 
 
 def _rpm(args) -> int:
+    from propsim.io.audio import read_audio
     from propsim.rpm import track_rpm
-
-    from .audio import read_audio
 
     _positive(args.blades, "blades")
     if not 0 < args.fmin < args.fmax:

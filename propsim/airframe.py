@@ -9,10 +9,19 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Optional
 
-from .schema import Range, Vec3, build, load_yaml_file, spec, to_dict
+from propsim.io.schema import (
+    Range,
+    Vec3,
+    build,
+    builtin_folder,
+    find_yaml,
+    load_yaml_file,
+    spec,
+    to_dict,
+)
 
+AIRFRAMES = builtin_folder("propsim", "configs", "airframes")  # the shipped airframe files
 CONDITIONS = ("healthy", "prop_a", "prop_b")
 THRUST_LEVELS = ("low", "medium", "high")
 
@@ -119,7 +128,7 @@ class Airframe:
     environment: Environment = field(default_factory=Environment)
     background: Background = field(default_factory=Background)
     variation: Variation = field(default_factory=Variation)
-    source: Optional[str] = None  # the file it came from, for error messages
+    source: str | None = None  # the file it came from, for error messages
 
     def problem(self):
         if self.environment.kind == "room":
@@ -134,7 +143,7 @@ class Airframe:
                         f"{d} in and longer than its hub half ({d / 2} in), got {length}")
         return None
 
-    def _microphone_outside_room(self) -> Optional[str]:
+    def _microphone_outside_room(self) -> str | None:
         """Why the microphone could leave the smallest room, or None if it never can."""
         mic, env, arm = self.microphone, self.environment, self.rotors.arm_length_m
         x, y, z = mic.position_m
@@ -152,7 +161,7 @@ class Airframe:
                     f"in a room {smallest[2]} m high")
         return None
 
-    def damaged_length_in(self, condition: str) -> Optional[float]:
+    def damaged_length_in(self, condition: str) -> float | None:
         return {"healthy": None, "prop_a": self.damage.prop_a_in,
                 "prop_b": self.damage.prop_b_in}[condition]
 
@@ -168,4 +177,11 @@ def parse_airframe(data: dict, source: str = "<airframe>") -> Airframe:
 
 
 def load_airframe(path: str | Path) -> Airframe:
+    """An airframe file, or a built-in airframe by name (``quad_b``)."""
+    path = find_airframe(path)
     return parse_airframe(load_yaml_file(path), str(path))
+
+
+def find_airframe(name: str | Path) -> Path:
+    """The file of an airframe: ``name`` when it exists, else the built-in of that name."""
+    return find_yaml(name, AIRFRAMES, "airframe")

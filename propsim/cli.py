@@ -6,17 +6,12 @@ import argparse
 import sys
 from pathlib import Path
 
-from .airframe import CONDITIONS, THRUST_LEVELS, load_airframe
-from .audio_io import write_json, write_wav
-from .dataset import generate, render_clip
-from .errors import UserError
-
-
-class OneLineParser(argparse.ArgumentParser):
-    """argparse, but a usage error is one line on stderr (exit status 2), like every other error."""
-
-    def error(self, message):
-        self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
+from propsim.airframe import CONDITIONS, THRUST_LEVELS, load_airframe
+from propsim.dataset import generate, render_clip
+from propsim.io.audio import write_wav
+from propsim.io.console import OneLineParser, run_reporting_errors
+from propsim.io.errors import UserError
+from propsim.io.files import write_json
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -73,18 +68,6 @@ def main(argv=None) -> int:
                                 "run the same command again to resume")
 
 
-def run_reporting_errors(prog: str, command, interrupted: str) -> int:
-    """Run ``command()``: bad input becomes one line on stderr and exit status 2, Ctrl-C 130."""
-    try:
-        return command() or 0
-    except UserError as exc:
-        print(f"{prog}: error: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print(f"{prog}: interrupted; {interrupted}", file=sys.stderr)
-        return 130
-
-
 def _generate(args) -> None:
     out = generate(load_airframe(args.airframe), args.out, args.clips_per_cell, args.duration,
                    args.seed, args.workers)
@@ -109,7 +92,7 @@ def _render(args) -> None:
 
 
 def _fit(args) -> None:
-    from .fit import fit_twin, write_twin
+    from propsim.fit import fit_twin, write_twin
 
     out = Path(args.out)
     if out.suffix.lower() not in (".yaml", ".yml"):

@@ -1,4 +1,4 @@
-"""Labelled datasets per airframe: the dataset folder of DESIGN.md, resumable and worker-independent.
+"""Labelled datasets per airframe: the dataset folder of docs/ARCHITECTURE.md, resumable and worker-independent.
 
 Each clip is written as ``clips/<id>.wav`` and then ``clips/<id>.json`` (its manifest row, the
 recipe inside), both under temporary names first. A clip is done exactly when its row file
@@ -9,7 +9,6 @@ exists, so a run that is interrupted and started again renders only what is miss
 from __future__ import annotations
 
 import json
-import os
 import platform
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
@@ -18,16 +17,16 @@ import numpy as np
 import yaml
 from tqdm import tqdm
 
-from . import __version__
-from .airframe import CONDITIONS, THRUST_LEVELS, Airframe
-from .audio_io import write_csv, write_json, write_text, write_wav
-from .errors import UserError
-from .recipe import sample_recipe
-from .synth import mean_shaft_rpm, render
-
-MANIFEST_COLUMNS = ["path", "label", "condition", "evidence", "airframe", "thrust", "duration_s",
-                    "sample_rate", "faulty_rotor", "rpm", "seed", "damaged_length_in",
-                    "fault_onset_s", "snr_db", "room_rt60_s", "rotor_rpm", "recipe"]
+from propsim import __version__
+from propsim.airframe import CONDITIONS, THRUST_LEVELS, Airframe
+from propsim.io.audio import write_wav
+from propsim.io.console import progress_disabled
+from propsim.io.dataset_folder import generated_row, write_manifest
+from propsim.io.errors import UserError
+from propsim.io.files import write_json, write_text
+from propsim.recipe import sample_recipe
+from propsim.seeds import clip_seeds
+from propsim.synth import mean_shaft_rpm, render
 
 
 def cell_counts(clips_per_cell: int | dict) -> dict:
@@ -54,13 +53,6 @@ def clip_plan(frame: Airframe, clips_per_cell: int | dict, duration_s: float,
             for (c, t, k), clip_seed in zip(cells, clip_seeds(seed, len(cells)))]
 
 
-def clip_seeds(root: int, n: int) -> list[int]:
-    """``n`` independent clip seeds from one root seed (SeedSequence children, as 63-bit ints
-    so that ``propsim render --seed`` takes them)."""
-    return [int(child.generate_state(1, np.uint64)[0] >> np.uint64(1))
-            for child in np.random.SeedSequence(root).spawn(n)]
-
-
 def render_clip(frame: Airframe, condition: str, thrust: str, seed: int, duration_s: float,
                 fault_onset_s=None, damaged_length_in=None) -> tuple[np.ndarray, dict]:
     """Samples and the sidecar of one clip: its recipe plus the mean rpm of each rotor."""
@@ -69,30 +61,12 @@ def render_clip(frame: Airframe, condition: str, thrust: str, seed: int, duratio
     return render(recipe), {**recipe, "rotor_rpm": mean_shaft_rpm(recipe)}
 
 
-def manifest_row(sidecar: dict, path: str) -> dict:
-    fault = sidecar["fault"]
-    return {
-        "path": path, "label": "healthy" if fault is None else "faulty",
-        "condition": sidecar["condition"], "evidence": "synthetic", "airframe": sidecar["airframe"],
-        "thrust": sidecar["thrust"], "duration_s": sidecar["duration_s"],
-        "sample_rate": sidecar["sample_rate"],
-        "faulty_rotor": "" if fault is None else fault["rotor"],
-        "rpm": round(float(np.mean(sidecar["rotor_rpm"])), 2), "seed": sidecar["seed"],
-        "damaged_length_in": "" if fault is None else fault["length_in"],
-        "fault_onset_s": "" if fault is None or fault["onset_s"] is None else fault["onset_s"],
-        "snr_db": round(sidecar["snr_db"], 3),
-        "room_rt60_s": "" if sidecar["room"] is None else round(sidecar["room"]["rt60_s"], 4),
-        "rotor_rpm": json.dumps([round(r, 3) for r in sidecar["rotor_rpm"]]),
-        "recipe": json.dumps({k: v for k, v in sidecar.items() if k != "rotor_rpm"}),
-    }
-
-
 def _make_clip(frame: Airframe, job: dict, clips_dir: str) -> str:
     samples, sidecar = render_clip(frame, job["condition"], job["thrust"], job["seed"],
                                    job["duration_s"])
     clips = Path(clips_dir)
     write_wav(clips / f"{job['id']}.wav", samples, frame.sample_rate)
-    write_json(clips / f"{job['id']}.json", manifest_row(sidecar, f"clips/{job['id']}.wav"))
+    write_json(clips / f"{job['id']}.json", generated_row(sidecar, f"clips/{job['id']}.wav"))
     return job["id"]
 
 
@@ -128,7 +102,7 @@ def generate(frame: Airframe, out: str | Path, clips_per_cell: int | dict = 20,
                 for _ in done:
                     bar.update()
     rows = [json.loads((clips / f"{job['id']}.json").read_text()) for job in plan]
-    write_csv(out / "manifest.csv", rows, MANIFEST_COLUMNS)
+    write_manifest(out, rows, "generated")
     return out
 
 
@@ -160,10 +134,3 @@ def _prepare_folder(out: Path, settings: dict) -> Path:
         write_text(described, yaml.safe_dump({"settings": settings, "versions": versions},
                                              sort_keys=False))
     return clips
-
-
-def progress_disabled(progress: bool | None) -> bool | None:
-    """tqdm's ``disable``: bars only on a terminal unless asked; PROPDIAG_QUIET=1 silences them."""
-    if os.environ.get("PROPDIAG_QUIET"):
-        return True
-    return not progress if progress is not None else None  # tqdm: None means off a TTY

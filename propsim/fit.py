@@ -13,29 +13,29 @@ decay again, by coordinate descent on the log-spectral distance between the mean
 the recordings and that of a few twin clips (rendered with the same seeds for every
 candidate, so that two candidates differ only by the parameter that changed).
 
-``propsim`` never imports ``diag``: recordings are read here with soundfile, like diag.audio.
+``propsim`` never imports ``diag``: recordings are read here with soundfile, like propsim.io.audio.
 """
 
 from __future__ import annotations
 
 import textwrap
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from math import gcd
 from pathlib import Path
-from typing import Callable, Optional, Sequence
 
 import numpy as np
 import soundfile as sf
 import yaml
 from scipy.signal import resample_poly, welch
 
-from .airframe import THRUST_LEVELS, Airframe, parse_airframe
-from .audio_io import write_text
-from .errors import UserError
-from .recipe import sample_recipe
-from .rotor import GRAVITY, hover_rpm
-from .rpm import track_rpm
-from .synth import render
+from propsim.airframe import THRUST_LEVELS, Airframe, parse_airframe
+from propsim.io.errors import UserError
+from propsim.io.files import write_text
+from propsim.recipe import sample_recipe
+from propsim.rotor import GRAVITY, hover_rpm
+from propsim.rpm import track_rpm
+from propsim.synth import render
 
 SPECTRUM_FFT = 2048  # the diag features' window: distances are measured at their resolution
 BAND_HZ = (50.0, 4000.0)  # the band diag's features see (less the hum below 50 Hz)
@@ -110,7 +110,7 @@ def log_spectral_distance(freqs: np.ndarray, a_db: np.ndarray, b_db: np.ndarray)
 
 
 def fit_twin(recordings: Sequence, base: Airframe, n_clips: int = 6, seed: int = 0,
-             name: Optional[str] = None, log: Callable[[str], None] = lambda s: None) -> Fit:
+             name: str | None = None, log: Callable[[str], None] = lambda s: None) -> Fit:
     """Fit ``base`` to ``recordings`` (paths or arrays at the base's sample rate)."""
     fs = base.sample_rate
     clips = [np.asarray(r, float) for r in recordings] if len(recordings) and isinstance(

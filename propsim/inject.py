@@ -21,12 +21,12 @@ from __future__ import annotations
 import numpy as np
 from scipy.signal import welch
 
-from .airframe import Airframe
-from .errors import UserError
-from .recipe import fault_physics
-from .rotor import GRAVITY, blade_thrust_share, hover_rpm
-from .rpm import track_rpm
-from .synth import HIGHEST_TONE, TABLE_SIZE, RevolutionLookup, render, tone_table
+from propsim.airframe import Airframe
+from propsim.io.errors import UserError
+from propsim.recipe import fault_physics
+from propsim.rotor import GRAVITY, blade_thrust_share, hover_rpm
+from propsim.rpm import track_rpm
+from propsim.synth import HIGHEST_TONE, TABLE_SIZE, RevolutionLookup, render, tone_table
 
 LEVEL_DB = (-6.0, 3.0)  # the broken rotor's tones re one rotor's tones heard in the clip
 TRACK_FRAME_S, TRACK_HOP_S = 0.5, 0.1  # the heard rpm follows the clip at this resolution

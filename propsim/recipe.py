@@ -10,14 +10,13 @@ and differ only by the broken blade.
 from __future__ import annotations
 
 import math
-from typing import Optional
 
 import numpy as np
 
-from . import __version__
-from .airframe import CONDITIONS, THRUST_LEVELS, Airframe
-from .errors import UserError
-from .rotor import (GRAVITY, blade_radii, damaged_rpm_factor, hover_rpm, imbalance_moment)
+from propsim import __version__
+from propsim.airframe import CONDITIONS, THRUST_LEVELS, Airframe
+from propsim.io.errors import UserError
+from propsim.rotor import GRAVITY, blade_radii, damaged_rpm_factor, hover_rpm, imbalance_moment
 
 RECIPE_VERSION = 1
 
@@ -32,9 +31,9 @@ def rotor_positions(frame: Airframe) -> np.ndarray:
 
 
 def sample_recipe(frame: Airframe, condition: str, thrust: str, seed: int,
-                  duration_s: float = 6.0, fault_onset_s: Optional[float] = None,
-                  damaged_length_in: Optional[float] = None,
-                  thrust_profile: Optional[list] = None) -> dict:
+                  duration_s: float = 6.0, fault_onset_s: float | None = None,
+                  damaged_length_in: float | None = None,
+                  thrust_profile: list | None = None) -> dict:
     """Draw one clip's recipe. ``damaged_length_in`` overrides the condition's broken length.
 
     ``thrust_profile`` makes the thrust command move during the clip: a list of
@@ -103,7 +102,7 @@ def sample_recipe(frame: Airframe, condition: str, thrust: str, seed: int,
 
 
 def fault_physics(frame: Airframe, rotor: int, length_in: float,
-                  onset_s: Optional[float]) -> dict:
+                  onset_s: float | None) -> dict:
     """The broken blade's physics: its radii, the faster spin, the once-per-turn imbalance."""
     prop = frame.propeller
     radius = prop.diameter_in / 2
@@ -117,7 +116,7 @@ def fault_physics(frame: Airframe, rotor: int, length_in: float,
             "imbalance": float(imbalance), "response_s": 0.1}
 
 
-def _rpm_profile(frame: Airframe, thrust: str, profile: Optional[list]) -> Optional[list]:
+def _rpm_profile(frame: Airframe, thrust: str, profile: list | None) -> list | None:
     """Breakpoints ``[time_s, rpm factor]``: rpm grows as the square root of thrust."""
     if profile is None:
         return None

@@ -12,9 +12,9 @@ import functools
 
 import numpy as np
 
-from .noise import coloured_noise, fast_broadband, ornstein_uhlenbeck, speed_jumps
-from .room import SPEED_OF_SOUND, distances, room_mix
-from .rotor import blade_thrust_share, shaft_order_spectrum
+from propsim.noise import coloured_noise, fast_broadband, ornstein_uhlenbeck, speed_jumps
+from propsim.room import SPEED_OF_SOUND, distances, room_mix
+from propsim.rotor import blade_thrust_share, shaft_order_spectrum
 
 TABLE_SIZE = 4096  # samples per revolution; >= 25 per cycle of the highest order used
 CONTROL_RATE = 500.0  # Hz, rate of the shaft-speed trajectory before interpolation
@@ -64,7 +64,7 @@ def _before_the_break(recipe: dict, mix: np.ndarray) -> np.ndarray:
     return mix[: int(LEVEL_REFERENCE_S * recipe["sample_rate"])]
 
 
-def render_grid(recipe: dict) -> "SampleGrid":
+def render_grid(recipe: dict) -> SampleGrid:
     """The samples a render computes: the clip plus a pre-roll before t = 0.
 
     Free field: each rotor arrives late by its own whole number of samples (the sub-sample rest
@@ -114,7 +114,7 @@ def _streams(recipe: dict) -> dict:
             "background": rngs[-1]}
 
 
-def shaft_speeds(recipe: dict, grid: "SampleGrid") -> np.ndarray:
+def shaft_speeds(recipe: dict, grid: SampleGrid) -> np.ndarray:
     """Every rotor's shaft rate in Hz on ``grid``, shape (rotors, samples); as ``render`` draws it."""
     streams = _streams(recipe)
     gust = ornstein_uhlenbeck(streams["wind"], grid.control_points, 1 / grid.control_rate,

@@ -13,9 +13,9 @@ from pathlib import Path
 
 import numpy as np
 
-from diag.audio import read_audio
 from propsim.airframe import THRUST_LEVELS, load_airframe
 from propsim.dataset import render_clip
+from propsim.io.audio import read_audio
 from propsim.rpm import track_rpm
 
 ROOT = Path(__file__).resolve().parents[1]

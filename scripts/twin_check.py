@@ -14,8 +14,14 @@ import os
 from pathlib import Path
 
 from propsim.airframe import load_airframe
-from propsim.fit import _spectrum, fit_twin, load_recordings, log_spectral_distance, mean_spectrum
-from propsim.fit import write_twin
+from propsim.fit import (
+    _spectrum,
+    fit_twin,
+    load_recordings,
+    log_spectral_distance,
+    mean_spectrum,
+    write_twin,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 DRONES = {"bebop": "quad_9in_3blade", "membo": "micro_3in"}  # folder: base (3 and 2 blades)

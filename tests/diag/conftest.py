@@ -1,15 +1,12 @@
 """Tiny synthetic datasets and one pretrained model, made once per test session."""
 
-from pathlib import Path
 
 import pytest
 import torch
 
-from diag.train import TrainConfig, pretrain
-from propsim.airframe import load_airframe
+from diag.core.train import TrainConfig, pretrain
+from propsim.airframe import AIRFRAMES, load_airframe
 from propsim.dataset import generate
-
-AIRFRAMES = Path(__file__).resolve().parents[2] / "configs" / "airframes"
 
 
 @pytest.fixture(autouse=True, scope="session")

@@ -2,10 +2,8 @@ from pathlib import Path
 
 import pytest
 
-from propsim.airframe import load_airframe, parse_airframe
-from propsim.schema import load_yaml_file
-
-AIRFRAMES = Path(__file__).resolve().parents[2] / "configs" / "airframes"
+from propsim.airframe import AIRFRAMES, load_airframe, parse_airframe
+from propsim.io.schema import load_yaml_file
 
 
 @pytest.fixture(scope="session")

@@ -2,11 +2,9 @@ import copy
 
 import pytest
 
-from propsim.airframe import load_airframe, parse_airframe
-from propsim.errors import UserError
-from propsim.schema import load_yaml_file
-
-from conftest import AIRFRAMES
+from propsim.airframe import AIRFRAMES, load_airframe, parse_airframe
+from propsim.io.errors import UserError
+from propsim.io.schema import load_yaml_file
 
 
 def test_every_shipped_airframe_loads_and_the_fleet_is_varied():

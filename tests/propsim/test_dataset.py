@@ -4,8 +4,9 @@ import json
 import pytest
 import soundfile as sf
 
-from propsim.dataset import MANIFEST_COLUMNS, generate
-from propsim.errors import UserError
+from propsim.dataset import generate
+from propsim.io.dataset_folder import COLUMNS
+from propsim.io.errors import UserError
 from propsim.recipe import sample_recipe
 from propsim.synth import render
 
@@ -28,7 +29,7 @@ def small(tmp_path_factory, quad_a):
 
 def test_a_dataset_has_every_cell_float_wavs_and_the_manifest_columns(small):
     rows = read_manifest(small)
-    assert list(rows[0]) == MANIFEST_COLUMNS
+    assert list(rows[0]) == COLUMNS["generated"]
     assert len(rows) == 3 * 3 * 2
     cells = {(r["condition"], r["thrust"]) for r in rows}
     assert len(cells) == 9

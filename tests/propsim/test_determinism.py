@@ -23,8 +23,7 @@ def test_seeds_change_the_clip_and_conditions_share_the_rest_of_the_draw(quad_a)
 
 
 def test_rooms_render_deterministically_too():
-    from propsim.airframe import load_airframe
-    from conftest import AIRFRAMES
+    from propsim.airframe import AIRFRAMES, load_airframe
     frame = load_airframe(AIRFRAMES / "quad_b.yaml")
     recipe = sample_recipe(frame, "healthy", "medium", 3, duration_s=1.0)
     assert recipe["room"] is not None

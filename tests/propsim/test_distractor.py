@@ -4,10 +4,9 @@ import json
 
 import numpy as np
 import pytest
+from spectrum import band_db, power_spectrum
 
 from propsim.distractor import add, draw_distractor
-
-from spectrum import band_db, power_spectrum
 
 FS = 16000
 

@@ -4,13 +4,11 @@ import numpy as np
 import pytest
 import soundfile as sf
 
-from propsim.airframe import load_airframe, parse_airframe
+from propsim.airframe import AIRFRAMES, load_airframe, parse_airframe
 from propsim.cli import main
 from propsim.dataset import render_clip
 from propsim.fit import _spectrum, fit_twin, load_recordings, log_spectral_distance, mean_spectrum
-from propsim.schema import load_yaml_file
-
-from conftest import AIRFRAMES
+from propsim.io.schema import load_yaml_file
 
 # Real drone: (folder, base airframe with its blade count). Bebop 2 props have three blades,
 # the Mambo's two (propsim.rpm hears the shaft orders between blade-pass tones accordingly).

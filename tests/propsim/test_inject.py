@@ -5,13 +5,12 @@ import json
 import numpy as np
 import pytest
 import soundfile as sf
+from spectrum import band_db, power_spectrum
 
-from propsim.errors import UserError
 from propsim.inject import draw_injection, inject
+from propsim.io.errors import UserError
 from propsim.recipe import sample_recipe
 from propsim.synth import mean_shaft_rpm, render
-
-from spectrum import band_db, power_spectrum
 
 
 @pytest.fixture(scope="module")
@@ -76,8 +75,7 @@ def test_real_bebop_clips_take_a_fault_at_their_own_rpm(realdata):
 
     from propsim.airframe import load_airframe
 
-    frame = load_airframe(Path(__file__).resolve().parents[2] / "configs" / "airframes" /
-                          "quad_6in_3blade.yaml")
+    frame = load_airframe("quad_6in_3blade")
     files = sorted(p for p in (realdata / "alemadi" / "bebop").glob("B_*.wav"))[:12:3]
     loud, quiet = [], []
     for f in files:

@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 from scipy import signal
+from spectrum import band_db, power_spectrum
 
 from propsim.dataset import render_clip
-from spectrum import band_db, power_spectrum
 
 FS = 16000
 

@@ -1,7 +1,13 @@
 import numpy as np
 
-from propsim.rotor import (GRAVITY, blade_radii, damaged_rpm_factor, hover_rpm,
-                           imbalance_moment, shaft_order_spectrum)
+from propsim.rotor import (
+    GRAVITY,
+    blade_radii,
+    damaged_rpm_factor,
+    hover_rpm,
+    imbalance_moment,
+    shaft_order_spectrum,
+)
 
 
 def test_thrust_law_matches_the_measured_10x4_5_propeller():

@@ -6,14 +6,12 @@ import numpy as np
 import pytest
 import soundfile as sf
 
-from diag.audio import read_audio
 from diag.cli import main
-from propsim.airframe import THRUST_LEVELS, load_airframe, parse_airframe
+from propsim.airframe import AIRFRAMES, THRUST_LEVELS, load_airframe, parse_airframe
 from propsim.dataset import render_clip
+from propsim.io.audio import read_audio
+from propsim.io.schema import load_yaml_file
 from propsim.rpm import estimate_bpf, track_rpm
-from propsim.schema import load_yaml_file
-
-from conftest import AIRFRAMES
 
 
 @pytest.mark.parametrize("path", sorted(AIRFRAMES.glob("*.yaml")), ids=lambda p: p.stem)

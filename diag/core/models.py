@@ -1,0 +1,181 @@
+"""The two classifiers: the paper's one-convolution CNN and propnet, our small modern CNN.
+
+Both take a batch of spectrograms (batch, freq, time) and return logits; softmax lives in the
+loss and in ``clip_probabilities``. Every model keeps the keyword arguments it was built with
+in ``.kwargs`` (plain types), so the model file can rebuild it, and has a ``.head`` that
+``reset_head`` replaces for fine-tuning.
+"""
+
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from propsim.io.errors import UserError
+
+
+class PaperCNN(nn.Module):
+    """Liu, Chen, Zheng: one convolution, ReLU, max pooling, one fully connected layer.
+
+    The fully connected layer fixes the input size, so the model sees windows of exactly
+    ``n_frames`` frames; a longer clip is judged by averaging over its windows.
+    """
+
+    def __init__(self, n_freq: int, n_frames: int, n_classes: int = 2, channels: int = 16,
+                 kernel: int = 5, pool: int = 4):
+        super().__init__()
+        self.kwargs = dict(n_freq=n_freq, n_frames=n_frames, n_classes=n_classes,
+                           channels=channels, kernel=kernel, pool=pool)
+        self.fixed_frames = n_frames
+        self.conv = nn.Conv2d(1, channels, kernel, padding=kernel // 2)
+        self.pool = nn.MaxPool2d(pool)
+        self.head = nn.Linear(self._flat_size(), n_classes)
+
+    def _flat_size(self) -> int:
+        k = self.kwargs
+        return k["channels"] * (k["n_freq"] // k["pool"]) * (k["n_frames"] // k["pool"])
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        expected = (self.kwargs["n_freq"], self.fixed_frames)
+        if tuple(x.shape[-2:]) != expected:
+            raise ValueError(f"paper_cnn takes (batch, {expected[0]}, {expected[1]}) spectrograms, "
+                             f"got {tuple(x.shape)}")
+        h = self.pool(F.relu(self.conv(x.unsqueeze(1))))
+        return self.head(h.flatten(1))
+
+    def reset_head(self, n_classes: int) -> None:
+        self.head = nn.Linear(self.head.in_features, n_classes)
+        self.kwargs["n_classes"] = n_classes
+
+
+class ConvBlock(nn.Sequential):
+    def __init__(self, c_in: int, c_out: int):
+        super().__init__(nn.Conv2d(c_in, c_out, 3, padding=1, bias=False), nn.BatchNorm2d(c_out),
+                         nn.ReLU(inplace=True), nn.MaxPool2d(2, ceil_mode=True))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        if torch.is_grad_enabled():  # training: the layers as built (their gradients)
+            return super().forward(x)
+        # Inference: the same values, faster. On one CPU core MaxPool2d's kernel costs more than
+        # the convolution; a reshape and amax over each 2x2 cell is several times cheaper.
+        return max_pool2_ceil(self[2](self[1](self[0](x))))
+
+
+def max_pool2_ceil(x: torch.Tensor) -> torch.Tensor:
+    """``F.max_pool2d(x, 2, ceil_mode=True)`` of (batch, channels, H, W), exactly."""
+    h, w = x.shape[-2:]
+    if h % 2 or w % 2:
+        x = F.pad(x, (0, w % 2, 0, h % 2), value=float("-inf"))
+    rows = torch.maximum(x[:, :, 0::2], x[:, :, 1::2])
+    return torch.maximum(rows[..., 0::2], rows[..., 1::2])
+
+
+def moving_mean(x: torch.Tensor, k: int) -> torch.Tensor:
+    """Mean over the ``k`` (odd) rows centred on each row of (batch, 1, rows, cols), edges
+    averaging only the rows that exist: ``avg_pool2d(x, (k, 1), 1, (k // 2, 0),
+    count_include_pad=False)`` by cumulative sums, O(rows) instead of O(rows * k)."""
+    rows, half = x.shape[2], k // 2
+    c = F.pad(x.double().cumsum(dim=2), (0, 0, 1, 0))
+    hi = torch.arange(rows).add(half + 1).clamp_max(rows)
+    lo = torch.arange(rows).sub(half).clamp_min(0)
+    count = (hi - lo).to(c.dtype).view(1, 1, -1, 1)
+    return ((c[:, :, hi] - c[:, :, lo]) / count).to(x.dtype)
+
+
+class PropNet(nn.Module):
+    """Local spectral whitening, five conv blocks, mean over time, mean+max over frequency.
+
+    Whitening subtracts each frame's running mean over ``whiten_bins`` neighbouring bins, so the
+    input is "how far each bin stands above its neighbourhood": rotor tones and sidebands stay,
+    the room's colouring, the broadband tilt and the noise colour go. Pooling over both axes
+    makes the decision depend on which tonal patterns exist, not on where they sit, which is
+    what lets it transfer to airframes whose shaft rates differ (40 Hz to 470 Hz here).
+    """
+
+    def __init__(self, n_classes: int = 2, channels: tuple = (8, 16, 32, 64, 128),
+                 whiten_bins: int = 31, dropout: float = 0.2, n_freq: int | None = None):
+        super().__init__()
+        channels = tuple(int(c) for c in channels)
+        self.kwargs = dict(n_classes=n_classes, channels=list(channels), whiten_bins=whiten_bins,
+                           dropout=dropout, n_freq=n_freq)
+        self.fixed_frames = None
+        self.whiten_bins = whiten_bins
+        self.blocks = nn.Sequential(*[ConvBlock(a, b) for a, b in zip((1,) + channels, channels)])
+        self.head = nn.Sequential(nn.Dropout(dropout), nn.Linear(2 * channels[-1], n_classes))
+
+    def whiten(self, x: torch.Tensor) -> torch.Tensor:
+        if self.whiten_bins <= 1:
+            return x
+        k = self.whiten_bins | 1  # odd, so the mean is centred on the bin
+        if torch.is_grad_enabled():
+            local = F.avg_pool2d(x, (k, 1), stride=1, padding=(k // 2, 0), count_include_pad=False)
+        else:  # the same mean, several times cheaper on one core (the streaming detector)
+            local = moving_mean(x, k)
+        return x - local
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        h = self.whiten(x.unsqueeze(1))
+        if torch.is_grad_enabled():
+            h = self.blocks(h)
+        else:  # inference: from the second block on, channels-last convolutions are faster
+            h = self.blocks[0](h).contiguous(memory_format=torch.channels_last)
+            h = self.blocks[1:](h)
+        # Mean over time first: a max over time would grow with clip length and bias long
+        # clips towards "faulty". Then mean and max over frequency (fixed by the settings).
+        spectrum = h.mean(dim=3)
+        pooled = torch.cat([spectrum.mean(dim=2), spectrum.amax(dim=2)], dim=1)
+        return self.head(pooled)
+
+    def reset_head(self, n_classes: int) -> None:
+        self.head[-1] = nn.Linear(self.head[-1].in_features, n_classes)
+        self.kwargs["n_classes"] = n_classes
+
+
+MODELS = {"paper_cnn": PaperCNN, "propnet": PropNet}
+
+
+def build_model(name: str, **kwargs) -> nn.Module:
+    if name not in MODELS:
+        raise UserError(f"model: unknown model {name!r}; use one of {', '.join(MODELS)}")
+    try:
+        return MODELS[name](**kwargs)
+    except TypeError as exc:
+        raise UserError(f"model {name}: bad arguments: {exc}") from None
+
+
+def count_parameters(model: nn.Module) -> int:
+    return sum(p.numel() for p in model.parameters())
+
+
+def clip_windows(model: nn.Module, spec: torch.Tensor) -> torch.Tensor:
+    """The inputs that judge one clip (windows, freq, time): the whole clip for propnet,
+    half-overlapping windows of the fixed size for paper_cnn."""
+    size = model.fixed_frames
+    if size is None:
+        return spec.unsqueeze(0)
+    if spec.shape[-1] < size:
+        raise UserError(f"clip has {spec.shape[-1]} frames, but this model needs windows of "
+                        f"{size} frames")
+    return spec.unfold(-1, size, max(1, size // 2)).permute(1, 0, 2)
+
+
+@torch.no_grad()
+def clip_probabilities(model: nn.Module, specs: list, batch_size: int = 64) -> torch.Tensor:
+    """Class probabilities per clip (clips, classes): the mean over the clip's windows."""
+    model.eval()
+    windows = [clip_windows(model, s) for s in specs]
+    owner = torch.cat([torch.full((len(w),), i) for i, w in enumerate(windows)])
+    flat = [x for w in windows for x in w]
+    probs = torch.empty(len(flat), model.kwargs["n_classes"])
+    # Batch windows of equal length together; clips of one dataset mostly share a length.
+    by_shape: dict = {}
+    for i, x in enumerate(flat):
+        by_shape.setdefault(tuple(x.shape), []).append(i)
+    for members in by_shape.values():
+        for start in range(0, len(members), batch_size):
+            chunk = members[start:start + batch_size]
+            logits = model(torch.stack([flat[i] for i in chunk]).float())
+            probs[chunk] = logits.softmax(dim=1)
+    out = torch.zeros(len(specs), probs.shape[1]).index_add_(0, owner, probs)
+    return out / torch.bincount(owner, minlength=len(specs)).unsqueeze(1)

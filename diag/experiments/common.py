@@ -1,0 +1,84 @@
+"""What every experiment kind shares: stage lines, reused datasets, the fleet model, the
+per-seed cache, statistics over seeds and the names of the model files a run writes."""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from diag.core.train import TrainConfig, pretrain
+from propsim.airframe import Airframe, load_airframe
+from propsim.dataset import generate
+from propsim.io.files import write_json
+
+FLEET_MODEL = "propnet_fleet.pt"
+
+
+def say(message: str) -> None:
+    """A stage line on stderr: a long run shows where it is, even off a terminal."""
+    print(f"diag run: {message}", file=sys.stderr, flush=True)
+
+
+def generated(airframe, generation, data_dir: str | Path, workers: int, progress=None) -> Path:
+    """The dataset of ``airframe`` (a path or an Airframe) made as ``generation`` says, in a
+    folder of ``data_dir`` whose name says what is inside; reused when already there."""
+    frame = airframe if isinstance(airframe, Airframe) else load_airframe(airframe)
+    counts = generation.clips.as_counts()
+    name = (f"{frame.name}_{generation.duration_s:g}s_h{counts['healthy']}a{counts['prop_a']}"
+            f"b{counts['prop_b']}_seed{generation.seed}")
+    return generate(frame, Path(data_dir) / name, counts, generation.duration_s,
+                    generation.seed, workers, progress)
+
+
+def pretrain_fleet(name: str, fleet: list, training, seed: int, run_dir: Path, key: str,
+                   progress) -> Path:
+    """propnet pretrained on the ``fleet`` datasets, once per experiment (its first seed): the
+    one model a user would ship, which every seed then fine-tunes. Reused when the experiment
+    is unchanged."""
+    out = run_dir / "models" / FLEET_MODEL
+    stamp, key = out.with_suffix(".key"), f"{key}-seed{seed}"
+    if out.exists() and stamp.exists() and stamp.read_text() == key:
+        return out
+    out.parent.mkdir(parents=True, exist_ok=True)
+    say(f"{name}: pretraining propnet on {len(fleet)} fleet airframes")
+    pretrain(fleet, out, TrainConfig(
+        model="propnet", epochs=training.pretrain_epochs, seed=seed, window_s=training.window_s,
+        batch_size=training.batch_size, progress=progress))
+    stamp.write_text(key)
+    return out
+
+
+def cached_seed(name: str, seed: int, run_dir: Path, key: str, what: str, compute) -> dict:
+    """A seed's result: from ``run_dir/seeds/seed<N>.json`` when it was made with the same
+    experiment ``key``, else ``compute()`` (timed) and saved there, so that an interrupted run
+    loses one seed at most."""
+    saved = run_dir / "seeds" / f"seed{seed}.json"
+    if saved.exists():
+        result = json.loads(saved.read_text())
+        if result.get("experiment_key") == key:
+            say(f"{name}: seed {seed} already done ({saved})")
+            return result
+    say(f"{name}: seed {seed}: {what}")
+    started = time.perf_counter()
+    result = {"seed": seed, "experiment_key": key, **compute()}
+    result["wall_s"] = round(time.perf_counter() - started, 1)
+    write_json(saved, result)
+    return result
+
+
+def seed_stats(values) -> dict | None:
+    """Mean, spread, extremes and count of one figure over seeds (None entries left out)."""
+    values = [v for v in values if v is not None]
+    if not values:
+        return None
+    return {"mean": float(np.mean(values)), "std": float(np.std(values)),
+            "min": float(np.min(values)), "max": float(np.max(values)), "n": len(values)}
+
+
+def tuned_model_name(pipeline: str, shots: int) -> str:
+    """The file a pipeline fine-tuned on ``shots`` target clips per class is saved as."""
+    return f"{pipeline}_B_{shots}shots.pt"

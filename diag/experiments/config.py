@@ -1,0 +1,130 @@
+"""An experiment described in YAML (built-ins in diag/experiments/configs/): data to generate, protocol, training.
+
+Loaded with the same strict loader as airframes (``propsim.io.schema``): unknown keys, wrong types
+and bad values are refused with file, key and reason. Airframes inside are files (from
+the working folder), built-in names, or files beside the experiment file.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from propsim.airframe import find_airframe
+from propsim.io.errors import UserError
+from propsim.io.schema import build, builtin_folder, find_yaml, load_yaml_file, spec, to_dict
+
+EXPERIMENTS = builtin_folder("diag", "experiments", "configs")  # the shipped experiments
+
+
+@dataclass(frozen=True)
+class Clips:
+    """Clips per thrust level of each condition."""
+    healthy: int = spec(27, ge=1)
+    prop_a: int = spec(14, ge=1)
+    prop_b: int = spec(14, ge=1)
+
+    def as_counts(self) -> dict:
+        return {"healthy": self.healthy, "prop_a": self.prop_a, "prop_b": self.prop_b}
+
+
+@dataclass(frozen=True)
+class Generation:
+    clips: Clips = field(default_factory=Clips)
+    duration_s: float = spec(6.0, gt=0)
+    seed: int = 0
+
+
+@dataclass(frozen=True)
+class Protocol:
+    """The paper's protocol: per-class splits of the source, shots on the target, seeds."""
+    train_per_class: int = spec(50, ge=1)
+    val_per_class: int = spec(15, ge=1)
+    test_per_class: int = spec(15, ge=1)
+    shots: tuple[int, ...] = (5, 10)  # target clips per class for rows (iii) and (iv)
+    target_val_per_class: int = spec(15, ge=1)
+    learning_curve: tuple[int, ...] = (0, 2, 5, 10, 20)
+    seeds: tuple[int, ...] = (0, 1, 2, 3, 4)
+
+    def problem(self):
+        if not self.seeds:
+            return "seeds", "needs at least one seed"
+        if any(k < 1 for k in self.shots):
+            return "shots", "every shot count must be at least 1"
+        if any(k < 0 for k in self.learning_curve):
+            return "learning_curve", "shot counts cannot be negative"
+        return None
+
+
+@dataclass(frozen=True)
+class Training:
+    pretrain_epochs: int = spec(25, ge=1)
+    scratch_epochs: int = spec(40, ge=1)  # paper_cnn on the source, and from scratch on shots
+    finetune_epochs: int = spec(40, ge=1)
+    window_s: float = spec(1.0, gt=0)  # training crop and paper_cnn's input length
+    batch_size: int = spec(32, ge=1)
+
+
+@dataclass(frozen=True)
+class Latency:
+    episodes: int = spec(200, ge=0)  # 0 skips the online-detection stage
+    flight_s: float = spec(30.0, gt=0)
+    shots: int = spec(10, ge=1)  # the fine-tuned model the detector runs
+    stream_clips_per_class: int = spec(0, ge=0)  # >0: tune it on detector windows first
+    every_n_hops: int = spec(1, ge=1)  # run the model every n-th hop (cheaper, a bit later)
+
+
+@dataclass(frozen=True)
+class Experiment:
+    name: str
+    description: str = ""
+    source: str = "quad_a"  # the paper's quadrotor A
+    target: str = "quad_b"  # B: never seen in pretraining
+    fleet: tuple[str, ...] = ()  # synthetic airframes for our pretraining
+    paper_data: Generation = field(default_factory=Generation)  # for source and target
+    fleet_data: Generation = field(default_factory=Generation)  # per fleet airframe
+    protocol: Protocol = field(default_factory=Protocol)
+    training: Training = field(default_factory=Training)
+    latency: Latency = field(default_factory=Latency)
+    workers: int = spec(2, ge=1)
+    data_dir: str = "data"
+    runs_dir: str = "runs"
+    source_file: str = ""
+
+    def problem(self):
+        if not self.fleet:
+            return "fleet", "needs at least one airframe to pretrain on"
+        if Path(self.target).stem in {Path(f).stem for f in self.fleet}:
+            return "fleet", f"must not contain the target airframe {self.target}"
+        return None
+
+    def to_dict(self) -> dict:
+        return to_dict(self)
+
+
+def load_experiment(path: str | Path | None = None) -> Experiment:
+    """Read an experiment file; None means the built-in quickstart."""
+    path = find_experiment(path if path is not None else "quickstart")
+    experiment = build(Experiment, load_yaml_file(path), "", str(path))
+    resolve = lambda p: str(resolve_path(p, path))  # noqa: E731
+    return Experiment(**{**experiment.__dict__, "source": resolve(experiment.source),
+                         "target": resolve(experiment.target),
+                         "fleet": tuple(resolve(f) for f in experiment.fleet),
+                         "source_file": str(path)})
+
+
+def find_experiment(name: str | Path) -> Path:
+    """An experiment file, or a built-in experiment by name (``quickstart``, ``paper``)."""
+    return find_yaml(name, EXPERIMENTS, "experiment")
+
+
+def resolve_path(name: str, experiment_file: Path) -> Path:
+    """An airframe file or built-in name (``propsim.airframe.find_airframe``), else a file beside
+    the experiment file."""
+    try:
+        return find_airframe(name).resolve()
+    except UserError:
+        beside = Path(experiment_file).parent / name
+        if beside.is_file():
+            return beside.resolve()
+    raise UserError(f"{experiment_file}: airframe file {name} does not exist")

@@ -1,0 +1,95 @@
+"""An experiment on real recordings (``kind: real``, e.g. real_bebop.yaml).
+
+A user with a few healthy clips of their own drone: pretrain on a synthetic fleet, fit a twin
+to at most 20 real clips, fine-tune on those clips, faults injected into them and the twin's
+clips, then count false alarms on every other clip of the drone and on drones never heard,
+and detections of injected and twin faults on clips held out. Loaded with the strict loader of
+``propsim.io.schema``, like the synthetic experiments (``diag.experiments.config``).
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from diag.experiments.config import Clips, Generation, Training, find_experiment, resolve_path
+from propsim.io.errors import UserError
+from propsim.io.schema import build, load_yaml_file, spec, to_dict
+
+REALDATA_VARIABLE = "PROPDIAG_REALDATA"  # where the recordings are, if not in the file
+
+
+@dataclass(frozen=True)
+class Drone:
+    folder: str  # under the recordings root
+    blades: int = spec(ge=2, le=6)
+
+
+@dataclass(frozen=True)
+class Recordings:
+    root: str = "../shared/realdata"  # relative to the repository root
+    drone: Drone = field(default_factory=lambda: Drone("alemadi/bebop", 3))
+    others: tuple[Drone, ...] = ()  # drones never heard: false alarms only
+    train_clips: int = spec(20, ge=2, le=20)  # the issue's "at most 20 real clips"
+    recording_separator: str = "-"  # a clip's file name starts with its recording's name
+    augmented_prefix: str = "mixed_"  # clips the dataset authors mixed with other noise
+
+
+@dataclass(frozen=True)
+class RealExperiment:
+    name: str
+    kind: str = spec("real", choices=("real",))
+    description: str = ""
+    recordings: Recordings = field(default_factory=Recordings)
+    base: str = "quad_6in_3blade"  # the twin's starting point
+    fleet: tuple[str, ...] = ()
+    fleet_data: Generation = field(default_factory=lambda: Generation(Clips(16, 8, 8), 1.0, 1))
+    twin_data: Generation = field(default_factory=lambda: Generation(Clips(16, 8, 8), 1.0, 2))
+    injected_per_clip: int = spec(8, ge=1)  # faulty stand-ins per real training clip
+    # training keeps faults (injected or twin) at least this loud against the clip's own noise
+    min_signature_db: float = 0.0
+    distracted_per_clip: int = spec(4, ge=1)  # copies of each real clip with a sound added
+    training: Training = field(default_factory=Training)
+    seeds: tuple[int, ...] = (0,)
+    workers: int = spec(2, ge=1)
+    data_dir: str = "data"
+    runs_dir: str = "runs"
+    source_file: str = ""
+
+    def problem(self):
+        if not self.fleet:
+            return "fleet", "needs at least one airframe to pretrain on"
+        if not self.seeds:
+            return "seeds", "needs at least one seed"
+        return None
+
+    def to_dict(self) -> dict:
+        return to_dict(self)
+
+    def recordings_root(self, override: str | Path | None = None) -> Path:
+        """Where the recordings are: ``override``, else $PROPDIAG_REALDATA, else the file's
+        (a relative root is taken from the working folder, as every other path)."""
+        chosen = override or os.environ.get(REALDATA_VARIABLE) or self.recordings.root
+        path = Path(chosen)
+        return path.resolve()
+
+
+def load_real_experiment(path: str | Path) -> RealExperiment:
+    path = find_experiment(path)
+    exp = build(RealExperiment, load_yaml_file(path), "", str(path))
+    return RealExperiment(**{**exp.__dict__, "base": str(resolve_path(exp.base, path)),
+                             "fleet": tuple(str(resolve_path(f, path)) for f in exp.fleet),
+                             "source_file": str(path)})
+
+
+def is_real_experiment(path: str | Path | None) -> bool:
+    """Does the experiment file say ``kind: real``? (A missing file is left to the loader.)"""
+    if path is None:
+        return False
+    try:
+        path = find_experiment(path)
+    except UserError:
+        return False  # left to the loader, which says why
+    data = load_yaml_file(path)
+    return isinstance(data, dict) and data.get("kind") == "real"

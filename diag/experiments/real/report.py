@@ -1,0 +1,89 @@
+"""runs/<name>/report.md of a ``kind: real`` experiment, from ``real_run.summarise``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from diag.experiments.real.config import RealExperiment
+from propsim.io.files import write_text
+
+SETS = {  # what each set is, and whether a flagged clip is a false alarm or a detection
+    "held_raw": ("held-out clips of the drone (raw)", "false alarm"),
+    "held_augmented": ("held-out clips of the drone mixed with other noise", "false alarm"),
+    "twin_healthy": ("healthy twin clips (fresh seeds)", "false alarm"),
+    "injected_audible": ("injected faults, audible (signature >= 0 dB)", "detection"),
+    "injected_prop_a": ("injected prop_a faults, all", "detection"),
+    "injected_prop_b": ("injected prop_b faults, all", "detection"),
+    "twin_prop_a": ("twin prop_a faults (fresh seeds)", "detection"),
+    "twin_prop_b": ("twin prop_b faults (fresh seeds)", "detection"),
+}
+PIPELINE_NAMES = {"naive": "naive: fleet pretraining only",
+                  "twin": "twin clips only", "real": "real + injected",
+                  "full": "real + injected + twin (ours)"}
+
+
+def write_real_report(exp: RealExperiment, summary: dict, run_dir: Path) -> Path:
+    n, table = summary["n"], summary["flagged"]
+    pipelines = list(table)
+    lines = [f"# {exp.name}", "", exp.description.strip(), "",
+             f"Seeds: {', '.join(map(str, summary['seeds']))}. Wall time "
+             f"{summary['wall_s']:.0f} s. Each seed draws other user clips "
+             f"({exp.recordings.train_clips}, one per recording) and holds out every clip of the "
+             "other recordings. Percent of clips called faulty, mean over seeds (worst seed "
+             "in brackets).", "",
+             "| set | clips | counts as | " + " | ".join(PIPELINE_NAMES[p] for p in pipelines)
+             + " | target |", "|---|---:|---|" + "---:|" * len(pipelines) + "---|"]
+    for name in table["full"]:
+        what, kind = _describe(name)
+        target = (f"<= {summary['targets']['false_alarms']:.0%}" if kind == "false alarm"
+                  else f">= {summary['targets']['detection']:.0%}")
+        cells = [_cell(table[p][name], kind) for p in pipelines]
+        lines.append(f"| {what} | {n.get(name, '')} | {kind} | {' | '.join(cells)} | {target} |")
+    lines += ["", "## Targets (full pipeline, mean over seeds)", "", *_verdicts(summary), "",
+              "## What the models have heard", "",
+              "- naive: synthetic fleet clips only.",
+              "- twin: the fleet, then the twin's synthetic clips (the twin is fitted to the "
+              "user's real clips; no real clip is trained on).",
+              "- real: the fleet, then the user's real healthy clips and faults *injected* into "
+              "them, each also with sounds that are not the drone added (voices, birds, engines, "
+              "wind: harmonic complexes and noise bursts; the label stays).",
+              "- full: all of real, and the twin's clips. Injected faults are a simulated "
+              "broken rotor added at the rpm heard in each clip. No recorded propeller break: the detections above are of injected "
+              "and synthetic faults. Each model file lists its evidence "
+              "(`train_config.evidence`).", ""]
+    path = run_dir / "report.md"
+    write_text(path, "\n".join(lines) + "\n")
+    return path
+
+
+def _verdicts(summary: dict) -> list[str]:
+    out = []
+    for name, stats in summary["flagged"]["full"].items():
+        if stats is None:
+            continue
+        what, kind = _describe(name)
+        if kind == "false alarm":
+            bar = summary["targets"]["false_alarms"]
+            ok = stats["mean"] <= bar
+            out.append(f"- false alarms on {what}: {100 * stats['mean']:.1f}% "
+                       f"(target {bar:.0%}): {'met' if ok else 'missed'}")
+        else:
+            bar = summary["targets"]["detection"]
+            ok = stats["mean"] >= bar
+            out.append(f"- detection of {what}: {100 * stats['mean']:.1f}% "
+                       f"(target {bar:.0%}): {'met' if ok else 'missed'}")
+    return out
+
+
+def _describe(name: str) -> tuple[str, str]:
+    if name in SETS:
+        return SETS[name]
+    return f"every clip of {name.removeprefix('other_')} (never heard)", "false alarm"
+
+
+def _cell(stats, kind: str) -> str:
+    if stats is None:
+        return ""
+    worst = stats["max"] if kind == "false alarm" else stats["min"]
+    spread = f" ({100 * worst:.1f})" if stats["n"] > 1 else ""
+    return f"{100 * stats['mean']:.1f}{spread}"

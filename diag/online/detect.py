@@ -1,0 +1,228 @@
+"""The streaming detector: audio in hops, a sliding window of spectrogram frames, an alarm.
+
+Every hop only the new STFT frames are computed, from a sample buffer shorter than one frame
+plus one frame hop; their band power joins a ring of the window's frames. The model's input is
+then exactly ``features.spectrogram`` of the audio those frames cover (up to float rounding):
+that function scales the clip to unit RMS and removes the mean log power, so the ring also keeps
+each frame's sample energy, from which the window's RMS follows without touching old samples.
+
+The model's P(faulty) (1 - P(healthy)) goes to a decision rule (diag/online/rules.py) that decides
+the alarm. The detector is also a policy for ``diag/PropFault-v0``: ``detector(observation)``
+returns 1 (alarm) or 0; call ``reset()`` between episodes.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+import torch
+
+from diag.core.features import FeatureSettings, band_bins, filterbank
+from diag.core.model_file import as_loaded, p_faulty
+from diag.online.rules import Cusum, KOfN
+from propsim.io.audio import load_audio
+from propsim.io.errors import UserError
+
+DEFAULT_HOP_S = 0.1  # the environment's hop; run_file reads files in hops of this length
+
+
+class Decision(NamedTuple):
+    p_faulty: float  # NaN until the window has filled
+    statistic: float  # the rule's statistic (k-of-n: high hops among the last n; CUSUM: S)
+    alarm: bool
+
+
+class FrameRing:
+    """The newest ``size`` band-power frames of a stream, made incrementally."""
+
+    def __init__(self, settings: FeatureSettings, size: int):
+        self.settings, self.size = settings, size
+        self._window = torch.hann_window(settings.n_fft, periodic=True)
+        self._rows = (torch.as_tensor(band_bins(settings)) if settings.scale == "linear"
+                      else filterbank(settings)[0])
+        self.reset()
+
+    def reset(self) -> None:
+        self._pending = np.zeros(0, np.float32)  # samples from the next frame's start on
+        self._power: deque = deque(maxlen=self.size)  # (bins,) raw band power per frame
+        self._lead: deque = deque(maxlen=self.size)  # energy of each frame's first hop of samples
+        self._full = 0.0  # energy of the newest frame's n_fft samples
+
+    @property
+    def full(self) -> bool:
+        return len(self._power) == self.size
+
+    def push(self, samples: np.ndarray) -> int:
+        """Add samples; returns how many new frames they completed."""
+        s = self.settings
+        x = np.concatenate([self._pending, np.asarray(samples, np.float32)])
+        n = s.frames(len(x))
+        if n == 0:
+            self._pending = x
+            return 0
+        frames = torch.from_numpy(x[: s.n_fft + (n - 1) * s.hop])
+        stft = torch.stft(frames, s.n_fft, s.hop, window=self._window, center=False,
+                          return_complex=True)
+        power = stft.real.square() + stft.imag.square()
+        power = power[self._rows] if s.scale == "linear" else self._rows @ power
+        sq = x.astype(np.float64) ** 2
+        for i in range(n):
+            self._power.append(power[:, i])
+            self._lead.append(sq[i * s.hop:(i + 1) * s.hop].sum())
+        self._full = sq[(n - 1) * s.hop:(n - 1) * s.hop + s.n_fft].sum()
+        self._pending = x[n * s.hop:]
+        return n
+
+    def spectrogram(self) -> torch.Tensor:
+        """``features.spectrogram`` of the audio under the ring's frames, (bins, frames)."""
+        s = self.settings
+        # Energy of the covered span: the first hop of every frame but the newest, then the
+        # newest frame whole. Unit RMS scales the power by 1 / mean square.
+        energy = sum(list(self._lead)[:-1]) + self._full
+        mean_square = max(energy / (s.n_fft + (len(self._power) - 1) * s.hop), 1e-24)
+        power = torch.stack(list(self._power), dim=1) / mean_square
+        logp = torch.log10(power + s.eps)
+        return logp - logp.mean()
+
+
+class StreamingDetector:
+    """P(faulty) over a sliding window, updated every hop, and a decision rule on it.
+
+    ``model_file``: a path or a LoadedModel. ``window_s``: the window the model judges (default:
+    the model's own training window, which paper_cnn requires). ``rule``: a KOfN or Cusum
+    (default Cusum()); ``threshold`` overrides the rule's. ``every_n_hops``: run the model on
+    every n-th hop only (the rule sees only those), trading delay for compute.
+    """
+
+    def __init__(self, model_file, window_s: float | None = None, rule=None,
+                 threshold: float | None = None, every_n_hops: int = 1):
+        self.loaded = as_loaded(model_file)
+        self.model = self.loaded.model.eval()
+        self.features = self.loaded.features
+        self.n_frames = self._window_frames(window_s)
+        self.window_samples = self.features.n_fft + (self.n_frames - 1) * self.features.hop
+        self.window_s = self.window_samples / self.features.sample_rate
+        self.rule = rule if rule is not None else Cusum()
+        if not isinstance(self.rule, (KOfN, Cusum)):
+            raise UserError(f"rule: expected a KOfN or Cusum rule, got {type(self.rule).__name__}")
+        if threshold is not None:
+            self.rule = self.rule.with_threshold(threshold)
+        if int(every_n_hops) != every_n_hops or every_n_hops < 1:
+            raise UserError(f"every_n_hops: a whole number >= 1, got {every_n_hops}")
+        self.every_n_hops = int(every_n_hops)
+        self.healthy_index = self.loaded.classes.index("healthy")
+        self.ring = FrameRing(self.features, self.n_frames)
+        self.reset()
+
+    def _window_frames(self, window_s) -> int:
+        fixed = getattr(self.model, "fixed_frames", None)
+        if window_s is None:
+            window_s = self.loaded.train_config.get("window_s", 1.0)
+            if fixed:
+                return fixed
+        n = self.features.frames_for_seconds(window_s)
+        if n < 1:
+            raise UserError(f"window_s: {window_s} s is shorter than one STFT frame of "
+                            f"{self.features.n_fft / self.features.sample_rate:.3f} s")
+        if fixed and n != fixed:
+            raise UserError(f"window_s: {self.loaded.name} judges windows of exactly {fixed} "
+                            f"frames, but {window_s} s gives {n}; leave window_s out")
+        return n
+
+    @property
+    def threshold(self) -> float:
+        return self.rule.threshold
+
+    @threshold.setter
+    def threshold(self, value: float) -> None:
+        self.rule = self.rule.with_threshold(value)  # validated, and the rule's state kept fresh
+
+    def reset(self) -> None:
+        """Forget the stream: a new flight or file starts from an empty window."""
+        self.ring.reset()
+        self.rule.reset()
+        self._full_hops = 0
+        self._last = Decision(float("nan"), 0.0, False)
+
+    def update(self, samples) -> Decision:
+        """Hear one hop of audio (any length up to the window); the decision after it."""
+        samples = np.asarray(samples, np.float32).reshape(-1)
+        if len(samples) > self.window_samples:
+            raise UserError(f"hop of {len(samples)} samples is longer than the detector's window "
+                            f"of {self.window_samples} ({self.window_s:.3f} s): frames would be "
+                            f"dropped unseen; use shorter hops or a longer window_s")
+        self.ring.push(samples)
+        if not self._judges_now():
+            return self._last
+        p = self.probability()
+        statistic, alarm = self.rule.update(p)
+        self._last = Decision(p, statistic, alarm)
+        return self._last
+
+    def _judges_now(self) -> bool:
+        # Counted from the first full window, so hop_probabilities skips the same hops.
+        if not self.ring.full:
+            self._full_hops = 0
+            return False
+        self._full_hops += 1
+        return (self._full_hops - 1) % self.every_n_hops == 0
+
+    @torch.inference_mode()
+    def probability(self) -> float:
+        """The model's P(faulty) for the current window (the window must be full)."""
+        logits = self.model(self.ring.spectrogram().unsqueeze(0))
+        return float(p_faulty(logits.softmax(dim=1)[0], self.loaded.classes))
+
+    def __call__(self, observation) -> int:
+        """Gymnasium policy: 1 (raise the alarm) or 0 (fly on) for the newest hop."""
+        return int(self.update(observation).alarm)
+
+    def run_file(self, path: str | Path, hop_s: float = DEFAULT_HOP_S) -> float | None:
+        """Seconds into the file at which the alarm would have sounded, or None."""
+        samples = load_audio(path, self.features.sample_rate)
+        if len(samples) < self.window_samples:
+            raise UserError(f"{path}: {len(samples) / self.features.sample_rate:.3f} s of audio, "
+                            f"shorter than the detector's window of {self.window_s:.3f} s, so "
+                            f"it is never judged")
+        return first_alarm_s(self, samples, hop_s)
+
+
+def first_alarm_s(detector: StreamingDetector, samples: np.ndarray,
+                  hop_s: float = DEFAULT_HOP_S) -> float | None:
+    """Stream ``samples`` through a fresh detector in hops; the end of the alarming hop, or None."""
+    hop = int(round(hop_s * detector.features.sample_rate))
+    if hop < 1:
+        raise UserError(f"hop_s: must be at least one sample long, got {hop_s}")
+    detector.reset()
+    for end in range(hop, len(samples) + 1, hop):
+        if detector.update(samples[end - hop:end]).alarm:
+            return end / detector.features.sample_rate
+    return None
+
+
+@torch.inference_mode()
+def hop_probabilities(detector: StreamingDetector, samples: np.ndarray, hop: int,
+                      batch_size: int = 64) -> np.ndarray:
+    """P(faulty) after each whole hop of ``samples``, as ``update`` would give it online (NaN
+    where the detector does not judge: window not yet full, or a hop skipped by every_n_hops).
+
+    The same ring makes the windows; only the model runs batched, which is what makes a
+    threshold sweep over hundreds of flights affordable. The rule is not touched.
+    """
+    detector.reset()
+    windows, judged = [], []
+    for i, end in enumerate(range(hop, len(samples) + 1, hop)):
+        detector.ring.push(samples[end - hop:end])
+        if detector._judges_now():
+            windows.append(detector.ring.spectrogram())
+            judged.append(i)
+    p = np.full(len(samples) // hop, np.nan)
+    for start in range(0, len(windows), batch_size):
+        logits = detector.model(torch.stack(windows[start:start + batch_size]))
+        probs = logits.softmax(dim=1).double().numpy()
+        p[judged[start:start + batch_size]] = p_faulty(probs, detector.loaded.classes)
+    detector.reset()
+    return p

@@ -1,0 +1,295 @@
+"""`diag latency`: how soon after a propeller breaks the streaming detector raises the alarm,
+and how often it cries wolf, over seeded flights of ``diag/PropFault-v0``.
+
+Each flight is rendered once (``env.reset``) and the model's P(faulty) after every hop is
+computed once (``detect.hop_probabilities``, the online detector's own frames); every threshold
+of the sweep is then replayed offline from those numbers with the rule's ``first_alarm``, which
+is exactly where the online rule would fire. The operating threshold is the most sensitive one
+whose false alarms stay within the target on *calibration* flights (other seeds); the figures
+reported come from the reported flights, which played no part in choosing it. With CUSUM and no
+drift given, the drift is chosen on the calibration flights too (``choose_drift`` over
+``DRIFTS``: each drift at its own threshold, fewest misses, then lowest p95 and median delay).
+
+Beside it, the paper-style baseline: the same model judging back-to-back 6 s clips of the same
+flights, the alarm at the end of the first clip it calls faulty.
+
+Accounting follows the environment: an alarm at the end of hop i (``t = i * hop_s``) is true
+when the blade broke before it, else false; no alarm is a miss on a faulty flight. Healthy
+flight time is what a false alarm can interrupt: whole healthy flights, and faulty flights up
+to the break (each up to its alarm, if that came first).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import torch
+from scipy.stats import chi2
+from tqdm import tqdm
+
+from diag.core.features import spectrogram
+from diag.core.model_file import as_loaded
+from diag.core.models import clip_probabilities
+from diag.online.detect import StreamingDetector, hop_probabilities
+from diag.online.env import PropFaultEnv
+from diag.online.rules import default_thresholds, make_rule, replay
+from propsim.io.console import progress_disabled
+from propsim.io.errors import UserError
+
+CALIBRATION_OFFSET = 10_000  # calibration flights use seeds seed + 10_000 + i
+# CUSUM drifts tried when none is given: the drift and the threshold are chosen together on the
+# calibration flights. A detector whose healthy log-odds sit near 0 needs a positive drift (or
+# healthy hops would add up); one whose breaks hover near 0 gains from a negative one.
+DRIFTS = (-2.0, -1.0, 0.0, 1.0, 2.0, 3.0, 4.0, 5.0)
+TARGETS = {"median_delay_s": 0.5, "p95_delay_s": 1.5, "missed_rate": 0.01,
+           "false_alarms_per_hour": 1.0}
+
+
+def measure_latency(model_file, airframe_paths: Sequence, episodes: int, seed: int = 0,
+                    flight_s: float = 30.0, rule: str = "cusum", rule_settings: dict | None = None,
+                    thresholds=None, target_false_alarms_per_hour: float = TARGETS["false_alarms_per_hour"],
+                    calibration_episodes: int | None = None, fault_probability: float = 0.5,
+                    hop_s: float = 0.1, window_s: float | None = None, every_n_hops: int = 1,
+                    baseline_clip_s: float = 6.0, plots: str | Path | None = None,
+                    progress: bool | None = None) -> dict:
+    """Run the flights, sweep the thresholds, pick one on calibration flights; a JSON-able dict."""
+    if int(episodes) != episodes or episodes < 1:
+        raise UserError(f"episodes: a whole number >= 1, got {episodes}")
+    n_cal = episodes if calibration_episodes is None else int(calibration_episodes)
+    if n_cal < 1:
+        raise UserError(f"calibration_episodes: at least 1, got {calibration_episodes}")
+    loaded = as_loaded(model_file)
+    base_rule = make_rule(rule, **(rule_settings or {}))
+    detector = StreamingDetector(loaded, window_s, base_rule, every_n_hops=every_n_hops)
+    env = PropFaultEnv(airframes=tuple(str(a) for a in airframe_paths), flight_s=flight_s,
+                       hop_s=hop_s, fault_probability=fault_probability)
+    grid = np.asarray(default_thresholds(base_rule) if thresholds is None else thresholds, float)
+
+    bar = tqdm(total=episodes + n_cal, desc="latency", unit="flight",
+               disable=progress_disabled(progress))
+    calibration = run_flights(env, detector, range(seed + CALIBRATION_OFFSET,
+                                                   seed + CALIBRATION_OFFSET + n_cal), None, bar)
+    reported = run_flights(env, detector, range(seed, seed + episodes), baseline_clip_s, bar)
+    bar.close()
+    drift_rows = None
+    if rule == "cusum" and "drift" not in (rule_settings or {}):
+        base_rule, drift_rows = choose_drift(calibration, base_rule, DRIFTS, grid,
+                                             target_false_alarms_per_hour)
+
+    sweep = [{"threshold": float(t),
+              "calibration_false_alarms_per_hour": _score(calibration, base_rule.with_threshold(t))
+              ["false_alarms_per_hour"],
+              **_score(reported, base_rule.with_threshold(t))} for t in grid]
+    chosen, reached = _choose(sweep, target_false_alarms_per_hour)
+    cal = _score(calibration, base_rule.with_threshold(chosen))
+    result = {
+        "episodes": episodes, "seed": seed, "flight_s": flight_s, "hop_s": env.hop_s,
+        "airframes": [str(a) for a in airframe_paths], "model": loaded.path or loaded.name,
+        "model_name": loaded.name, "window_s": detector.window_s, "every_n_hops": every_n_hops,
+        **base_rule.with_threshold(chosen).describe(),
+        **_score(reported, base_rule.with_threshold(chosen)),
+        "calibration": {
+            "episodes": n_cal, "seeds": f"{seed + CALIBRATION_OFFSET}..{seed + CALIBRATION_OFFSET + n_cal - 1}",
+            "target_false_alarms_per_hour": target_false_alarms_per_hour, "target_reached": reached,
+            "healthy_hours": cal["healthy_hours"], "false_alarms_per_hour": cal["false_alarms_per_hour"],
+            "note": (f"{'threshold' if drift_rows is None else 'CUSUM drift and threshold'} chosen on {n_cal} calibration flights (seeds from "
+                     f"{seed + CALIBRATION_OFFSET}), not on the {episodes} reported flights (seeds "
+                     f"{seed}..{seed + episodes - 1})" if reached else
+                     "no threshold of the sweep met the false-alarm target on the calibration "
+                     "flights; the least sensitive one is reported")},
+        "baseline": _baseline_score(reported, baseline_clip_s),
+        **({} if drift_rows is None else {"drift_calibration": drift_rows}),
+        "sweep": sweep,
+        "flights": [{"seed": f["seed"], "onset_s": f["onset_s"], "alarm_s": a,
+                     "baseline_alarm_s": f["baseline_alarm_s"]}
+                    for f, a in zip(reported, alarm_times(reported, base_rule.with_threshold(chosen)))],
+    }
+    if plots is not None:
+        result["plot"] = str(plot_operating_curve(result, Path(plots) / "operating_curve.png"))
+    return result
+
+
+def run_flights(env: PropFaultEnv, detector: StreamingDetector, seeds, baseline_clip_s=None,
+                bar=None) -> list[dict]:
+    """Render each seeded flight once; keep what scoring needs: onset, per-hop P(faulty), and
+    (with ``baseline_clip_s``) the paper-style alarm time."""
+    records = []
+    for seed in seeds:
+        env.reset(seed=seed)
+        flight = env.unwrapped.flight
+        samples = np.clip(flight.samples, -1.0, 1.0).astype(np.float32)  # as the observations
+        record = {"seed": seed, "onset_s": flight.onset_s, "hop_samples": env.hop_samples,
+                  "sample_rate": env.sample_rate,
+                  "p": hop_probabilities(detector, samples, env.hop_samples)}
+        if baseline_clip_s is not None:
+            record["baseline_alarm_s"] = _baseline_alarm(detector, samples, baseline_clip_s)
+        records.append(record)
+        if bar is not None:
+            bar.update()
+    return records
+
+
+@torch.inference_mode()
+def _baseline_alarm(detector: StreamingDetector, samples: np.ndarray, clip_s: float) -> float | None:
+    """End of the first back-to-back clip the model calls faulty (its most probable class is not
+    healthy), or None; a partial clip at the end of the flight is not judged."""
+    fs = detector.features.sample_rate
+    size = int(round(clip_s * fs))
+    if size < detector.features.n_fft:
+        raise UserError(f"baseline_clip_s: {clip_s} s is shorter than one STFT frame")
+    specs = [spectrogram(samples[i:i + size], detector.features)
+             for i in range(0, len(samples) - size + 1, size)]
+    if not specs:
+        return None
+    probs = clip_probabilities(detector.model, specs)
+    called = np.flatnonzero(probs.argmax(dim=1).numpy() != detector.healthy_index)
+    return float((called[0] + 1) * size / fs) if len(called) else None
+
+
+def alarm_times(flights: list, rule) -> list:
+    """Per flight, when the online rule would sound the alarm (end of that hop), or None."""
+    alarms = []
+    for f in flights:
+        hop = replay(rule, f["p"])
+        # as the env computes t_s, so times compare exactly
+        alarms.append(None if hop is None else (hop + 1) * f["hop_samples"] / f["sample_rate"])
+    return alarms
+
+
+def _score(flights: list, rule) -> dict:
+    return outcome_metrics(flights, alarm_times(flights, rule))
+
+
+def _baseline_score(flights: list, clip_s: float) -> dict:
+    return {"clip_s": clip_s, "rule": f"alarm at the end of the first {clip_s:g} s clip called faulty",
+            **outcome_metrics(flights, [f["baseline_alarm_s"] for f in flights])}
+
+
+def outcome_metrics(flights: list, alarms: list) -> dict:
+    """Delays, misses and false alarms of one alarm time (or None) per flight."""
+    delays, missed, false_alarms, healthy_s = [], 0, 0, 0.0
+    faulty = sum(f["onset_s"] is not None for f in flights)
+    for f, alarm in zip(flights, alarms):
+        onset, end = f["onset_s"], len(f["p"]) * f["hop_samples"] / f["sample_rate"]
+        heard = end if alarm is None else alarm
+        healthy_s += heard if onset is None else min(onset, heard)
+        if alarm is not None and onset is not None and alarm > onset:
+            delays.append(alarm - onset)
+        elif alarm is not None:
+            false_alarms += 1
+        elif onset is not None:
+            missed += 1
+    hours = healthy_s / 3600.0
+    return {"true_alarms": len(delays), "faulty_flights": faulty,
+            "healthy_flights": len(flights) - faulty,
+            "median_delay_s": _stat(np.median, delays), "p95_delay_s": _stat(lambda d: np.percentile(d, 95), delays),
+            "max_delay_s": _stat(np.max, delays), "missed": missed,
+            "missed_rate": missed / faulty if faulty else None, "false_alarms": false_alarms,
+            "healthy_hours": round(hours, 6),
+            "false_alarms_per_hour": false_alarms / hours if hours else None,
+            # Poisson 95% upper bound: with 0 false alarms, about 3 / healthy_hours.
+            "false_alarms_per_hour_upper95": chi2.ppf(0.95, 2 * (false_alarms + 1)) / 2 / hours if hours else None}
+
+
+def choose_drift(calibration: list, rule, drifts, grid, target: float):
+    """The CUSUM drift (and rule) that, at its own threshold chosen by ``_choose`` on the
+    calibration flights, misses fewest breaks there, then has the lowest p95 and median delay;
+    only drifts that meet the false-alarm target compete while any does. Returns the rule (its
+    threshold is set later, as for a fixed drift) and one row per drift for the result."""
+    rows = []
+    for drift in drifts:
+        candidate = replace(rule, drift=float(drift))
+        sweep = [{"threshold": float(t), "calibration_false_alarms_per_hour":
+                  _score(calibration, candidate.with_threshold(t))["false_alarms_per_hour"]}
+                 for t in grid]
+        threshold, reached = _choose(sweep, target)
+        m = _score(calibration, candidate.with_threshold(threshold))
+        rows.append({"drift": float(drift), "threshold": threshold, "target_reached": reached,
+                     **{f"calibration_{k}": m[k] for k in ("median_delay_s", "p95_delay_s",
+                                                           "missed_rate", "false_alarms_per_hour")}})
+    inf = float("inf")
+    key = lambda r: (not r["target_reached"], r["calibration_missed_rate"] or 0.0,  # noqa: E731
+                     inf if r["calibration_p95_delay_s"] is None else r["calibration_p95_delay_s"],
+                     inf if r["calibration_median_delay_s"] is None else r["calibration_median_delay_s"])
+    best = min(rows, key=key)
+    return replace(rule, drift=best["drift"]), rows
+
+
+def _choose(sweep: list, target: float) -> tuple[float, bool]:
+    """The most sensitive threshold (lowest: higher thresholds only alarm later) whose
+    calibration false alarms per hour are at most ``target``; else the least sensitive."""
+    ok = [row["threshold"] for row in sweep
+          if row["calibration_false_alarms_per_hour"] is not None
+          and row["calibration_false_alarms_per_hour"] <= target]
+    if ok:
+        return min(ok), True
+    return max(row["threshold"] for row in sweep), False
+
+
+def meets_targets(metrics: dict) -> dict:
+    """Target name -> True (met), False (missed) or None (no data), for the report."""
+    return {k: None if metrics.get(k) is None else metrics[k] <= limit for k, limit in TARGETS.items()}
+
+
+def plot_operating_curve(result: dict, path: Path) -> Path:
+    """Left: median and p95 delay against false alarms per hour, one point per threshold (the
+    operating curve). Right: both against the threshold itself, which stays readable when few
+    or no false alarms happen. The chosen threshold and the 6 s baseline are marked."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.ticker import ScalarFormatter
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    rows = [r for r in result["sweep"] if r["median_delay_s"] is not None]
+    fig, (curve, sweep) = plt.subplots(1, 2, figsize=(11, 4.2))
+    if not rows:  # no true alarm at any threshold: no delay to draw
+        fig.text(0.5, 0.5, "no true alarm at any threshold", ha="center")
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        return path
+    fa = [r["false_alarms_per_hour"] for r in rows]
+    thr = [r["threshold"] for r in rows]
+    for ax, x in ((curve, fa), (sweep, thr)):
+        ax.plot(x, [r["median_delay_s"] for r in rows], "o-", ms=3, label="median delay")
+        ax.plot(x, [r["p95_delay_s"] for r in rows], "s--", ms=3, alpha=0.6, label="p95 delay")
+        ax.axhline(TARGETS["median_delay_s"], color="grey", lw=0.8, ls=":")
+        ax.set_yscale("log")
+        ax.yaxis.set_major_formatter(ScalarFormatter())
+        ax.yaxis.set_minor_formatter(ScalarFormatter())
+        ax.set_ylabel("detection delay, s")
+    if result["median_delay_s"] is not None:
+        for ax, x in ((curve, result["false_alarms_per_hour"]), (sweep, result["threshold"])):
+            ax.plot(x, result["median_delay_s"], "o", ms=12, mfc="none", mec="red", mew=2,
+                    label=f"chosen threshold {result['threshold']:.3g}")
+    base = result["baseline"]
+    if base["median_delay_s"] is not None:
+        curve.plot(base["false_alarms_per_hour"], base["median_delay_s"], "*", ms=14, color="black",
+                   label=f"paper-style {base['clip_s']:g} s clips")
+    curve.axvline(TARGETS["false_alarms_per_hour"], color="grey", lw=0.8, ls=":")
+    curve.set_xlabel(f"false alarms per hour of healthy flight ({result['healthy_hours']:.2f} h)")
+    curve.set_title(f"operating curve: {result['model_name']}, {result['rule']}, "
+                    f"{result['episodes']} flights", fontsize=10)
+    curve.legend(fontsize=8)
+    sweep.set_xscale("log")
+    sweep.set_xlabel(f"{result['rule']} threshold")
+    alarms = sweep.twinx()
+    alarms.plot(thr, fa, "-", color="tab:red", lw=1, label="false alarms / h (reported)")
+    alarms.plot(thr, [r["calibration_false_alarms_per_hour"] for r in rows], ":", color="tab:red",
+                label="false alarms / h (calibration)")
+    alarms.set_ylabel("false alarms per hour", color="tab:red")
+    alarms.set_ylim(bottom=0, top=max([1.0, *fa]) * 1.1)
+    sweep.legend(fontsize=8, loc="upper left")
+    alarms.legend(fontsize=8, loc="upper right")
+    sweep.set_title("the sweep against the threshold", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _stat(fn, values) -> float | None:
+    return float(fn(values)) if len(values) else None

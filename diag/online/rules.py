@@ -1,0 +1,142 @@
+"""Decision rules: a stream of P(faulty), one value per hop, becomes an alarm.
+
+Each rule has an online side (``update(p) -> (statistic, alarm)``, ``reset()``) and an offline
+side (``first_alarm(ps)``: the index of the first hop at which the online rule would fire, from
+a stored sequence, without a Python loop per hop), so ``diag latency`` can sweep many
+thresholds over the per-hop probabilities of a flight computed once. Both sides share one
+definition of the statistic; tests check that they agree.
+
+- ``KOfN(k, n, threshold)``: alarm when at least ``k`` of the last ``n`` probabilities reach
+  ``threshold``. One loud hop cannot raise it; a fault that holds for ``k`` hops does.
+- ``Cusum(threshold, drift)``: Page's CUSUM on the log-odds,
+  ``S_t = max(0, S_{t-1} + log(p_t / (1 - p_t)) - drift)``, alarm when ``S_t >= threshold``.
+  Confident hops count for more than doubtful ones, and the floor at 0 forgets healthy history,
+  so a break after a long healthy flight is seen as fast as one at take-off.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from propsim.io.errors import UserError
+
+P_CLIP = 1e-6  # log-odds are bounded by about +/-13.8: one saturated hop cannot decide alone
+
+
+def log_odds(p):
+    """log(p / (1 - p)) with p clipped into [P_CLIP, 1 - P_CLIP]."""
+    q = np.clip(np.asarray(p, dtype=np.float64), P_CLIP, 1.0 - P_CLIP)
+    return np.log(q) - np.log1p(-q)
+
+
+@dataclass
+class KOfN:
+    k: int = 3
+    n: int = 5
+    threshold: float = 0.5
+    _recent: deque = field(default=None, init=False, repr=False, compare=False)
+
+    def __post_init__(self):
+        if not 1 <= self.k <= self.n:
+            raise UserError(f"k-of-n rule: need 1 <= k <= n, got k {self.k}, n {self.n}")
+        if not 0.0 < self.threshold <= 1.0:
+            raise UserError(f"k-of-n rule: threshold is a probability in (0, 1], got {self.threshold}")
+        self.reset()
+
+    def reset(self) -> None:
+        self._recent = deque(maxlen=self.n)
+
+    def update(self, p: float) -> tuple[float, bool]:
+        """The count of high hops among the last n, and whether it reaches k."""
+        self._recent.append(p >= self.threshold)
+        count = sum(self._recent)
+        return float(count), count >= self.k
+
+    def statistics(self, ps) -> np.ndarray:
+        """What ``update`` returns as the statistic after each hop, from a fresh start."""
+        high = np.concatenate([[0], np.cumsum(np.asarray(ps) >= self.threshold)])
+        start = np.maximum(np.arange(1, len(high)) - self.n, 0)
+        return (high[1:] - high[start]).astype(np.float64)
+
+    def first_alarm(self, ps) -> int | None:
+        return _first(self.statistics(ps) >= self.k)
+
+    def with_threshold(self, threshold: float) -> KOfN:
+        return replace(self, threshold=float(threshold))
+
+    def describe(self) -> dict:
+        return {"rule": "k_of_n", "k": self.k, "n": self.n, "threshold": self.threshold}
+
+
+@dataclass
+class Cusum:
+    threshold: float = 10.0
+    drift: float = 0.0
+    _s: float = field(default=0.0, init=False, repr=False, compare=False)
+
+    def __post_init__(self):
+        if not (self.threshold > 0 and math.isfinite(self.threshold)):
+            raise UserError(f"cusum rule: threshold must be a finite number > 0, got {self.threshold}")
+        if not math.isfinite(self.drift):
+            raise UserError(f"cusum rule: drift must be a finite number, got {self.drift}")
+        self.reset()
+
+    def reset(self) -> None:
+        self._s = 0.0
+
+    def update(self, p: float) -> tuple[float, bool]:
+        self._s = max(0.0, self._s + float(log_odds(p)) - self.drift)
+        return self._s, self._s >= self.threshold
+
+    def statistics(self, ps) -> np.ndarray:
+        # The floored recursion has a closed form: with C_t the running sum of increments,
+        # S_t = C_t - min(0, min_{j<=t} C_j). No loop, identical arithmetic up to rounding.
+        c = np.cumsum(log_odds(ps) - self.drift)
+        return c - np.minimum(np.minimum.accumulate(c), 0.0)
+
+    def first_alarm(self, ps) -> int | None:
+        return _first(self.statistics(ps) >= self.threshold)
+
+    def with_threshold(self, threshold: float) -> Cusum:
+        return replace(self, threshold=float(threshold))
+
+    def describe(self) -> dict:
+        return {"rule": "cusum", "threshold": self.threshold, "drift": self.drift}
+
+
+RULES = {"cusum": Cusum, "k_of_n": KOfN}
+
+
+def make_rule(name: str = "cusum", threshold: float | None = None, **settings):
+    """A rule by name, e.g. ``make_rule("k_of_n", 0.9, k=3, n=5)``; None keeps the default."""
+    if name not in RULES:
+        raise UserError(f"rule: unknown decision rule {name!r}; use one of {', '.join(RULES)}")
+    if threshold is not None:
+        settings["threshold"] = threshold
+    return RULES[name](**settings)
+
+
+def replay(rule, ps) -> int | None:
+    """First alarming hop of a stored per-hop sequence in which NaN means "not judged" (the
+    online detector does not call the rule on those hops), or None."""
+    ps = np.asarray(ps, dtype=np.float64)
+    judged = np.flatnonzero(~np.isnan(ps))
+    first = rule.first_alarm(ps[judged])
+    return None if first is None else int(judged[first])
+
+
+def default_thresholds(rule) -> np.ndarray:
+    """The grid ``diag latency`` sweeps: probabilities for k-of-n, log-odds sums for CUSUM."""
+    if isinstance(rule, KOfN):
+        return np.unique(np.concatenate([np.linspace(0.05, 0.95, 19),
+                                         1.0 - np.logspace(-1.5, -6, 10)]))
+    return np.geomspace(0.05, 300.0, 48)
+
+
+def _first(hits: np.ndarray) -> int | None:
+    where = np.flatnonzero(hits)
+    return int(where[0]) if len(where) else None

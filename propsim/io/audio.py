@@ -1,0 +1,61 @@
+"""Audio in and out: any file soundfile reads, mixed to mono, resampled; WAVs written exactly.
+
+Every read failure is a ``propsim.io.errors.UserError`` that names the file, so the command
+line turns it into one line on stderr instead of a traceback. ``diag`` and ``propsim.fit`` both
+read recordings through here.
+"""
+
+from __future__ import annotations
+
+from math import gcd
+from pathlib import Path
+
+import numpy as np
+import soundfile as sf
+from scipy.io import wavfile
+from scipy.signal import resample_poly
+
+from propsim.io.errors import UserError
+from propsim.io.files import atomic_path
+
+
+def load_audio(path: str | Path, sample_rate: int, dtype: str = "float32") -> np.ndarray:
+    """Samples of ``path`` as mono at ``sample_rate`` Hz."""
+    samples, rate = read_audio(path, dtype)
+    return resample(samples, rate, sample_rate)
+
+
+def read_audio(path: str | Path, dtype: str = "float32") -> tuple[np.ndarray, int]:
+    """Samples as mono at the file's own rate, and that rate."""
+    try:
+        data, rate = sf.read(str(path), dtype=dtype, always_2d=True)
+    except (sf.LibsndfileError, RuntimeError, OSError, TypeError) as exc:
+        raise UserError(f"{path}: cannot read audio: {_reason(exc)}") from None
+    if data.shape[0] == 0:
+        raise UserError(f"{path}: audio file is empty (no samples)")
+    if not np.isfinite(data).all():
+        raise UserError(f"{path}: audio holds NaN or infinite samples")
+    # Channels are microphones at nearly the same place; their mean keeps every rotor audible.
+    return np.ascontiguousarray(data.mean(axis=1), dtype=dtype), int(rate)
+
+
+def resample(samples: np.ndarray, rate: int, target: int) -> np.ndarray:
+    """Polyphase resampling (anti-aliased) from ``rate`` to ``target`` Hz, dtype kept."""
+    if rate == target:
+        return samples
+    step = gcd(int(rate), int(target))
+    out = resample_poly(samples.astype(np.float64), target // step, rate // step)
+    return out.astype(samples.dtype)
+
+
+def write_wav(path: Path, samples: np.ndarray, sample_rate: int) -> None:
+    """Mono float32 WAV (IEEE float, what soundfile calls subtype FLOAT), written to a temporary
+    name and renamed into place. scipy rather than libsndfile writes it, because libsndfile adds
+    a PEAK chunk with a timestamp, and the same samples must give the same bytes."""
+    with atomic_path(path) as tmp:
+        wavfile.write(tmp, int(sample_rate), np.asarray(samples, dtype=np.float32))
+
+
+def _reason(exc: Exception) -> str:
+    text = str(exc).strip() or type(exc).__name__
+    return text.splitlines()[0]

@@ -1,0 +1,212 @@
+"""diag latency: tiny seeded runs on the session's small quad_a model, and the accounting."""
+
+import json
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+import soundfile as sf
+
+from diag.cli import main
+from diag.experiments.paper.latency_stage import latency_section, latency_stage
+from diag.online.detect import StreamingDetector
+from diag.online.env import PropFaultEnv
+from diag.online.latency import (
+    CALIBRATION_OFFSET,
+    alarm_times,
+    measure_latency,
+    outcome_metrics,
+    run_flights,
+)
+from diag.online.rules import Cusum, KOfN
+from propsim.io.errors import UserError
+
+SHORT = dict(flight_s=5.0, calibration_episodes=3, baseline_clip_s=2.0)
+
+
+@pytest.fixture(scope="module")
+def model(pretrained):
+    return pretrained[0]
+
+
+@pytest.fixture(scope="module")
+def result(model, tmp_path_factory):
+    plots = tmp_path_factory.mktemp("latency")
+    return measure_latency(model, ["quad_a"], 5, seed=7, plots=plots, **SHORT)
+
+
+def test_measure_latency_reports_every_key_with_sane_values(result):
+    for key in ("episodes", "median_delay_s", "p95_delay_s", "max_delay_s", "missed_rate",
+                "false_alarms_per_hour", "false_alarms_per_hour_upper95", "healthy_hours",
+                "threshold", "baseline", "sweep", "calibration"):
+        assert key in result
+    assert result["episodes"] == 5 and len(result["flights"]) == 5
+    assert result["faulty_flights"] + result["healthy_flights"] == 5
+    assert 0.0 < result["healthy_hours"] <= 5 * 5.0 / 3600
+    for metrics in (result, result["baseline"]):
+        assert metrics["true_alarms"] + metrics["missed"] <= metrics["faulty_flights"]
+        if metrics["median_delay_s"] is not None:
+            assert 0 < metrics["median_delay_s"] <= metrics["p95_delay_s"] <= metrics["max_delay_s"] <= 5.0
+        assert metrics["false_alarms_per_hour_upper95"] > (metrics["false_alarms_per_hour"] or 0)
+    # the baseline can only alarm at the end of a whole 2 s clip
+    assert {f["baseline_alarm_s"] for f in result["flights"]} <= {None, 2.0, 4.0}
+    assert result["plot"].endswith("operating_curve.png")
+
+
+def test_higher_thresholds_alarm_later_and_less(result):
+    alarms = [r["true_alarms"] + r["false_alarms"] for r in result["sweep"]]
+    assert alarms == sorted(alarms, reverse=True)
+    assert alarms[0] > 0  # the most sensitive threshold hears something: the test is not empty
+
+
+def test_threshold_is_chosen_on_calibration_flights_not_the_reported_ones(result):
+    ok = [r["threshold"] for r in result["sweep"] if r["calibration_false_alarms_per_hour"] <= 1.0]
+    assert result["threshold"] == min(ok)
+    assert result["calibration"]["seeds"] == f"{7 + CALIBRATION_OFFSET}..{7 + CALIBRATION_OFFSET + 2}"
+    assert "not on the 5 reported flights" in result["calibration"]["note"]
+
+
+@pytest.mark.parametrize("rule", [Cusum(drift=0.0), KOfN(2, 3)])
+def test_offline_replay_equals_the_online_detector_in_the_env(model, rule):
+    env = PropFaultEnv(airframes=("quad_a",), flight_s=4.0)
+    detector = StreamingDetector(model, rule=rule)
+    seeds = range(3)
+    records = run_flights(env, detector, seeds)
+    heard = 0
+    for threshold in ((0.05, 2.0, 1e4) if isinstance(rule, Cusum) else (0.3, 0.9, 1.0)):
+        detector.threshold = threshold
+        offline = alarm_times(records, detector.rule)
+        for seed, expected in zip(seeds, offline):
+            detector.reset()
+            obs, info = env.reset(seed=seed)
+            done = False
+            while not done:
+                obs, _, terminated, truncated, info = env.step(detector(obs))
+                done = terminated or truncated
+            assert info["alarm_s"] == expected, (threshold, seed)
+            heard += expected is not None
+    assert heard > 0
+
+
+def test_outcome_metrics_count_like_the_env():
+    flight = lambda onset: {"onset_s": onset, "p": np.zeros(100), "hop_samples": 1600,  # noqa: E731
+                            "sample_rate": 16000}  # 10 s flights
+    flights = [flight(None), flight(None), flight(4.0), flight(4.0), flight(6.0), flight(5.0)]
+    alarms = [None, 3.0, 4.5, 4.0, None, 5.2]  # rejection, false, true, false (at onset), miss, true
+    m = outcome_metrics(flights, alarms)
+    assert (m["true_alarms"], m["false_alarms"], m["missed"]) == (2, 2, 1)
+    assert m["median_delay_s"] == pytest.approx(0.35) and m["max_delay_s"] == pytest.approx(0.5)
+    assert m["missed_rate"] == pytest.approx(1 / 4)
+    healthy_s = 10 + 3 + 4 + 4 + 6 + 5
+    assert m["healthy_hours"] == pytest.approx(healthy_s / 3600, abs=1e-6)
+    assert m["false_alarms_per_hour"] == pytest.approx(2 / (healthy_s / 3600))
+    none = outcome_metrics(flights[:2], [None, None])
+    assert none["false_alarms_per_hour"] == 0 and none["missed_rate"] is None
+    assert none["false_alarms_per_hour_upper95"] == pytest.approx(2.9957 / (20 / 3600), rel=1e-3)
+
+
+def test_bad_inputs_raise_user_errors(model, tmp_path):
+    with pytest.raises(UserError, match="no such file"):
+        measure_latency(model, ["quad_nowhere.yaml"], 2, **SHORT)
+    junk = tmp_path / "junk.pt"
+    junk.write_bytes(b"\x00" * 64)
+    with pytest.raises(UserError, match="not a propdiag model file"):
+        measure_latency(junk, ["quad_a"], 2, **SHORT)
+    with pytest.raises(UserError, match="episodes"):
+        measure_latency(model, ["quad_a"], 0, **SHORT)
+
+
+def test_latency_stage_names_the_missing_shots(tmp_path):
+    exp = SimpleNamespace(protocol=SimpleNamespace(seeds=(3,), shots=(2, 5)),
+                          latency=SimpleNamespace(shots=10, episodes=4, flight_s=5.0),
+                          target="quad_b")
+    with pytest.raises(UserError, match="add 10 to protocol.shots"):
+        latency_stage(exp, {}, tmp_path)
+
+
+def test_latency_section_has_the_table_the_targets_and_the_plot(result, tmp_path):
+    lines = latency_section(result, tmp_path)
+    text = "\n".join(lines)
+    assert "| median delay, s |" in text and "paper-style 6 s clips" in text
+    assert sum(line.startswith("- ") for line in lines) == 4  # one line per target
+    assert "![operating curve](operating_curve.png)" in text
+    assert "calibration flights" in text
+
+
+# ---- command line ----
+
+def test_latency_json_prints_exactly_one_object(model, capsys, tmp_path):
+    argv = ["latency", "--model", str(model), "--airframe", "quad_a", "--episodes", "2",
+            "--calibration-episodes", "1", "--flight-s", "3", "--json", "--plots", str(tmp_path)]
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    assert out.count("\n") == 1
+    result = json.loads(out)
+    for key in ("episodes", "median_delay_s", "p95_delay_s", "missed_rate",
+                "false_alarms_per_hour", "healthy_hours", "baseline"):
+        assert key in result
+    assert result["episodes"] == 2 and isinstance(result["baseline"], dict)
+    assert (tmp_path / "operating_curve.png").stat().st_size > 1000
+
+
+def test_watch_says_when_or_that_it_never_would(model, capsys, tmp_path):
+    env = PropFaultEnv(airframes=("quad_a",), flight_s=3.0, fault_probability=1.0)
+    env.reset(seed=0)
+    wav = tmp_path / "flight.wav"
+    sf.write(wav, env.unwrapped.flight.samples, env.sample_rate, subtype="FLOAT")
+    assert main(["watch", "--model", str(model), str(wav), "--rule", "k_of_n", "--k", "1",
+                 "--n", "1", "--threshold", "1e-9", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["alarm_s"] == pytest.approx(1.0)
+    assert main(["watch", "--model", str(model), str(wav), "--threshold", "1e9"]) == 0
+    assert capsys.readouterr().out.startswith("no alarm")
+
+
+@pytest.mark.parametrize("argv,match", [
+    (["latency", "--airframe", "nowhere.yaml", "--episodes", "2"], "no such file"),
+    (["latency", "--airframe", "quad_a", "--episodes", "0"], "episodes"),
+    (["latency", "--airframe", "quad_a", "--episodes", "1", "--rule", "k_of_n", "--k", "9"], "k <= n"),
+    (["watch", "missing.wav"], "cannot read audio"),
+    (["watch", "missing.wav", "--window-s", "0.01"], "shorter than one STFT frame"),
+])
+def test_cli_bad_input_is_one_line_and_exit_2(model, capsys, argv, match):
+    assert main(argv[:1] + ["--model", str(model)] + argv[1:]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("diag: error:") and match in err, err
+
+
+def test_cli_refuses_a_file_that_is_not_a_model(capsys, tmp_path):
+    junk = tmp_path / "junk.pt"
+    junk.write_text("not a model")
+    assert main(["watch", "--model", str(junk), str(junk)]) == 2
+    assert "not a propdiag model file" in capsys.readouterr().err
+
+
+def test_cusum_drift_is_chosen_on_calibration_flights(result):
+    from diag.online.latency import DRIFTS, choose_drift
+
+    hop = {"hop_samples": 1600, "sample_rate": 16000}
+    healthy = {"onset_s": None, "p": np.full(300, 0.9), **hop}  # log-odds 2.2 every hop
+    faulty = {"onset_s": 10.0, "p": np.r_[np.full(100, 0.01), np.full(200, 0.999)], **hop}
+    rule, rows = choose_drift([healthy, faulty] * 3, Cusum(), DRIFTS, np.geomspace(0.05, 300, 48), 1.0)
+    by = {r["drift"]: r for r in rows}
+    assert not by[0.0]["target_reached"] and not by[1.0]["target_reached"]  # healthy hops add up
+    assert by[2.0]["target_reached"] and by[2.0]["calibration_median_delay_s"] > 1.0
+    assert by[3.0]["calibration_median_delay_s"] == pytest.approx(0.1)
+    assert rule.drift == 3.0  # the first drift that reaches the target at the least delay
+    # measure_latency without a drift calibrates it and says so; with one it keeps it
+    assert {r["drift"] for r in result["drift_calibration"]} == set(DRIFTS)
+    assert result["drift"] in DRIFTS and "drift and threshold" in result["calibration"]["note"]
+
+
+def test_latency_stage_can_finetune_on_stream_windows_first(model, tmp_path):
+    import shutil
+
+    exp = SimpleNamespace(protocol=SimpleNamespace(seeds=(0,), shots=(2,)),
+                          latency=SimpleNamespace(shots=2, episodes=2, flight_s=3.0,
+                                                  stream_clips_per_class=3, every_n_hops=2),
+                          target="quad_a")
+    (tmp_path / "models" / "seed0").mkdir(parents=True)
+    shutil.copy(model, tmp_path / "models" / "seed0" / "propnet_B_2shots.pt")
+    result = latency_stage(exp, {}, tmp_path, progress=False)
+    assert result["model"].endswith("propnet_B_2shots_stream.pt") and result["every_n_hops"] == 2
+    assert (tmp_path / "data" / "stream_quad_a_seed0" / "manifest.csv").is_file()
