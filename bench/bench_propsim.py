@@ -1,4 +1,5 @@
-"""propsim speed: wavetable synthesis against a naive per-harmonic np.sin sum, and dataset generation.
+"""propsim speed: wavetable synthesis against a naive per-harmonic np.sin sum, and dataset
+generation.
 
     python bench/bench_propsim.py
 
@@ -88,8 +89,10 @@ def peak_rss_mb():
 def main():
     free = sample_recipe(load_airframe(QUAD_A), "prop_a", "medium", 1, DURATION)
     room = sample_recipe(room_quad_a(), "prop_a", "medium", 1, DURATION)
-    print(f"rendering a {DURATION:.0f} s, 16 kHz quadrotor clip (real-time factor, higher is faster)")
-    print(f"{'case':<22}{'wavetable':>12}{'naive sin':>12}{'speed-up':>10}{'max diff':>10}{'target':>9}")
+    print(f"rendering a {DURATION:.0f} s, 16 kHz quadrotor clip "
+          "(real-time factor, higher is faster)")
+    print(f"{'case':<22}{'wavetable':>12}{'naive sin':>12}"
+          f"{'speed-up':>10}{'max diff':>10}{'target':>9}")
     for name, recipe, target in (("free field", free, 300), ("room, RT60 0.3 s", room, 50)):
         fast_s, naive_s, error = render_both(recipe)
         print(f"{name:<22}{DURATION / fast_s:>11.0f}x{DURATION / naive_s:>11.0f}x"

@@ -218,7 +218,8 @@ def _latency_table(r: dict) -> str:
     def cell(value, fmt):
         return "n/a" if value is None else fmt.format(value)
 
-    rows = [("median delay, s", "median_delay_s", "{:.2f}"), ("p95 delay, s", "p95_delay_s", "{:.2f}"),
+    rows = [("median delay, s", "median_delay_s", "{:.2f}"),
+            ("p95 delay, s", "p95_delay_s", "{:.2f}"),
             ("max delay, s", "max_delay_s", "{:.2f}"), ("missed", "missed_rate", "{:.1%}"),
             ("false alarms / h", "false_alarms_per_hour", "{:.2f}"),
             ("  95% upper bound", "false_alarms_per_hour_upper95", "{:.2f}")]
@@ -226,7 +227,8 @@ def _latency_table(r: dict) -> str:
              f"of healthy flight; {r['rule']} threshold {r['threshold']:.3g}",
              f"({r['calibration']['note']})", f"{'':<20}{'streaming':>12}{'6 s clips':>12}"]
     for name, key, fmt in rows:
-        lines.append(f"{name:<20}{cell(r.get(key), fmt):>12}{cell(r['baseline'].get(key), fmt):>12}")
+        lines.append(f"{name:<20}{cell(r.get(key), fmt):>12}"
+                     f"{cell(r['baseline'].get(key), fmt):>12}")
     if r.get("plot"):
         lines.append(f"wrote {r['plot']}")
     return "\n".join(lines)

@@ -46,7 +46,8 @@ class Propeller:
 @dataclass(frozen=True)
 class Motor:
     poles: int = spec(14, ge=2)
-    tone_level_db: float = spec(-22.0, le=0)  # electrical tones at poles/2 shaft orders, re BPF tone
+    # electrical tones at poles/2 shaft orders, re BPF tone
+    tone_level_db: float = spec(-22.0, le=0)
     pwm_hz: float = spec(2000.0, gt=0)  # commutation / PWM line
     pwm_level_db: float = spec(-35.0, le=0)
 
@@ -156,8 +157,10 @@ class Airframe:
             low, high = z - j, z + j
         else:
             low, high = env.altitude_m[0] + z - j, env.altitude_m[1] + z + j
-        if low <= 0 or high >= smallest[2] or env.altitude_m[1] + self.rotors.height_m >= smallest[2]:
-            return (f"the microphone or rotors can leave the room: height {low:.2f} to {high:.2f} m "
+        if (low <= 0 or high >= smallest[2]
+                or env.altitude_m[1] + self.rotors.height_m >= smallest[2]):
+            return (f"the microphone or rotors can leave the room: "
+                    f"height {low:.2f} to {high:.2f} m "
                     f"in a room {smallest[2]} m high")
         return None
 

@@ -1,4 +1,5 @@
-"""Labelled datasets per airframe: the dataset folder of docs/ARCHITECTURE.md, resumable and worker-independent.
+"""Labelled datasets per airframe: the dataset folder of docs/ARCHITECTURE.md, resumable and
+worker-independent.
 
 Each clip is written as ``clips/<id>.wav`` and then ``clips/<id>.json`` (its manifest row, the
 recipe inside), both under temporary names first. A clip is done exactly when its row file
@@ -39,7 +40,8 @@ def cell_counts(clips_per_cell: int | dict) -> dict:
                         f"use {', '.join(CONDITIONS)}")
     counts = {c: counts.get(c, 0) for c in CONDITIONS}
     if any(not isinstance(n, int) or n < 0 for n in counts.values()) or not any(counts.values()):
-        raise UserError(f"clips-per-cell: must be whole numbers, at least one above 0, got {counts}")
+        raise UserError("clips-per-cell: must be whole numbers, at least one above 0, "
+                        f"got {counts}")
     return counts
 
 

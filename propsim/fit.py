@@ -72,7 +72,8 @@ def load_recordings(paths: Sequence, sample_rate: int) -> list[np.ndarray]:
     files = []
     for p in map(Path, paths):
         if p.is_dir():
-            files.extend(sorted(f for f in p.iterdir() if f.suffix.lower() in (".wav", ".flac", ".ogg")))
+            files.extend(sorted(f for f in p.iterdir()
+                                if f.suffix.lower() in (".wav", ".flac", ".ogg")))
         else:
             files.append(p)
     clips = []

@@ -84,7 +84,8 @@ def sample_recipe(frame: Airframe, condition: str, thrust: str, seed: int,
                "residual_imbalance_db": r}
               for p, s, r in zip(body, spread, draws.pop("residual_imbalance_db"))]
 
-    length = damaged_length_in if damaged_length_in is not None else frame.damaged_length_in(condition)
+    length = (damaged_length_in if damaged_length_in is not None
+              else frame.damaged_length_in(condition))
     fault = None if length is None else fault_physics(frame, faulty_rotor, length, fault_onset_s)
     return {
         "recipe_version": RECIPE_VERSION, "propsim_version": __version__,
@@ -95,7 +96,8 @@ def sample_recipe(frame: Airframe, condition: str, thrust: str, seed: int,
         "motor_tone_db": frame.motor.tone_level_db, "pwm_hz": frame.motor.pwm_hz,
         "pwm_db": frame.motor.pwm_level_db, "rpm_wander_pct": v.rpm_wander_pct,
         "harmonic_jitter_db": v.harmonic_jitter_db, "rpm_reference": rpm_reference,
-        "rotors": rotors, "rpm_profile": rpm_profile, "fault": fault, "faulty_rotor": None if fault is None else faulty_rotor,
+        "rotors": rotors, "rpm_profile": rpm_profile, "fault": fault,
+        "faulty_rotor": None if fault is None else faulty_rotor,
         "microphone_m": mic_pos.tolist(), "room": room,
         "noise_colour": frame.background.colour, "waveform_seed": waveform_seed, **draws,
     }
@@ -141,15 +143,19 @@ def _horizontal_margin(frame: Airframe) -> float:
 
 def _check_request(frame, condition, thrust, duration_s, onset_s, length_in):
     if condition not in CONDITIONS:
-        raise UserError(f"condition: unknown condition {condition!r}; use one of {', '.join(CONDITIONS)}")
+        raise UserError(f"condition: unknown condition {condition!r}; "
+                        f"use one of {', '.join(CONDITIONS)}")
     if thrust not in THRUST_LEVELS:
-        raise UserError(f"thrust: unknown thrust level {thrust!r}; use one of {', '.join(THRUST_LEVELS)}")
+        raise UserError(f"thrust: unknown thrust level {thrust!r}; "
+                        f"use one of {', '.join(THRUST_LEVELS)}")
     if not duration_s > 0:
         raise UserError(f"duration: must be greater than 0 seconds, got {duration_s}")
     if onset_s is not None and not 0 <= onset_s < duration_s:
-        raise UserError(f"fault onset: must lie inside the clip, 0 <= onset < {duration_s} s, got {onset_s}")
+        raise UserError(f"fault onset: must lie inside the clip, 0 <= onset < {duration_s} s, "
+                        f"got {onset_s}")
     if onset_s is not None and condition == "healthy" and length_in is None:
-        raise UserError("fault onset: a healthy clip has no fault; use --condition prop_a or prop_b")
+        raise UserError("fault onset: a healthy clip has no fault; "
+                        "use --condition prop_a or prop_b")
     d = frame.propeller.diameter_in
     if length_in is not None and not d / 2 < length_in < d:
         raise UserError(f"damaged length: must be shorter than the healthy {d} in and longer "

@@ -1,4 +1,5 @@
-"""Propagation from rotors to the microphone: free field (delay, 1/r) or a pyroomacoustics ShoeBox."""
+"""Propagation from rotors to the microphone: free field (delay, 1/r) or a pyroomacoustics
+ShoeBox."""
 
 from __future__ import annotations
 

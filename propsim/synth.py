@@ -115,7 +115,8 @@ def _streams(recipe: dict) -> dict:
 
 
 def shaft_speeds(recipe: dict, grid: SampleGrid) -> np.ndarray:
-    """Every rotor's shaft rate in Hz on ``grid``, shape (rotors, samples); as ``render`` draws it."""
+    """Every rotor's shaft rate in Hz on ``grid``, shape (rotors, samples); as ``render`` draws
+    it."""
     streams = _streams(recipe)
     gust = ornstein_uhlenbeck(streams["wind"], grid.control_points, 1 / grid.control_rate,
                               tau=1.5, sigma=recipe["wind_pct"] / 100)

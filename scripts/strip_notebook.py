@@ -1,6 +1,7 @@
 """Strip outputs and execution counts from notebooks, so their diffs show only what was written.
 
-    python scripts/strip_notebook.py [NOTEBOOK ...]          strip in place (default: notebooks/*.ipynb)
+    python scripts/strip_notebook.py [NOTEBOOK ...]          strip in place
+                                                             (default: notebooks/*.ipynb)
     python scripts/strip_notebook.py --check [NOTEBOOK ...]  exit 1 if any notebook has outputs
 
 Also drops the per-cell execution timings that nbclient and Jupyter record in cell metadata.

@@ -91,7 +91,8 @@ def test_strip_notebook_script(tmp_path):
                                      outputs=[nbformat.v4.new_output("stream", text="1\n")])
     cell.metadata["execution"] = {"iopub.status.idle": "2024-01-01T00:00:00"}
     path = tmp_path / "dirty.ipynb"
-    nbformat.write(nbformat.v4.new_notebook(cells=[cell, nbformat.v4.new_markdown_cell("hi")]), path)
+    nbformat.write(nbformat.v4.new_notebook(cells=[cell, nbformat.v4.new_markdown_cell("hi")]),
+                   path)
 
     def strip(*args):
         return subprocess.run([sys.executable, str(STRIP), *args, str(path)],

@@ -1,4 +1,5 @@
-"""A dataset folder (docs/ARCHITECTURE.md) read into a list of clips, and seeded stratified splits of it.
+"""A dataset folder (docs/ARCHITECTURE.md) read into a list of clips, and seeded stratified
+splits of it.
 
 Only ``path`` and ``label`` are required; ``condition``, ``thrust`` and ``airframe`` are kept
 when present (evaluation breaks results down by them, three-class training needs
@@ -120,7 +121,8 @@ def split_counts(dataset: Dataset, counts: Sequence[int | None], classes: Sequen
         fixed = sum(n for n in counts if n is not None)
         if fixed > len(order):
             raise UserError(f"{dataset.name}: class {classes[label]!r} has {len(order)} clips, "
-                            f"but {fixed} are asked for ({' + '.join(str(n) for n in counts if n)})")
+                            f"but {fixed} are asked for "
+                            f"({' + '.join(str(n) for n in counts if n)})")
         start = 0
         for part, n in zip(parts, counts):
             stop = len(order) if n is None else start + n

@@ -21,7 +21,8 @@ from propsim.io.errors import UserError
 from propsim.io.files import atomic_path
 
 
-def evaluate(model_file: str | Path | LoadedModel, dataset, plots: str | Path | None = None) -> dict:
+def evaluate(model_file: str | Path | LoadedModel, dataset,
+             plots: str | Path | None = None) -> dict:
     """Metrics of the model on every clip of ``dataset`` (a folder or a Dataset)."""
     loaded = as_loaded(model_file)
     data = load_datasets([dataset])
@@ -58,9 +59,10 @@ def score(probs, dataset: Dataset, classes: Sequence[str]) -> dict:
         "n": len(truth),
         "accuracy": float(skm.accuracy_score(truth, pred)),
         "balanced_accuracy": _balanced(truth, pred),
-        "f1": float(skm.f1_score(truth, pred, labels=labels, average="binary" if binary else "macro",
-                                 zero_division=0)),
-        "roc_auc": float(skm.roc_auc_score(faulty, faulty_p)) if 0 < faulty.sum() < len(faulty) else None,
+        "f1": float(skm.f1_score(truth, pred, labels=labels,
+                                 average="binary" if binary else "macro", zero_division=0)),
+        "roc_auc": (float(skm.roc_auc_score(faulty, faulty_p))
+                    if 0 < faulty.sum() < len(faulty) else None),
         "classes": names,
         "confusion": skm.confusion_matrix(truth, pred, labels=labels).tolist(),
     }
@@ -130,7 +132,8 @@ def plot_confusion(result: dict, path: str | Path) -> Path:
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise UserError(f"{path.parent}: cannot create the plot folder: {exc.strerror or exc}") from None
+        raise UserError(f"{path.parent}: cannot create the plot folder: "
+                        f"{exc.strerror or exc}") from None
     matrix, names = np.array(result["confusion"]), result["classes"]
     fig, ax = plt.subplots(figsize=(1.2 * len(names) + 2, 1.2 * len(names) + 1.5))
     ax.imshow(matrix, cmap="Blues")

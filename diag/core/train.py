@@ -316,7 +316,8 @@ def augment(specs: list, frames: int, freqs: torch.Tensor, stretch: float,
 
 
 def stretch_frequency(x: torch.Tensor, freqs: torch.Tensor, factors: torch.Tensor) -> torch.Tensor:
-    """out[b, i] = x[b] read at frequency freqs[i] / factors[b] (linear interpolation, edges held)."""
+    """out[b, i] = x[b] read at frequency freqs[i] / factors[b] (linear interpolation, edges
+    held)."""
     query = freqs[None, :] / factors[:, None]
     upper = torch.searchsorted(freqs, query).clamp(1, len(freqs) - 1)
     lower = upper - 1

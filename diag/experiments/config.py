@@ -1,4 +1,5 @@
-"""An experiment described in YAML (built-ins in diag/experiments/configs/): data to generate, protocol, training.
+"""An experiment described in YAML (built-ins in diag/experiments/configs/): data to generate,
+protocol, training.
 
 Loaded with the same strict loader as airframes (``propsim.io.schema``): unknown keys, wrong types
 and bad values are refused with file, key and reason. Airframes inside are files (from

@@ -1,4 +1,5 @@
-"""PropFault-v0: one flight per episode, streamed in hops; the agent decides when to raise the alarm.
+"""PropFault-v0: one flight per episode, streamed in hops; the agent decides when to raise the
+alarm.
 
 Timeline. ``reset`` draws and renders a whole flight (diag/online/flight.py) and returns its first
 hop, so ``info["t_s"]`` is the end of the audio heard so far. Each ``step`` is a decision on
@@ -102,13 +103,15 @@ class PropFaultEnv(gymnasium.Env):
         if self.flight is None or self._outcome != "pending":
             raise RuntimeError("PropFaultEnv.step: call reset() first (no flight, or it is over)")
         if not self.action_space.contains(action):
-            raise ValueError(f"PropFaultEnv.step: action must be 0 (fly on) or 1 (alarm), got {action!r}")
+            raise ValueError("PropFaultEnv.step: action must be 0 (fly on) or 1 (alarm), "
+                             f"got {action!r}")
         self._steps += 1
         reward, terminated = 0.0, False
         if int(action) == 1:
             self._alarm_s = self.t_s
             fault = self.flight.onset_s
-            self._outcome = "true_alarm" if fault is not None and self._alarm_s > fault else "false_alarm"
+            self._outcome = ("true_alarm" if fault is not None and self._alarm_s > fault
+                             else "false_alarm")
             terminated = True
         elif self._hop >= self.hops_per_flight:  # flew on past the last hop: landed
             self._outcome = "correct_rejection" if self.flight.onset_s is None else "missed"
@@ -151,7 +154,8 @@ class PropFaultEnv(gymnasium.Env):
 
     def _final_reward(self) -> float:
         if self._outcome == "true_alarm":
-            return self.rewards["true_alarm"] * math.exp(-self._delay_s() / self.rewards["delay_tau_s"])
+            return self.rewards["true_alarm"] * math.exp(
+                -self._delay_s() / self.rewards["delay_tau_s"])
         return self.rewards[self._outcome]
 
     def _info(self) -> dict:

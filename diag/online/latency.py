@@ -50,7 +50,8 @@ TARGETS = {"median_delay_s": 0.5, "p95_delay_s": 1.5, "missed_rate": 0.01,
 
 def measure_latency(model_file, airframe_paths: Sequence, episodes: int, seed: int = 0,
                     flight_s: float = 30.0, rule: str = "cusum", rule_settings: dict | None = None,
-                    thresholds=None, target_false_alarms_per_hour: float = TARGETS["false_alarms_per_hour"],
+                    thresholds=None,
+                    target_false_alarms_per_hour: float = TARGETS["false_alarms_per_hour"],
                     calibration_episodes: int | None = None, fault_probability: float = 0.5,
                     hop_s: float = 0.1, window_s: float | None = None, every_n_hops: int = 1,
                     baseline_clip_s: float = 6.0, plots: str | Path | None = None,
@@ -92,10 +93,13 @@ def measure_latency(model_file, airframe_paths: Sequence, episodes: int, seed: i
         **base_rule.with_threshold(chosen).describe(),
         **_score(reported, base_rule.with_threshold(chosen)),
         "calibration": {
-            "episodes": n_cal, "seeds": f"{seed + CALIBRATION_OFFSET}..{seed + CALIBRATION_OFFSET + n_cal - 1}",
-            "target_false_alarms_per_hour": target_false_alarms_per_hour, "target_reached": reached,
-            "healthy_hours": cal["healthy_hours"], "false_alarms_per_hour": cal["false_alarms_per_hour"],
-            "note": (f"{'threshold' if drift_rows is None else 'CUSUM drift and threshold'} chosen on {n_cal} calibration flights (seeds from "
+            "episodes": n_cal,
+            "seeds": f"{seed + CALIBRATION_OFFSET}..{seed + CALIBRATION_OFFSET + n_cal - 1}",
+            "target_false_alarms_per_hour": target_false_alarms_per_hour,
+            "target_reached": reached, "healthy_hours": cal["healthy_hours"],
+            "false_alarms_per_hour": cal["false_alarms_per_hour"],
+            "note": (f"{'threshold' if drift_rows is None else 'CUSUM drift and threshold'} "
+                     f"chosen on {n_cal} calibration flights (seeds from "
                      f"{seed + CALIBRATION_OFFSET}), not on the {episodes} reported flights (seeds "
                      f"{seed}..{seed + episodes - 1})" if reached else
                      "no threshold of the sweep met the false-alarm target on the calibration "
@@ -105,7 +109,8 @@ def measure_latency(model_file, airframe_paths: Sequence, episodes: int, seed: i
         "sweep": sweep,
         "flights": [{"seed": f["seed"], "onset_s": f["onset_s"], "alarm_s": a,
                      "baseline_alarm_s": f["baseline_alarm_s"]}
-                    for f, a in zip(reported, alarm_times(reported, base_rule.with_threshold(chosen)))],
+                    for f, a in zip(reported,
+                                    alarm_times(reported, base_rule.with_threshold(chosen)))],
     }
     if plots is not None:
         result["plot"] = str(plot_operating_curve(result, Path(plots) / "operating_curve.png"))
@@ -133,7 +138,8 @@ def run_flights(env: PropFaultEnv, detector: StreamingDetector, seeds, baseline_
 
 
 @torch.inference_mode()
-def _baseline_alarm(detector: StreamingDetector, samples: np.ndarray, clip_s: float) -> float | None:
+def _baseline_alarm(detector: StreamingDetector, samples: np.ndarray,
+                    clip_s: float) -> float | None:
     """End of the first back-to-back clip the model calls faulty (its most probable class is not
     healthy), or None; a partial clip at the end of the flight is not judged."""
     fs = detector.features.sample_rate
@@ -164,7 +170,8 @@ def _score(flights: list, rule) -> dict:
 
 
 def _baseline_score(flights: list, clip_s: float) -> dict:
-    return {"clip_s": clip_s, "rule": f"alarm at the end of the first {clip_s:g} s clip called faulty",
+    return {"clip_s": clip_s,
+            "rule": f"alarm at the end of the first {clip_s:g} s clip called faulty",
             **outcome_metrics(flights, [f["baseline_alarm_s"] for f in flights])}
 
 
@@ -185,13 +192,15 @@ def outcome_metrics(flights: list, alarms: list) -> dict:
     hours = healthy_s / 3600.0
     return {"true_alarms": len(delays), "faulty_flights": faulty,
             "healthy_flights": len(flights) - faulty,
-            "median_delay_s": _stat(np.median, delays), "p95_delay_s": _stat(lambda d: np.percentile(d, 95), delays),
+            "median_delay_s": _stat(np.median, delays),
+            "p95_delay_s": _stat(lambda d: np.percentile(d, 95), delays),
             "max_delay_s": _stat(np.max, delays), "missed": missed,
             "missed_rate": missed / faulty if faulty else None, "false_alarms": false_alarms,
             "healthy_hours": round(hours, 6),
             "false_alarms_per_hour": false_alarms / hours if hours else None,
             # Poisson 95% upper bound: with 0 false alarms, about 3 / healthy_hours.
-            "false_alarms_per_hour_upper95": chi2.ppf(0.95, 2 * (false_alarms + 1)) / 2 / hours if hours else None}
+            "false_alarms_per_hour_upper95": (chi2.ppf(0.95, 2 * (false_alarms + 1)) / 2 / hours
+                                              if hours else None)}
 
 
 def choose_drift(calibration: list, rule, drifts, grid, target: float):
@@ -208,12 +217,14 @@ def choose_drift(calibration: list, rule, drifts, grid, target: float):
         threshold, reached = _choose(sweep, target)
         m = _score(calibration, candidate.with_threshold(threshold))
         rows.append({"drift": float(drift), "threshold": threshold, "target_reached": reached,
-                     **{f"calibration_{k}": m[k] for k in ("median_delay_s", "p95_delay_s",
-                                                           "missed_rate", "false_alarms_per_hour")}})
+                     **{f"calibration_{k}": m[k]
+                        for k in ("median_delay_s", "p95_delay_s",
+                                  "missed_rate", "false_alarms_per_hour")}})
     inf = float("inf")
     key = lambda r: (not r["target_reached"], r["calibration_missed_rate"] or 0.0,  # noqa: E731
                      inf if r["calibration_p95_delay_s"] is None else r["calibration_p95_delay_s"],
-                     inf if r["calibration_median_delay_s"] is None else r["calibration_median_delay_s"])
+                     inf if r["calibration_median_delay_s"] is None
+                     else r["calibration_median_delay_s"])
     best = min(rows, key=key)
     return replace(rule, drift=best["drift"]), rows
 
@@ -231,7 +242,8 @@ def _choose(sweep: list, target: float) -> tuple[float, bool]:
 
 def meets_targets(metrics: dict) -> dict:
     """Target name -> True (met), False (missed) or None (no data), for the report."""
-    return {k: None if metrics.get(k) is None else metrics[k] <= limit for k, limit in TARGETS.items()}
+    return {k: None if metrics.get(k) is None else metrics[k] <= limit
+            for k, limit in TARGETS.items()}
 
 
 def plot_operating_curve(result: dict, path: Path) -> Path:

@@ -44,7 +44,8 @@ class KOfN:
         if not 1 <= self.k <= self.n:
             raise UserError(f"k-of-n rule: need 1 <= k <= n, got k {self.k}, n {self.n}")
         if not 0.0 < self.threshold <= 1.0:
-            raise UserError(f"k-of-n rule: threshold is a probability in (0, 1], got {self.threshold}")
+            raise UserError("k-of-n rule: threshold is a probability in (0, 1], "
+                            f"got {self.threshold}")
         self.reset()
 
     def reset(self) -> None:
@@ -80,7 +81,8 @@ class Cusum:
 
     def __post_init__(self):
         if not (self.threshold > 0 and math.isfinite(self.threshold)):
-            raise UserError(f"cusum rule: threshold must be a finite number > 0, got {self.threshold}")
+            raise UserError("cusum rule: threshold must be a finite number > 0, "
+                            f"got {self.threshold}")
         if not math.isfinite(self.drift):
             raise UserError(f"cusum rule: drift must be a finite number, got {self.drift}")
         self.reset()

@@ -123,7 +123,8 @@ def finetune_stream(model_file, airframe, out, data_dir, clips_per_class: int = 
     Renders ``make_stream_dataset(airframe, data_dir, clips_per_class, clip_s=the model's
     training window, seed=seed)`` unless ``data_dir`` already holds it, then ``train.finetune``
     keeping the model's head (its classes stay), ``val_per_class`` windows per class for early
-    stopping, the rest for training. ``config``: overrides of ``STREAM_FINETUNE`` and ``finetune_config``.
+    stopping, the rest for training. ``config``: overrides of ``STREAM_FINETUNE`` and
+    ``finetune_config``.
     """
     from diag.core.model_file import load_model
     from diag.core.train import finetune, finetune_config
@@ -141,7 +142,8 @@ def finetune_stream(model_file, airframe, out, data_dir, clips_per_class: int = 
 
 
 def main(argv=None) -> int:
-    p = OneLineParser(prog="python -m diag.online.stream_windows", description=__doc__.split("\n")[0])
+    p = OneLineParser(prog="python -m diag.online.stream_windows",
+                      description=__doc__.split("\n")[0])
     p.add_argument("airframe", help="the target airframe's YAML (its twin)")
     p.add_argument("--out", required=True, metavar="DIR", help="dataset folder to write")
     p.add_argument("--clips-per-class", type=int, default=300)

@@ -56,4 +56,5 @@ class SpectrogramObservation(gymnasium.ObservationWrapper):
                           window=self._window, center=False, return_complex=True)
         power = spec[: self.bins].abs().square().T.numpy()  # (frames, bins)
         db = 10 * np.log10(power + POWER_FLOOR)
-        return np.clip(db, self.observation_space.low, self.observation_space.high).astype(np.float32)
+        return np.clip(db, self.observation_space.low,
+                       self.observation_space.high).astype(np.float32)

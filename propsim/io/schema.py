@@ -1,4 +1,5 @@
-"""Strict YAML-to-dataclass loading: unknown keys, wrong types and bad values name file, key and reason.
+"""Strict YAML-to-dataclass loading: unknown keys, wrong types and bad values name file, key and
+reason.
 
 A field's constraints live in its metadata (``gt``, ``ge``, ``le``, ``choices``), so each config
 class is a plain declaration and this module is the only place that validates.
@@ -37,7 +38,8 @@ def find_yaml(name: str | Path, builtin: Path, kind: str) -> Path:
     if shipped.is_file():
         return shipped
     names = ", ".join(sorted(p.stem for p in builtin.glob("*.yaml")))
-    raise UserError(f"{kind} {str(name)!r}: no such file, nor a built-in {kind} (built-in: {names})")
+    raise UserError(f"{kind} {str(name)!r}: no such file, nor a built-in {kind} "
+                    f"(built-in: {names})")
 
 
 def builtin_folder(package: str, *parts: str) -> Path:
@@ -99,7 +101,8 @@ def _convert(hint, value, key, source):
     if origin is tuple:
         items = typing.get_args(hint)
         if not isinstance(value, (list, tuple)) or len(value) != len(items):
-            raise UserError(f"{source}: {key}: expected a list of {len(items)} numbers, got {value!r}")
+            raise UserError(f"{source}: {key}: expected a list of {len(items)} numbers, "
+                            f"got {value!r}")
         out = tuple(_convert(t, v, key, source) for t, v in zip(items, value))
         if hint == Range and out[0] > out[1]:
             raise UserError(f"{source}: {key}: range [{out[0]}, {out[1]}] has min above max")

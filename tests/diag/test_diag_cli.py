@@ -69,7 +69,8 @@ def test_not_a_model_file(quad_a, capsys):
 def test_usage_errors_are_one_line(capsys):
     _one_error_line(capsys, ["bogus"], "invalid choice")
     _one_error_line(capsys, ["finetune", "--model", "m.pt"], "required")
-    _one_error_line(capsys, ["pretrain", "--data", "d", "--out", "m.pt", "--epochs", "x"], "invalid int")
+    _one_error_line(capsys, ["pretrain", "--data", "d", "--out", "m.pt", "--epochs", "x"],
+                    "invalid int")
 
 
 def test_help_lists_the_commands(capsys):

@@ -20,7 +20,8 @@ def test_every_shipped_airframe_loads_and_the_fleet_is_varied():
     assert {"body", "ground"} <= {f.microphone.mount for f in frames}
     assert {"room", "free_field"} <= {f.environment.kind for f in frames}
     for f in frames:
-        assert f.propeller.diameter_in / 2 < f.damage.prop_a_in < f.damage.prop_b_in < f.propeller.diameter_in
+        assert (f.propeller.diameter_in / 2 < f.damage.prop_a_in < f.damage.prop_b_in
+                < f.propeller.diameter_in)
 
 
 def test_the_papers_two_quadrotors_use_10x4_5_props_broken_to_8_6_and_9_6_inches():
@@ -45,7 +46,8 @@ def edited(path, value):
 
 
 @pytest.mark.parametrize("path, value, expected", [
-    ("propeller.diamter_in", 10.0, "propeller.diamter_in: unknown key (did you mean 'diameter_in'?)"),
+    ("propeller.diamter_in", 10.0,
+     "propeller.diamter_in: unknown key (did you mean 'diameter_in'?)"),
     ("rotors.count", "four", "rotors.count: expected an integer"),
     ("propeller.diameter_in", 0.0, "propeller.diameter_in: must be greater than 0"),
     ("mass_kg", -1.0, "mass_kg: must be greater than 0"),

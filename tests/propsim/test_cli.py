@@ -62,10 +62,12 @@ def test_generate_from_the_command_line(tmp_path, capsys):
     (["render", QUAD_A, "--condition", "healthy", "--thrust", "low",
       "--out", "{tmp}/missing/x.wav"], "output folder does not exist"),
     (["generate", "{tmp}/nope.yaml", "--out", "{tmp}/ds"], "nope.yaml: cannot read"),
-    (["generate", "{tmp}/bad.yaml", "--out", "{tmp}/ds"], "bad.yaml: rotors.count: expected an integer"),
+    (["generate", "{tmp}/bad.yaml", "--out", "{tmp}/ds"],
+     "bad.yaml: rotors.count: expected an integer"),
     (["generate", QUAD_A, "--out", "{tmp}/file.txt/ds"], "cannot write the output folder"),
     (["generate", QUAD_A, "--out", "{tmp}/ds", "--clips-per-cell", "0"], "clips-per-cell"),
-    (["generate", QUAD_A, "--out", "{tmp}/ds", "--clips-per-cell", "many"], "expected a number or condition=number pairs"),
+    (["generate", QUAD_A, "--out", "{tmp}/ds", "--clips-per-cell", "many"],
+     "expected a number or condition=number pairs"),
 ])
 def test_bad_input_is_one_line_on_stderr_and_exit_status_2(tmp_path, capsys, args, expected):
     (tmp_path / "bad.yaml").write_text(

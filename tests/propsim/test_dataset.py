@@ -35,7 +35,8 @@ def test_a_dataset_has_every_cell_float_wavs_and_the_manifest_columns(small):
     assert len(cells) == 9
     for row in rows:
         info = sf.info(small / row["path"])
-        assert (info.samplerate, info.channels, info.subtype, info.frames) == (16000, 1, "FLOAT", 8000)
+        assert ((info.samplerate, info.channels, info.subtype, info.frames)
+                == (16000, 1, "FLOAT", 8000))
         assert row["label"] == ("healthy" if row["condition"] == "healthy" else "faulty")
         assert (row["faulty_rotor"] == "") == (row["condition"] == "healthy")
     assert (small / "dataset.yaml").exists()
@@ -83,8 +84,8 @@ def test_bad_sizes_are_refused(tmp_path, quad_a):
 
 
 def test_clips_per_cell_can_differ_by_condition_for_balanced_classes(tmp_path, quad_a):
-    out = generate(quad_a, tmp_path / "bal", clips_per_cell={"healthy": 2, "prop_a": 1, "prop_b": 1},
-                   duration_s=0.25)
+    out = generate(quad_a, tmp_path / "bal",
+                   clips_per_cell={"healthy": 2, "prop_a": 1, "prop_b": 1}, duration_s=0.25)
     labels = [r["label"] for r in read_manifest(out)]
     assert labels.count("healthy") == labels.count("faulty") == 6
     with pytest.raises(UserError, match="unknown condition 'prop_z'"):

@@ -71,7 +71,6 @@ def test_only_faults_can_be_injected(quad_a):
 
 def test_real_bebop_clips_take_a_fault_at_their_own_rpm(realdata):
     """Real healthy Bebop 2 clips (3 blades): the heard rpm is plausible and prop_a is louder."""
-    from pathlib import Path
 
     from propsim.airframe import load_airframe
 

@@ -17,7 +17,8 @@ def fault_orders_db(frame, condition, thrust, seed):
     shaft_hz = sidecar["rotor_rpm"][sidecar["faulty_rotor"]] / 60
     freqs, p_faulty = power_spectrum(faulty, FS)
     _, p_healthy = power_spectrum(healthy, FS)
-    return np.array([band_db(freqs, p_faulty, k * shaft_hz) - band_db(freqs, p_healthy, k * shaft_hz)
+    return np.array([band_db(freqs, p_faulty, k * shaft_hz)
+                     - band_db(freqs, p_healthy, k * shaft_hz)
                      for k in (1, 3)])
 
 
@@ -87,7 +88,8 @@ def test_a_fault_onset_changes_the_sound_only_after_the_onset(quiet_quad_a):
     broken = sidecar["faulty_rotor"]
     shaft_hz = healthy_sidecar["rotor_rpm"][broken] / 60 * sidecar["fault"]["rpm_factor"]
     half = int(onset * FS)
-    margin = int(0.3 * FS)  # the controller spins the broken rotor up within a few tenths of a second
+    # the controller spins the broken rotor up within a few tenths of a second
+    margin = int(0.3 * FS)
 
     def relative_once_per_turn(x, f1):
         freqs, power = power_spectrum(x, FS)

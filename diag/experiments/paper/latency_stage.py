@@ -33,7 +33,8 @@ def latency_stage(exp, data, run_dir: Path, progress=None) -> dict:
     if not model.is_file():
         raise UserError(f"latency: no model {model}; the latency stage runs propnet fine-tuned on "
                         f"{exp.latency.shots} clips per class, so add {exp.latency.shots} to "
-                        f"protocol.shots (or set latency.shots to one of {list(exp.protocol.shots)})")
+                        f"protocol.shots (or set latency.shots to one of "
+                        f"{list(exp.protocol.shots)})")
     # stream_clips_per_class > 0 first fine-tunes that model further on detector windows of
     # the target's twin (diag/online/stream_windows.py); every_n_hops > 1 runs the model less often.
     clips = exp.latency.stream_clips_per_class
@@ -59,17 +60,21 @@ def latency_stage(exp, data, run_dir: Path, progress=None) -> dict:
 def latency_section(latency: dict, run_dir: Path) -> list[str]:
     """Markdown: ours against the paper-style baseline, the targets, and the operating curve."""
     base = latency["baseline"]
-    rule = (f"CUSUM on the log-odds, drift {latency['drift']:g}, threshold {latency['threshold']:.3g}"
+    rule = (f"CUSUM on the log-odds, drift {latency['drift']:g}, "
+            f"threshold {latency['threshold']:.3g}"
             if latency["rule"] == "cusum" else
-            f"{latency['k']} of the last {latency['n']} hops with P(faulty) >= {latency['threshold']:.3g}")
+            f"{latency['k']} of the last {latency['n']} hops with P(faulty) >= "
+            f"{latency['threshold']:.3g}")
     lines = ["## Online detection", "",
              f"{latency['episodes']} seeded flights of {latency['flight_s']:g} s on "
-             f"{', '.join(Path(a).stem for a in latency['airframes'])} (seeds {latency['seed']} on), "
+             f"{', '.join(Path(a).stem for a in latency['airframes'])} "
+             f"(seeds {latency['seed']} on), "
              f"half with a propeller breaking; {latency['faulty_flights']} broke. Our detector: "
              f"{latency['model_name']} on a sliding {latency['window_s']:.2f} s window every "
-             f"{latency['hop_s']:g} s, {rule}. {_sentence(latency['calibration']['note'])} False alarms are "
-             f"counted over {latency['healthy_hours']:.2f} h of healthy flight (healthy flights and "
-             f"faulty ones before the break), so {latency['false_alarms']} false alarm(s) there allow "
+             f"{latency['hop_s']:g} s, {rule}. {_sentence(latency['calibration']['note'])} "
+             f"False alarms are counted over {latency['healthy_hours']:.2f} h of healthy flight "
+             f"(healthy flights and faulty ones before the break), so "
+             f"{latency['false_alarms']} false alarm(s) there allow "
              f"up to {_fmt(latency['false_alarms_per_hour_upper95'], '{:.1f}')} per hour at 95% "
              f"confidence.", "",
              "| | streaming detector (ours) | paper-style 6 s clips | target |",

@@ -22,7 +22,8 @@ def write_report(exp: Experiment, summary: dict, seeds: list[dict], run_dir: Pat
     figures = [plot_learning_curve(summary, run_dir / "learning_curve.png")]
     confusions = _confusion_figures(seeds[0], run_dir)
     lines = [f"# {exp.name}", "", exp.description.strip(), "",
-             f"Seeds: {', '.join(map(str, summary['seeds']))}. Wall time {summary['wall_s']:.0f} s. "
+             f"Seeds: {', '.join(map(str, summary['seeds']))}. "
+             f"Wall time {summary['wall_s']:.0f} s. "
              "Accuracy in %, mean +/- standard deviation over seeds (minimum in brackets). "
              f"propnet is pretrained on the fleet once (seed {summary['seeds'][0]}); the seeds "
              "vary the splits, the fine-tuning and the training of paper_cnn.", "",
@@ -48,7 +49,8 @@ def paper_table(summary: dict) -> list[str]:
               "|---|---:|---:|---:|"]
     out = []
     for row in rows["propnet"]:
-        name = ROW_NAMES[row] if row in ROW_NAMES else f"fine-tuned on {row.split('_')[1]} clips of B"
+        name = (ROW_NAMES[row] if row in ROW_NAMES
+                else f"fine-tuned on {row.split('_')[1]} clips of B")
         paper = PAPER.get(row)
         out.append(f"| {name} | {'' if paper is None else f'{paper:.2f}'} | "
                    f"{_cell(rows['paper_cnn'].get(row))} | {_cell(rows['propnet'][row])} |")
@@ -73,7 +75,8 @@ def target_lines(summary: dict) -> list[str]:
             continue
         got = 100 * ours[row]["mean"]
         verdict = "met" if got >= goal else f"missed by {goal - got:.2f} points"
-        out.append(f"- {ROW_NAMES[row] if row in ROW_NAMES else row}: target {goal:.0f}%, got {got:.2f}%: {verdict}")
+        out.append(f"- {ROW_NAMES[row] if row in ROW_NAMES else row}: "
+                   f"target {goal:.0f}%, got {got:.2f}%: {verdict}")
     curve = summary["learning_curve"]
     behind = [(k, name) for k, point in curve["propnet"].items() for name, other in curve.items()
               if name != "propnet" and other[k] and point and other[k]["mean"] > point["mean"]]
@@ -91,8 +94,8 @@ def _confusion_figures(seed: dict, run_dir: Path) -> list[str]:
         path = plot_confusion(result, run_dir / f"confusion_{pipeline}.png")
         lines.append(f"![{pipeline} on B after {result['shots']} shots per class, seed "
                      f"{seed['seed']}]({path.name})")
-    return [f"Confusion on B after the most shots (seed {seed['seed']}):", "", " ".join(lines), ""] \
-        if lines else []
+    return [f"Confusion on B after the most shots (seed {seed['seed']}):", "",
+            " ".join(lines), ""] if lines else []
 
 
 def plot_learning_curve(summary: dict, path: Path) -> Path:

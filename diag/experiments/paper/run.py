@@ -3,8 +3,9 @@
 Stages: generate the datasets (reusing folders already there), pretrain ``propnet`` once on a
 synthetic fleet that never includes the target, then per seed the paper's rows for the
 reference ``paper_cnn`` and for our pipeline (the pretrained ``propnet`` fine-tuned on A, then
-on B), the learning curve over shots per class with the two baselines, then the report. Each finished seed is saved to ``runs/<name>/seeds/seed<N>.json``
-and a rerun with the same experiment skips it, so an interrupted run loses one seed at most.
+on B), the learning curve over shots per class with the two baselines, then the report. Each
+finished seed is saved to ``runs/<name>/seeds/seed<N>.json`` and a rerun with the same
+experiment skips it, so an interrupted run loses one seed at most.
 """
 
 from __future__ import annotations
@@ -37,7 +38,8 @@ PIPELINES = ("paper_cnn", "propnet")
 
 
 def run_experiment(path: str | Path | None = None, progress: bool | None = None) -> Path:
-    """Run (or finish) the experiment file at ``path`` (default: quickstart); returns the run folder."""
+    """Run (or finish) the experiment file at ``path`` (default: quickstart); returns the run
+    folder."""
     from diag.experiments.paper.report import write_report
 
     exp = load_experiment(path)

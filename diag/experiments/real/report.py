@@ -48,7 +48,8 @@ def write_real_report(exp: RealExperiment, summary: dict, run_dir: Path) -> Path
               "them, each also with sounds that are not the drone added (voices, birds, engines, "
               "wind: harmonic complexes and noise bursts; the label stays).",
               "- full: all of real, and the twin's clips. Injected faults are a simulated "
-              "broken rotor added at the rpm heard in each clip. No recorded propeller break: the detections above are of injected "
+              "broken rotor added at the rpm heard in each clip. No recorded propeller break: "
+              "the detections above are of injected "
               "and synthetic faults. Each model file lists its evidence "
               "(`train_config.evidence`).", ""]
     path = run_dir / "report.md"

@@ -90,7 +90,8 @@ def test_k_shots_per_class(quad_a):
     ds = load_dataset(quad_a)
     shots, rest = select_shots(ds, 5, BINARY, seed=1)
     assert np.bincount(targets(shots, BINARY)).tolist() == [5, 5] and len(rest) == 26
-    with pytest.raises(UserError, match="13 shots per class asked for, but class 'healthy' has only 12"):
+    with pytest.raises(UserError,
+                       match="13 shots per class asked for, but class 'healthy' has only 12"):
         select_shots(ds, 13, BINARY, seed=1)
     with pytest.raises(UserError, match="at least 1"):
         select_shots(ds, 0, BINARY, seed=1)

@@ -66,7 +66,8 @@ def test_bad_settings(bad):
 def test_clip_spectrogram_resamples_and_names_the_file(tmp_path):
     sf.write(tmp_path / "a.wav", _tone(500, 32000), 32000, subtype="FLOAT")
     spec = clip_spectrogram(tmp_path / "a.wav", FeatureSettings())
-    assert bin_frequencies(FeatureSettings())[int(spec.mean(1).argmax())] == pytest.approx(500, abs=4)
+    assert (bin_frequencies(FeatureSettings())[int(spec.mean(1).argmax())]
+            == pytest.approx(500, abs=4))
     sf.write(tmp_path / "short.wav", _tone(500, seconds=0.05), 16000, subtype="FLOAT")
     with pytest.raises(UserError, match="short.wav: clip is 800 samples"):
         clip_spectrogram(tmp_path / "short.wav", FeatureSettings())

@@ -30,7 +30,8 @@ def test_paper_cnn_has_a_fixed_input_and_one_conv_layer():
 
 def test_paper_cnn_judges_a_long_clip_by_its_windows():
     model = build_model("paper_cnn", n_freq=N_FREQ, n_frames=28).eval()
-    assert clip_windows(model, torch.randn(N_FREQ, 70)).shape == (4, N_FREQ, 28)  # starts 0,14,28,42
+    # starts 0,14,28,42
+    assert clip_windows(model, torch.randn(N_FREQ, 70)).shape == (4, N_FREQ, 28)
     probs = clip_probabilities(model, [torch.randn(N_FREQ, 70), torch.randn(N_FREQ, 28)])
     assert probs.shape == (2, 2)
     torch.testing.assert_close(probs.sum(dim=1), torch.ones(2))
@@ -48,7 +49,8 @@ def test_propnet_clip_probabilities_match_a_direct_forward():
     torch.testing.assert_close(probs[1], direct)
 
 
-@pytest.mark.parametrize("name,kwargs", [("propnet", {}), ("paper_cnn", dict(n_freq=N_FREQ, n_frames=28))])
+@pytest.mark.parametrize("name,kwargs",
+                         [("propnet", {}), ("paper_cnn", dict(n_freq=N_FREQ, n_frames=28))])
 def test_head_is_replaceable(name, kwargs):
     model = build_model(name, **kwargs)
     body = {k: v.clone() for k, v in model.state_dict().items() if not k.startswith("head")}

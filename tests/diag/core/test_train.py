@@ -55,7 +55,8 @@ def test_training_repeats_bit_for_bit(quad_a, tmp_path):
 
 def test_paper_cnn_and_three_classes(quad_a, quad_a_heldout, tmp_path):
     result = train_from_scratch(quad_a, tmp_path / "p.pt",
-                                TrainConfig(model="paper_cnn", classes="three", epochs=3, min_epoch_clips=64))
+                                TrainConfig(model="paper_cnn", classes="three", epochs=3,
+                                            min_epoch_clips=64))
     loaded = load_model(tmp_path / "p.pt")
     assert loaded.classes == ["healthy", "prop_a", "prop_b"] and loaded.name == "paper_cnn"
     assert loaded.model.fixed_frames == FeatureSettings().frames_for_seconds(1.0)
@@ -76,7 +77,8 @@ def test_a_failed_save_leaves_nothing(quad_a, tmp_path, monkeypatch):
 
 def test_finetune_refuses_other_features(pretrained, quad_b, tmp_path):
     with pytest.raises(UserError, match="feature settings do not match"):
-        finetune(pretrained[0], quad_b, 2, tmp_path / "x.pt", finetune_config(features={"hop": 256}))
+        finetune(pretrained[0], quad_b, 2, tmp_path / "x.pt",
+                 finetune_config(features={"hop": 256}))
     assert not (tmp_path / "x.pt").exists()
 
 

@@ -82,7 +82,8 @@ def test_the_real_path_runs_end_to_end_on_stand_in_recordings(tmp_path, monkeypa
     twin = load_airframe(run / "seeds" / "seed0" / "twin.yaml")
     assert twin.propeller.blades == 3
     report = (run / "report.md").read_text()
-    assert "false alarm" in report and "injected" in report and "No recorded propeller break" in report
+    assert ("false alarm" in report and "injected" in report
+            and "No recorded propeller break" in report)
     assert main(["run", str(path), "--recordings", str(tmp_path / "recordings")]) == 0  # resumes
     assert json.loads((run / "seeds" / "seed0.json").read_text()) == seed
 

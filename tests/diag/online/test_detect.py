@@ -71,7 +71,8 @@ def test_log_odds_are_bounded_so_one_saturated_hop_cannot_decide():
     assert Cusum(threshold=20.0).first_alarm([1.0, 1.0]) == 1
 
 
-@pytest.mark.parametrize("rule", [KOfN(3, 5, 0.6), KOfN(1, 4, 0.9), Cusum(8.0, 0.5), Cusum(2.0, -1.0)])
+@pytest.mark.parametrize("rule", [KOfN(3, 5, 0.6), KOfN(1, 4, 0.9),
+                                  Cusum(8.0, 0.5), Cusum(2.0, -1.0)])
 def test_offline_replay_equals_the_online_rule(rule):
     rng = np.random.default_rng(0)
     for _ in range(30):

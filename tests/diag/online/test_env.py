@@ -1,4 +1,5 @@
-"""PropFault-v0: the Gymnasium contract, determinism, pickling, outcomes, rendering, bad settings."""
+"""PropFault-v0: the Gymnasium contract, determinism, pickling, outcomes, rendering, bad
+settings."""
 
 import math
 import pickle

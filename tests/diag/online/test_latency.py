@@ -46,7 +46,8 @@ def test_measure_latency_reports_every_key_with_sane_values(result):
     for metrics in (result, result["baseline"]):
         assert metrics["true_alarms"] + metrics["missed"] <= metrics["faulty_flights"]
         if metrics["median_delay_s"] is not None:
-            assert 0 < metrics["median_delay_s"] <= metrics["p95_delay_s"] <= metrics["max_delay_s"] <= 5.0
+            assert (0 < metrics["median_delay_s"] <= metrics["p95_delay_s"]
+                    <= metrics["max_delay_s"] <= 5.0)
         assert metrics["false_alarms_per_hour_upper95"] > (metrics["false_alarms_per_hour"] or 0)
     # the baseline can only alarm at the end of a whole 2 s clip
     assert {f["baseline_alarm_s"] for f in result["flights"]} <= {None, 2.0, 4.0}
@@ -62,7 +63,8 @@ def test_higher_thresholds_alarm_later_and_less(result):
 def test_threshold_is_chosen_on_calibration_flights_not_the_reported_ones(result):
     ok = [r["threshold"] for r in result["sweep"] if r["calibration_false_alarms_per_hour"] <= 1.0]
     assert result["threshold"] == min(ok)
-    assert result["calibration"]["seeds"] == f"{7 + CALIBRATION_OFFSET}..{7 + CALIBRATION_OFFSET + 2}"
+    assert (result["calibration"]["seeds"]
+            == f"{7 + CALIBRATION_OFFSET}..{7 + CALIBRATION_OFFSET + 2}")
     assert "not on the 5 reported flights" in result["calibration"]["note"]
 
 
@@ -92,7 +94,8 @@ def test_outcome_metrics_count_like_the_env():
     flight = lambda onset: {"onset_s": onset, "p": np.zeros(100), "hop_samples": 1600,  # noqa: E731
                             "sample_rate": 16000}  # 10 s flights
     flights = [flight(None), flight(None), flight(4.0), flight(4.0), flight(6.0), flight(5.0)]
-    alarms = [None, 3.0, 4.5, 4.0, None, 5.2]  # rejection, false, true, false (at onset), miss, true
+    # rejection, false, true, false (at onset), miss, true
+    alarms = [None, 3.0, 4.5, 4.0, None, 5.2]
     m = outcome_metrics(flights, alarms)
     assert (m["true_alarms"], m["false_alarms"], m["missed"]) == (2, 2, 1)
     assert m["median_delay_s"] == pytest.approx(0.35) and m["max_delay_s"] == pytest.approx(0.5)
@@ -164,7 +167,8 @@ def test_watch_says_when_or_that_it_never_would(model, capsys, tmp_path):
 @pytest.mark.parametrize("argv,match", [
     (["latency", "--airframe", "nowhere.yaml", "--episodes", "2"], "no such file"),
     (["latency", "--airframe", "quad_a", "--episodes", "0"], "episodes"),
-    (["latency", "--airframe", "quad_a", "--episodes", "1", "--rule", "k_of_n", "--k", "9"], "k <= n"),
+    (["latency", "--airframe", "quad_a", "--episodes", "1", "--rule", "k_of_n", "--k", "9"],
+     "k <= n"),
     (["watch", "missing.wav"], "cannot read audio"),
     (["watch", "missing.wav", "--window-s", "0.01"], "shorter than one STFT frame"),
 ])
@@ -187,7 +191,8 @@ def test_cusum_drift_is_chosen_on_calibration_flights(result):
     hop = {"hop_samples": 1600, "sample_rate": 16000}
     healthy = {"onset_s": None, "p": np.full(300, 0.9), **hop}  # log-odds 2.2 every hop
     faulty = {"onset_s": 10.0, "p": np.r_[np.full(100, 0.01), np.full(200, 0.999)], **hop}
-    rule, rows = choose_drift([healthy, faulty] * 3, Cusum(), DRIFTS, np.geomspace(0.05, 300, 48), 1.0)
+    rule, rows = choose_drift([healthy, faulty] * 3, Cusum(), DRIFTS,
+                              np.geomspace(0.05, 300, 48), 1.0)
     by = {r["drift"]: r for r in rows}
     assert not by[0.0]["target_reached"] and not by[1.0]["target_reached"]  # healthy hops add up
     assert by[2.0]["target_reached"] and by[2.0]["calibration_median_delay_s"] > 1.0

@@ -1,4 +1,5 @@
-"""diag/online/stream_windows.py: detector windows of the target twin, labelled faulty only after a break."""
+"""diag/online/stream_windows.py: detector windows of the target twin, labelled faulty only
+after a break."""
 
 import json
 
@@ -72,4 +73,5 @@ def test_finetune_stream_keeps_classes_and_trains_on_windows(pretrained, tmp_pat
     assert loaded.classes == load_model(model).classes
     assert loaded.train_config["new_head"] is False
     with pytest.raises(UserError, match="val_per_class"):
-        finetune_stream(model, "quad_b", out, tmp_path / "windows", clips_per_class=2, val_per_class=2)
+        finetune_stream(model, "quad_b", out, tmp_path / "windows", clips_per_class=2,
+                        val_per_class=2)
