@@ -188,7 +188,7 @@ def fit_decay(clips: Sequence[np.ndarray], fs: int, blades: int, harmonics: int 
     level[heard] = np.nanmean(levels[:, heard], axis=0)
     n = np.flatnonzero(level > 6.0) + 1
     if len(n) < 3:
-        return 10.0  # too few harmonics heard: keep DESIGN.md's default envelope
+        return 10.0  # too few harmonics heard: keep the default envelope (docs/ARCHITECTURE.md)
     slope = np.polyfit(n, level[n - 1], 1)[0]  # dB per harmonic
     # amplitude exp(-n / decay) is -8.686 / decay dB per harmonic
     return float(np.clip(-8.686 / slope, 2.0, 40.0)) if slope < 0 else 40.0

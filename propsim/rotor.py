@@ -1,7 +1,8 @@
 """Rotor physics: shaft speed from thrust, and what a shortened blade does to speed and tones.
 
 Every function here is pure and cheap; the waveform synthesis lives in ``synth.py``.
-Sources are in DESIGN.md (thrust law, blade-pass and shaft orders, imbalance growing with rpm^2).
+Sources are in docs/ARCHITECTURE.md, physics (thrust law, blade-pass and shaft orders, imbalance
+growing with rpm^2).
 """
 
 from __future__ import annotations
@@ -63,7 +64,7 @@ def shaft_order_spectrum(blade_gains: np.ndarray, orders: np.ndarray, decay: flo
     Each blade emits the same loading pulse, scaled by its gain and offset by 1/B turn, so
     shaft order k has amplitude envelope(k) * mean_b(g_b exp(-2 pi i k b / B)). Equal blades
     cancel at every order that is not a multiple of B; a weak blade leaves energy at all of them.
-    The envelope falls as exp(-(k/B)/decay) per blade-pass harmonic (DESIGN.md).
+    The envelope falls as exp(-(k/B)/decay) per blade-pass harmonic (docs/ARCHITECTURE.md, physics).
     """
     blades = len(blade_gains)
     b = np.arange(blades)

@@ -20,7 +20,7 @@ TABLE_SIZE = 4096  # samples per revolution; >= 25 per cycle of the highest orde
 CONTROL_RATE = 500.0  # Hz, rate of the shaft-speed trajectory before interpolation
 ROOM_PREROLL_S = 0.25  # rendered and dropped, so a room's reverberation is built up at t = 0
 HIGHEST_TONE = 0.45  # tones stop at this fraction of the sample rate (no aliasing)
-BROADBAND_CORNER_HZ = 400.0  # 1/f^2 broadband above this (DESIGN.md)
+BROADBAND_CORNER_HZ = 400.0  # 1/f^2 broadband above this (docs/ARCHITECTURE.md, physics)
 BPF_MODULATION = 0.5  # broadband depth modulated at blade pass
 BREAK_FADE_S = 0.005  # the blade breaks within 5 ms
 LEVEL_REFERENCE_S = 0.5  # a clip with a break in it takes its gain from this much before it

@@ -50,6 +50,7 @@ def tiny_notebook(work: Path):
     return nb, cell
 
 
+@pytest.mark.slow
 def test_walkthrough_runs_tiny(tmp_path, monkeypatch):
     work, cwd = tmp_path / "work", tmp_path / "cwd"
     cwd.mkdir()

@@ -1,4 +1,4 @@
-"""The model file of DESIGN.md: one ``torch.save`` of plain types and tensors.
+"""The model file (docs/ARCHITECTURE.md): one ``torch.save`` of plain types and tensors.
 
 Loadable with ``torch.load(weights_only=True)`` (no pickled classes, so opening a model file
 cannot run code). The file is written under a temporary name and renamed into place, so an

@@ -21,7 +21,7 @@ simulated views of the same airframe in situations that are hard to record (a bl
 in flight). It never uses the flights that ``diag latency`` reports on: those are drawn by the
 environment from their own seeds.
 
-The folder has the dataset shape of DESIGN.md (``manifest.csv``, ``clips/*.wav``,
+The folder has the dataset-folder shape of docs/ARCHITECTURE.md (``manifest.csv``, ``clips/*.wav``,
 ``dataset.yaml``); each row keeps its recipe plus ``excerpt_start_s``, so a clip re-renders bit
 for bit: ``render(recipe)[start:start + clip samples]``.
 

@@ -19,7 +19,8 @@ class SpectrogramObservation(gymnasium.ObservationWrapper):
     hop are kept, so frame k of a hop ending at ``t_s`` ends at
     ``t_s - hop_s + (k + 1) * frame_hop / sample_rate``, and the newest frame ends at ``t_s``.
     Before take-off the history is silence. Bins are 0 Hz up to ``max_hz`` (all by default).
-    The periodic Hann window and ``torch.stft`` follow the features convention of DESIGN.md.
+    The periodic Hann window and ``torch.stft`` follow the features convention of
+    docs/ARCHITECTURE.md.
     """
 
     def __init__(self, env: gymnasium.Env, n_fft: int = 512, frame_hop: int = 160,

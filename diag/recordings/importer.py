@@ -1,4 +1,4 @@
-"""`diag import`: a user's recordings become the dataset folder of DESIGN.md.
+"""`diag import`: a user's recordings become the dataset folder (docs/ARCHITECTURE.md).
 
 Any file soundfile reads (it detects the format from the content, so a FLAC stream in a file
 named .wav loads too), at any rate and channel count, is mixed to mono, resampled to 16 kHz and

@@ -4,6 +4,9 @@
 import pytest
 import torch
 
+from diag.core.features import FeatureSettings
+from diag.core.model_file import save_model
+from diag.core.models import build_model
 from diag.core.train import TrainConfig, pretrain
 from propsim.airframe import AIRFRAMES, load_airframe
 from propsim.dataset import generate
@@ -54,3 +57,13 @@ def pretrained(quad_a, tmp_path_factory):
     out = tmp_path_factory.mktemp("models") / "propnet_a.pt"
     result = pretrain([quad_a], out, TrainConfig(epochs=15, min_epoch_clips=128, patience=5))
     return out, result
+
+
+@pytest.fixture(scope="session")
+def untrained(tmp_path_factory):
+    """A propnet model file that was never trained: enough wherever only the model file's
+    contract matters (error paths, shapes), and made in milliseconds."""
+    torch.manual_seed(0)
+    out = tmp_path_factory.mktemp("untrained") / "untrained.pt"
+    return save_model(out, build_model("propnet").eval(), "propnet", FeatureSettings(),
+                      ["healthy", "faulty"])

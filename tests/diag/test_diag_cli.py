@@ -32,17 +32,17 @@ def wavs(tmp_path):
 @pytest.mark.parametrize("name,match", [("garbage.wav", "cannot read audio"),
                                         ("empty.wav", "empty"), ("nan.wav", "NaN"),
                                         ("short.wav", "shorter than one analysis window")])
-def test_bad_audio_files(pretrained, wavs, capsys, name, match):
-    err = _one_error_line(capsys, ["predict", "--model", str(pretrained[0]), str(wavs / name)],
+def test_bad_audio_files(untrained, wavs, capsys, name, match):
+    err = _one_error_line(capsys, ["predict", "--model", str(untrained), str(wavs / name)],
                           match)
     assert name in err
 
 
 @pytest.mark.parametrize("header,match", [("label\nhealthy\n", "no path column"),
                                           ("path\nx.wav\n", "no label column")])
-def test_manifest_without_path_or_label(pretrained, tmp_path, capsys, header, match):
+def test_manifest_without_path_or_label(untrained, tmp_path, capsys, header, match):
     (tmp_path / "manifest.csv").write_text(header)
-    _one_error_line(capsys, ["evaluate", "--model", str(pretrained[0]), "--data", str(tmp_path)],
+    _one_error_line(capsys, ["evaluate", "--model", str(untrained), "--data", str(tmp_path)],
                     match)
 
 
@@ -54,8 +54,8 @@ def test_a_class_with_no_clips(quad_a, tmp_path, capsys):
     assert not (tmp_path / "m.pt").exists()
 
 
-def test_k_too_large(pretrained, quad_b, tmp_path, capsys):
-    _one_error_line(capsys, ["finetune", "--model", str(pretrained[0]), "--data", str(quad_b),
+def test_k_too_large(untrained, quad_b, tmp_path, capsys):
+    _one_error_line(capsys, ["finetune", "--model", str(untrained), "--data", str(quad_b),
                              "--shots", "13", "--out", str(tmp_path / "m.pt")],
                     "has only 12 clips")
     assert list(tmp_path.iterdir()) == []
@@ -79,19 +79,19 @@ def test_help_lists_the_commands(capsys):
     assert all(name in out for name in COMMANDS)
 
 
-def test_evaluate_json_is_one_value_on_stdout(pretrained, quad_a_heldout, capsys):
-    assert main(["evaluate", "--model", str(pretrained[0]), "--data", str(quad_a_heldout),
+def test_evaluate_json_is_one_value_on_stdout(untrained, quad_a_heldout, capsys):
+    assert main(["evaluate", "--model", str(untrained), "--data", str(quad_a_heldout),
                  "--json"]) == 0
     result = json.loads(capsys.readouterr().out)
     assert result["n"] == 27 and "by_thrust" in result
 
 
-def test_predict_json_and_table(pretrained, quad_a_heldout, capsys):
+def test_predict_json_and_table(untrained, quad_a_heldout, capsys):
     files = [str(f) for f in sorted((quad_a_heldout / "clips").glob("*.wav"))[:3]]
-    assert main(["predict", "--model", str(pretrained[0]), *files, "--json"]) == 0
+    assert main(["predict", "--model", str(untrained), *files, "--json"]) == 0
     rows = json.loads(capsys.readouterr().out)
     assert [r["path"] for r in rows] == files and {"p_faulty", "predicted"} <= set(rows[0])
-    assert main(["predict", "--model", str(pretrained[0]), *files]) == 0
+    assert main(["predict", "--model", str(untrained), *files]) == 0
     assert len(capsys.readouterr().out.splitlines()) == 3
 
 

@@ -31,6 +31,7 @@ def heavier_racer(tmp_path_factory):
     return folder, float(np.mean(truth))
 
 
+@pytest.mark.slow
 def test_twin_of_a_synthetic_drone(heavier_racer, tmp_path, capsys):
     folder, rpm = heavier_racer
     out = tmp_path / "twin.yaml"
@@ -62,6 +63,7 @@ def test_cli_errors(heavier_racer, tmp_path, capsys):
     assert not (tmp_path / "t.yaml").exists()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name,base", REAL)
 def test_twin_sounds_closer_than_its_base(realdata, name, base, capsys):
     files = sorted(p for p in (realdata / "alemadi" / name).glob("*.wav")

@@ -11,7 +11,8 @@ from propsim.rotor import (
 
 
 def test_thrust_law_matches_the_measured_10x4_5_propeller():
-    # Multistar 1045 on a 780 KV motor: 482 g at 5,568 rpm and 1,546 g at 9,836 rpm (DESIGN.md)
+    # Multistar 1045 on a 780 KV motor: 482 g at 5,568 rpm and 1,546 g at 9,836 rpm
+    # (docs/ARCHITECTURE.md, physics)
     for grams, rpm in ((482, 5568), (1546, 9836)):
         assert abs(hover_rpm(grams / 1000 * GRAVITY, 10.0, 0.11) / rpm - 1) < 0.03
 

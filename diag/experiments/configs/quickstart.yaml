@@ -5,7 +5,7 @@ description: >
   A small run of the whole pipeline: generate quad_a, quad_b and a three-airframe synthetic
   fleet, train the paper's CNN on quad_a, pretrain propnet on the fleet, fine-tune both on a
   few quad_b clips, and compare them with two baselines. Numbers from so few clips are noisy;
-  paper is the full-size run.
+  `diag run paper` is the full-size run.
 source: quad_a
 target: quad_b
 fleet:

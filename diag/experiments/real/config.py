@@ -31,7 +31,7 @@ class Recordings:
     root: str = "../shared/realdata"  # relative to the repository root
     drone: Drone = field(default_factory=lambda: Drone("alemadi/bebop", 3))
     others: tuple[Drone, ...] = ()  # drones never heard: false alarms only
-    train_clips: int = spec(20, ge=2, le=20)  # the "at most 20 real clips"
+    train_clips: int = spec(20, ge=2, le=20)  # a user with at most 20 real clips
     recording_separator: str = "-"  # a clip's file name starts with its recording's name
     augmented_prefix: str = "mixed_"  # clips the dataset authors mixed with other noise
 

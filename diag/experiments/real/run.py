@@ -46,7 +46,7 @@ from propsim.io.files import write_json
 
 PIPELINES = ("naive", "twin", "real", "full")
 AUDIBLE_DB = 0.0  # an injected fault at least this loud against the clip's noise (signature_db)
-TARGET_FALSE_ALARMS, TARGET_DETECTION = 0.02, 0.95  # the bar for the full pipeline
+TARGET_FALSE_ALARMS, TARGET_DETECTION = 0.02, 0.95  # our targets for the full pipeline
 
 
 def run_real(path: str | Path, recordings: str | Path | None = None,

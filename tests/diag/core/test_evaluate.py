@@ -7,6 +7,7 @@ from diag.core.data import CLASS_SETS, load_dataset
 from diag.core.evaluate import evaluate, format_table, predict, score
 
 
+@pytest.mark.slow
 def test_evaluate_reports_every_metric_and_breakdown(pretrained, quad_a_heldout, tmp_path):
     result = evaluate(pretrained[0], quad_a_heldout, plots=tmp_path / "plots")
     assert {"accuracy", "balanced_accuracy", "f1", "roc_auc", "n", "confusion", "classes",
@@ -41,6 +42,7 @@ def test_a_three_class_model_on_a_binary_only_dataset_scores_healthy_vs_faulty(q
     assert result["roc_auc"] == pytest.approx(0.5)
 
 
+@pytest.mark.slow
 def test_predict_gives_one_row_per_file(pretrained, quad_a_heldout):
     files = sorted((quad_a_heldout / "clips").glob("*.wav"))
     rows = predict(pretrained[0], files)

@@ -35,6 +35,7 @@ def test_the_file_is_plain_types_and_tensors(tmp_path):
     assert not list(tmp_path.glob(".*part"))  # no temporary file left beside it
 
 
+@pytest.mark.slow
 def test_same_predictions_after_load_of_a_trained_model(pretrained, quad_a_heldout):
     path, _ = pretrained
     files = sorted((quad_a_heldout / "clips").glob("*.wav"))[:4]

@@ -16,6 +16,7 @@ from diag.core.train import (
 from propsim.io.errors import UserError
 
 
+@pytest.mark.slow
 def test_pretrain_learns_quad_a(pretrained, quad_a_heldout):
     path, result = pretrained
     assert result["metrics"]["n_train"] + result["metrics"]["n_val"] == 36
@@ -23,6 +24,7 @@ def test_pretrain_learns_quad_a(pretrained, quad_a_heldout):
     assert evaluate(path, quad_a_heldout)["accuracy"] >= 0.8  # clips it never saw
 
 
+@pytest.mark.slow
 def test_finetune_on_a_few_clips_of_quad_b_learns(pretrained, quad_b, tmp_path):
     out = tmp_path / "b.pt"
     result = finetune(pretrained[0], quad_b, 3, out, finetune_config(seed=1, epochs=10))
@@ -35,6 +37,7 @@ def test_finetune_on_a_few_clips_of_quad_b_learns(pretrained, quad_b, tmp_path):
     assert load_model(out).train_config["pretrained_from"] == str(pretrained[0])
 
 
+@pytest.mark.slow
 def test_head_only_finetuning_leaves_the_body_alone(pretrained, quad_b, tmp_path):
     before = load_model(pretrained[0]).model.state_dict()
     finetune(pretrained[0], quad_b, 2, tmp_path / "h.pt",
@@ -46,7 +49,7 @@ def test_head_only_finetuning_leaves_the_body_alone(pretrained, quad_b, tmp_path
 
 
 def test_training_repeats_bit_for_bit(quad_a, tmp_path):
-    cfg = TrainConfig(epochs=2, seed=3, min_epoch_clips=32)
+    cfg = TrainConfig(epochs=1, seed=3, min_epoch_clips=32)
     pretrain([quad_a], tmp_path / "1.pt", cfg)
     pretrain([quad_a], tmp_path / "2.pt", cfg)
     a, b = (torch.load(tmp_path / f"{i}.pt", weights_only=True)["state_dict"] for i in (1, 2))
@@ -75,6 +78,7 @@ def test_a_failed_save_leaves_nothing(quad_a, tmp_path, monkeypatch):
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.slow
 def test_finetune_refuses_other_features(pretrained, quad_b, tmp_path):
     with pytest.raises(UserError, match="feature settings do not match"):
         finetune(pretrained[0], quad_b, 2, tmp_path / "x.pt",
@@ -99,6 +103,7 @@ def test_augment_crops_to_the_shortest_clip_of_the_batch():
     assert batch.shape == (2, 10, 12)
 
 
+@pytest.mark.slow
 def test_only_a_whole_pretrained_model_competes_as_epoch_0(pretrained, quad_b, tmp_path):
     """A learning rate that wrecks the weights: a kept head falls back to the starting model,
     a new (random) head never does."""

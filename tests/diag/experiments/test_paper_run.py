@@ -45,6 +45,7 @@ def finished(tiny):
     return run_experiment(tiny, progress=False)
 
 
+@pytest.mark.slow
 def test_the_whole_job_writes_a_report_metrics_and_figures(finished):
     report = (finished / "report.md").read_text()
     assert "| (i) trained and tested on A | 96.67 |" in report
@@ -59,6 +60,7 @@ def test_the_whole_job_writes_a_report_metrics_and_figures(finished):
     assert metrics["learning_curve"]["paper_cnn_scratch"]["0"] is None
 
 
+@pytest.mark.slow
 def test_a_rerun_reuses_finished_seeds_and_data(tiny, finished):
     seed_file = finished / "seeds" / "seed0.json"
     before = seed_file.read_text()

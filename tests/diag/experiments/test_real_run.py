@@ -12,6 +12,7 @@ from diag.cli import main
 from diag.experiments.config import EXPERIMENTS
 from diag.experiments.real.run import split_by_recording
 from propsim.airframe import AIRFRAMES, load_airframe
+from propsim.io.errors import UserError
 from propsim.recipe import sample_recipe
 from propsim.synth import render
 
@@ -50,6 +51,7 @@ def _stand_in_recordings(root: Path) -> None:
             sf.write(root / folder / f"{name}.wav", samples, frame.sample_rate, subtype="PCM_16")
 
 
+@pytest.mark.slow
 def test_the_real_path_runs_end_to_end_on_stand_in_recordings(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     _stand_in_recordings(tmp_path / "recordings")
@@ -75,9 +77,12 @@ def test_the_real_path_runs_end_to_end_on_stand_in_recordings(tmp_path, monkeypa
     assert metrics["n"]["held_raw"] + metrics["n"]["held_augmented"] == 8
     assert metrics["n"]["other_other"] == 3
     assert metrics["n"]["injected_prop_a"] == metrics["n"]["held_raw"]  # 2 per raw clip
-    for pipeline in ("naive", "twin", "real", "full"):
-        for stats in metrics["flagged"][pipeline].values():
-            assert stats is None or 0.0 <= stats["mean"] <= 1.0
+    for pipeline in ("naive", "twin", "real", "full"):  # one seed: the summary is that seed
+        assert metrics["flagged"][pipeline]
+        for name, stats in metrics["flagged"][pipeline].items():
+            value = seed["scores"][pipeline].get(name)
+            assert (stats is None) == (value is None), (pipeline, name)
+            assert value is None or (stats["n"] == 1 and stats["mean"] == pytest.approx(value))
     assert len({f.split("-")[0] for f in seed["train_clips"]}) == 4
     twin = load_airframe(run / "seeds" / "seed0" / "twin.yaml")
     assert twin.propeller.blades == 3
@@ -93,6 +98,6 @@ def test_a_bad_real_experiment_names_the_key(tmp_path):
     data["recordings"]["train_clips"] = 50
     path = tmp_path / "bad.yaml"
     path.write_text(yaml.safe_dump(data))
-    with pytest.raises(Exception, match="train_clips"):
+    with pytest.raises(UserError, match="train_clips"):
         from diag.experiments.real.config import load_real_experiment
         load_real_experiment(path)

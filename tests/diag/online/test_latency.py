@@ -25,8 +25,9 @@ SHORT = dict(flight_s=5.0, calibration_episodes=3, baseline_clip_s=2.0)
 
 
 @pytest.fixture(scope="module")
-def model(pretrained):
-    return pretrained[0]
+def model(untrained):
+    """The accounting does not need a model that knows anything: an untrained one is enough."""
+    return untrained
 
 
 @pytest.fixture(scope="module")
@@ -203,6 +204,7 @@ def test_cusum_drift_is_chosen_on_calibration_flights(result):
     assert result["drift"] in DRIFTS and "drift and threshold" in result["calibration"]["note"]
 
 
+@pytest.mark.slow
 def test_latency_stage_can_finetune_on_stream_windows_first(model, tmp_path):
     import shutil
 

@@ -60,6 +60,7 @@ def test_bad_input(tmp_path, windows, capsys):
     assert "no such file" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_finetune_stream_keeps_classes_and_trains_on_windows(pretrained, tmp_path):
     from diag.core.model_file import load_model
     from diag.online.stream_windows import finetune_stream

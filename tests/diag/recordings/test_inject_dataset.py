@@ -11,6 +11,7 @@ from diag.core.data import load_dataset
 from diag.core.train import balance_weights, finetune_all, finetune_config
 from diag.recordings.inject import inject_dataset
 from propsim.airframe import AIRFRAMES, load_airframe
+from propsim.io.errors import UserError
 
 
 @pytest.fixture(scope="module")
@@ -55,7 +56,7 @@ def test_refuses_a_used_folder_and_a_dataset_without_healthy_clips(healthy, quad
     assert main(["inject", "--data", str(quad_a), "--airframe", str(AIRFRAMES / "quad_a.yaml"),
                  "--out", str(tmp_path / "used")]) == 2
     data = load_dataset(quad_a)
-    with pytest.raises(Exception, match="no healthy clips"):
+    with pytest.raises(UserError, match="no healthy clips"):
         inject_dataset(data.subset(c for c in data.clips if c.label == "faulty"), frame,
                        tmp_path / "none")
 
@@ -70,6 +71,7 @@ def test_balance_weighs_classes_and_evidence_alike(healthy, tmp_path):
     assert w[:3].sum() == pytest.approx(w[3:].sum())  # 3 healthy weigh as much as 2 faulty
 
 
+@pytest.mark.slow
 def test_finetune_on_every_clip_records_the_evidence(pretrained, healthy, tmp_path, capsys):
     injected = tmp_path / "inj"
     assert main(["inject", "--data", str(healthy.clips[0].source), "--airframe",
