@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from propsim.damage import Severity
 from propsim.io.schema import (
     Range,
     Vec3,
@@ -129,6 +130,7 @@ class Airframe:
     environment: Environment = field(default_factory=Environment)
     background: Background = field(default_factory=Background)
     variation: Variation = field(default_factory=Variation)
+    severity: Severity = field(default_factory=Severity)  # of propsim.damage's kinds
     source: str | None = None  # the file it came from, for error messages
 
     def problem(self):
@@ -171,7 +173,15 @@ class Airframe:
     def to_dict(self) -> dict:
         out = to_dict(self)
         out.pop("source")
+        # sections added later are left out when at their defaults, so the settings recorded
+        # for an existing airframe (and a dataset folder's resume check) stay as they were
+        for name, default in _LATER_SECTIONS.items():
+            if getattr(self, name) == default():
+                out.pop(name)
         return out
+
+
+_LATER_SECTIONS = {"severity": Severity}
 
 
 def parse_airframe(data: dict, source: str = "<airframe>") -> Airframe:

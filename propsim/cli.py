@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 from propsim.airframe import CONDITIONS, THRUST_LEVELS, load_airframe
+from propsim.damage import DAMAGE_KINDS
 from propsim.dataset import generate, render_clip
 from propsim.io.audio import write_wav
 from propsim.io.console import OneLineParser, run_reporting_errors
@@ -23,14 +24,16 @@ def build_parser() -> argparse.ArgumentParser:
     gen.add_argument("--out", required=True, help="dataset folder (resumed if it exists)")
     gen.add_argument("--clips-per-cell", type=_cell_counts, default=20,
                      help="clips per condition and thrust level (default 20), or per condition: "
-                          "healthy=2,prop_a=1,prop_b=1")
+                          "healthy=2,prop_a=1,prop_b=1 (also: "
+                          f"{', '.join(DAMAGE_KINDS)})")
     gen.add_argument("--duration", type=float, default=6.0, help="clip length, s (default 6)")
     gen.add_argument("--seed", type=int, default=0, help="root seed (default 0)")
     gen.add_argument("--workers", type=int, default=1, help="processes (default 1)")
 
     one = commands.add_parser("render", help="render one clip and its JSON recipe")
     one.add_argument("airframe", help="airframe YAML file")
-    one.add_argument("--condition", required=True, help=f"one of {', '.join(CONDITIONS)}")
+    one.add_argument("--condition", required=True,
+                     help=f"one of {', '.join(CONDITIONS + DAMAGE_KINDS)}")
     one.add_argument("--thrust", required=True, help=f"one of {', '.join(THRUST_LEVELS)}")
     one.add_argument("--out", required=True, help="output WAV; the recipe goes beside it as .json")
     one.add_argument("--seed", type=int, default=0)

@@ -20,6 +20,7 @@ from tqdm import tqdm
 
 from propsim import __version__
 from propsim.airframe import CONDITIONS, THRUST_LEVELS, Airframe
+from propsim.damage import DAMAGE_KINDS
 from propsim.io.audio import write_wav
 from propsim.io.console import progress_disabled
 from propsim.io.dataset_folder import generated_row, write_manifest
@@ -31,14 +32,17 @@ from propsim.synth import mean_shaft_rpm, render
 
 
 def cell_counts(clips_per_cell: int | dict) -> dict:
-    """Clips per (condition, thrust) cell for each condition: one number for all, or a mapping."""
+    """Clips per (condition, thrust) cell for each condition: one number for the paper's
+    conditions, or a mapping that may also name propsim.damage's kinds (kept only when above 0,
+    so the settings of a paper-only dataset stay as they were)."""
     counts = clips_per_cell if isinstance(clips_per_cell, dict) else dict.fromkeys(
         CONDITIONS, clips_per_cell)
-    unknown = set(counts) - set(CONDITIONS)
+    known = CONDITIONS + DAMAGE_KINDS
+    unknown = set(counts) - set(known)
     if unknown:
         raise UserError(f"clips-per-cell: unknown condition {sorted(unknown)[0]!r}; "
-                        f"use {', '.join(CONDITIONS)}")
-    counts = {c: counts.get(c, 0) for c in CONDITIONS}
+                        f"use {', '.join(known)}")
+    counts = {c: counts.get(c, 0) for c in known if c in CONDITIONS or counts.get(c)}
     if any(not isinstance(n, int) or n < 0 for n in counts.values()) or not any(counts.values()):
         raise UserError("clips-per-cell: must be whole numbers, at least one above 0, "
                         f"got {counts}")
@@ -49,7 +53,7 @@ def clip_plan(frame: Airframe, clips_per_cell: int | dict, duration_s: float,
               seed: int) -> list[dict]:
     """Every clip of the dataset, in manifest order, each with its own seed from the root seed."""
     counts = cell_counts(clips_per_cell)
-    cells = [(c, t, k) for c in CONDITIONS for t in THRUST_LEVELS for k in range(counts[c])]
+    cells = [(c, t, k) for c in counts for t in THRUST_LEVELS for k in range(counts[c])]
     return [{"id": f"{frame.name}_{c}_{t}_{k:04d}", "condition": c, "thrust": t,
              "seed": clip_seed, "duration_s": duration_s}
             for (c, t, k), clip_seed in zip(cells, clip_seeds(seed, len(cells)))]
@@ -110,7 +114,7 @@ def generate(frame: Airframe, out: str | Path, clips_per_cell: int | dict = 20,
 
 def _settings(frame: Airframe, clips_per_cell: dict, duration_s: float, seed: int) -> dict:
     return {"airframe": frame.to_dict(), "root_seed": seed, "clips_per_cell": clips_per_cell,
-            "duration_s": duration_s, "conditions": list(CONDITIONS),
+            "duration_s": duration_s, "conditions": list(clips_per_cell),
             "thrust_levels": list(THRUST_LEVELS), "sample_rate": frame.sample_rate}
 
 

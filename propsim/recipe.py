@@ -15,10 +15,14 @@ import numpy as np
 
 from propsim import __version__
 from propsim.airframe import CONDITIONS, THRUST_LEVELS, Airframe
+from propsim.damage import DAMAGE_KINDS, damage_fault
 from propsim.io.errors import UserError
 from propsim.rotor import GRAVITY, blade_radii, damaged_rpm_factor, hover_rpm, imbalance_moment
 
 RECIPE_VERSION = 1
+# Steps added after version 1 draw from their own child streams of the clip seed, so the draws
+# of every earlier step, and so the clips of existing airframes, stay what they were.
+DAMAGE_STREAM = 1
 
 
 def rotor_positions(frame: Airframe) -> np.ndarray:
@@ -85,8 +89,10 @@ def sample_recipe(frame: Airframe, condition: str, thrust: str, seed: int,
               for p, s, r in zip(body, spread, draws.pop("residual_imbalance_db"))]
 
     length = (damaged_length_in if damaged_length_in is not None
-              else frame.damaged_length_in(condition))
+              else frame.damaged_length_in(condition) if condition in CONDITIONS else None)
     fault = None if length is None else fault_physics(frame, faulty_rotor, length, fault_onset_s)
+    if condition in DAMAGE_KINDS:
+        fault = _damage(frame, condition, faulty_rotor, fault_onset_s, seed)
     return {
         "recipe_version": RECIPE_VERSION, "propsim_version": __version__,
         "airframe": frame.name, "condition": condition, "thrust": thrust, "seed": int(seed),
@@ -118,6 +124,18 @@ def fault_physics(frame: Airframe, rotor: int, length_in: float,
             "imbalance": float(imbalance), "response_s": 0.1}
 
 
+def step_rng(seed: int, stream: int) -> np.random.Generator:
+    """The random stream of one later recipe step, independent of every other."""
+    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(stream,)))
+
+
+def _damage(frame: Airframe, kind: str, rotor: int, onset_s: float | None, seed: int) -> dict:
+    """One of propsim.damage's kinds, its severity drawn from the airframe's range."""
+    rng = step_rng(seed, DAMAGE_STREAM)
+    severity = rng.uniform(*getattr(frame.severity, kind))
+    return damage_fault(frame, kind, severity, rotor, onset_s, rng)
+
+
 def _rpm_profile(frame: Airframe, thrust: str, profile: list | None) -> list | None:
     """Breakpoints ``[time_s, rpm factor]``: rpm grows as the square root of thrust."""
     if profile is None:
@@ -142,9 +160,9 @@ def _horizontal_margin(frame: Airframe) -> float:
 
 
 def _check_request(frame, condition, thrust, duration_s, onset_s, length_in):
-    if condition not in CONDITIONS:
+    if condition not in CONDITIONS + DAMAGE_KINDS:
         raise UserError(f"condition: unknown condition {condition!r}; "
-                        f"use one of {', '.join(CONDITIONS)}")
+                        f"use one of {', '.join(CONDITIONS + DAMAGE_KINDS)}")
     if thrust not in THRUST_LEVELS:
         raise UserError(f"thrust: unknown thrust level {thrust!r}; "
                         f"use one of {', '.join(THRUST_LEVELS)}")
@@ -155,7 +173,10 @@ def _check_request(frame, condition, thrust, duration_s, onset_s, length_in):
                         f"got {onset_s}")
     if onset_s is not None and condition == "healthy" and length_in is None:
         raise UserError("fault onset: a healthy clip has no fault; "
-                        "use --condition prop_a or prop_b")
+                        "use a fault condition such as prop_a")
+    if length_in is not None and condition in DAMAGE_KINDS:
+        raise UserError(f"damaged length: applies to a broken blade (prop_a, prop_b), "
+                        f"not to {condition}")
     d = frame.propeller.diameter_in
     if length_in is not None and not d / 2 < length_in < d:
         raise UserError(f"damaged length: must be shorter than the healthy {d} in and longer "

@@ -12,6 +12,7 @@ import functools
 
 import numpy as np
 
+from propsim.damage import FLUTTER_BANDWIDTH
 from propsim.noise import coloured_noise, fast_broadband, ornstein_uhlenbeck, speed_jumps
 from propsim.room import SPEED_OF_SOUND, distances, room_mix
 from propsim.rotor import blade_thrust_share, shaft_order_spectrum
@@ -151,9 +152,14 @@ def rotor_signal(recipe: dict, index: int, grid: SampleGrid, gust: np.ndarray,
     if fault is not None:
         broken = _broken_weight(fault, grid.times)
         share = blade_thrust_share(np.array(fault["blade_radii_in"]), recipe["diameter_in"] / 2)
+        share = share * np.array(fault.get("blade_loading", 1.0))  # a bent or cracked blade
         orders = np.arange(1, int(HIGHEST_TONE * fs / (top_hz * fault["rpm_factor"])) + 1)
         damaged = tone_table(recipe, gains * share, orders, phases, jitter, fault["imbalance"])
         tonal += broken * (angle.read(damaged) - tonal)
+        if fault.get("flutter"):
+            alone = np.where(np.arange(blades) == 0, gains * share, 0.0)
+            blade = angle.read(_blade_table(recipe, alone, orders, phases, jitter))
+            tonal += broken * blade * flutter_signal(fault["flutter"], grid.length, fs)
         # the unequal blades also stir the air unequally: broadband modulated once per turn
         modulation += broken * min(0.5, fault["imbalance"]) * angle.cos(1)
     broadband = noise * modulation * np.float32(10 ** (recipe["broadband_db"] / 20) / _rms(noise))
@@ -233,6 +239,28 @@ def tone_table(recipe, gains, orders, phases, jitter, imbalance) -> np.ndarray:
     table *= 1 + min(0.5, imbalance) * np.cos(2 * np.pi * angle + np.angle(phases[-1]))
     table -= table.mean()  # a microphone hears no DC
     return np.append(table, table[0])  # closed, so interpolation wraps
+
+
+def _blade_table(recipe, gains, orders, phases, jitter) -> np.ndarray:
+    """One revolution of the tones of the blades in ``gains`` alone (zero gain: left out)."""
+    n = len(orders)
+    bins = np.zeros(TABLE_SIZE // 2 + 1, complex)
+    bins[orders] = (shaft_order_spectrum(gains, orders, recipe["envelope_decay"])
+                    * jitter[:n] * phases[:n])
+    table = np.fft.irfft(bins, TABLE_SIZE) * (TABLE_SIZE / 2)
+    return np.append(table, table[0])
+
+
+def flutter_signal(flutter: dict, length: int, fs: int) -> np.ndarray:
+    """A cracked blade's loading fluctuation: narrowband noise around its bending mode,
+    RMS ``depth`` (propsim/damage.py)."""
+    rng = np.random.default_rng(flutter["seed"])
+    spectrum = np.fft.rfft(rng.standard_normal(length))
+    freqs = np.fft.rfftfreq(length, 1 / fs)
+    width = FLUTTER_BANDWIDTH * flutter["hz"]
+    spectrum *= np.exp(-0.5 * ((freqs - flutter["hz"]) / width) ** 2)
+    wobble = np.fft.irfft(spectrum, length)
+    return (flutter["depth"] / _rms(wobble) * wobble).astype(np.float32)
 
 
 @functools.lru_cache(maxsize=8)

@@ -28,8 +28,8 @@ _COMMON = ["path", "label", "condition", "evidence", "airframe"]
 COLUMNS = {
     # propsim generate: one synthetic clip per row, its whole recipe inside.
     "generated": _COMMON + ["thrust", "duration_s", "sample_rate", "faulty_rotor", "rpm", "seed",
-                            "damaged_length_in", "fault_onset_s", "snr_db", "room_rt60_s",
-                            "rotor_rpm", "recipe"],
+                            "damaged_length_in", "severity", "fault_onset_s", "snr_db",
+                            "room_rt60_s", "rotor_rpm", "recipe"],
     # diag import: clips cut from real recordings.
     "imported": _COMMON + ["faulty_rotor", "duration_s", "sample_rate", "source_file",
                            "source_rate", "start_s"],
@@ -54,12 +54,21 @@ def generated_row(sidecar: dict, path: str) -> dict:
         "faulty_rotor": "" if fault is None else fault["rotor"],
         "rpm": round(float(np.mean(sidecar["rotor_rpm"])), 2), "seed": sidecar["seed"],
         "damaged_length_in": "" if fault is None else fault["length_in"],
+        "severity": "" if fault is None else round(_severity(fault, sidecar["diameter_in"]), 4),
         "fault_onset_s": "" if fault is None or fault["onset_s"] is None else fault["onset_s"],
         "snr_db": round(sidecar["snr_db"], 3),
         "room_rt60_s": "" if sidecar["room"] is None else round(sidecar["room"]["rt60_s"], 4),
         "rotor_rpm": json.dumps([round(r, 3) for r in sidecar["rotor_rpm"]]),
         "recipe": json.dumps({k: v for k, v in sidecar.items() if k != "rotor_rpm"}),
     }
+
+
+def _severity(fault: dict, diameter_in: float) -> float:
+    """How bad the damage is: a kind's own severity (propsim/damage.py), or for the paper's
+    blade broken short, the fraction of its radius gone."""
+    if "severity" in fault:
+        return fault["severity"]
+    return 1 - min(fault["blade_radii_in"]) / (diameter_in / 2)
 
 
 def write_manifest(folder: Path, rows: list[dict], kind: str) -> None:
