@@ -20,7 +20,8 @@ def build_parser() -> argparse.ArgumentParser:
     commands = parser.add_subparsers(dest="command", required=True, parser_class=OneLineParser)
 
     gen = commands.add_parser("generate", help="write a labelled dataset folder for one airframe")
-    gen.add_argument("airframe", help="airframe YAML file")
+    gen.add_argument("airframe", help="airframe YAML file, or a family file (FAMILY.yaml, or the "
+                     "built-in 'fleet') to draw --airframes N airframes from")
     gen.add_argument("--out", required=True, help="dataset folder (resumed if it exists)")
     gen.add_argument("--clips-per-cell", type=_cell_counts, default=20,
                      help="clips per condition and thrust level (default 20), or per condition: "
@@ -29,6 +30,8 @@ def build_parser() -> argparse.ArgumentParser:
     gen.add_argument("--duration", type=float, default=6.0, help="clip length, s (default 6)")
     gen.add_argument("--seed", type=int, default=0, help="root seed (default 0)")
     gen.add_argument("--workers", type=int, default=1, help="processes (default 1)")
+    gen.add_argument("--airframes", type=int, default=None,
+                     help="family only: how many airframes to draw (default: the family's)")
 
     one = commands.add_parser("render", help="render one clip and its JSON recipe")
     one.add_argument("airframe", help="airframe YAML file")
@@ -72,6 +75,18 @@ def main(argv=None) -> int:
 
 
 def _generate(args) -> None:
+    from propsim.family import is_family_file, load_family
+
+    if args.airframes is not None or is_family_file(args.airframe):
+        from propsim.fleet import generate_fleet
+
+        if not isinstance(args.clips_per_cell, int):
+            raise UserError("clips-per-cell: a family takes one number (healthy clips per "
+                            "thrust level and airframe)")
+        out = generate_fleet(load_family(args.airframe), args.out, args.airframes,
+                             args.clips_per_cell, args.duration, args.seed, args.workers)
+        print(f"wrote {out / 'manifest.csv'}")
+        return
     out = generate(load_airframe(args.airframe), args.out, args.clips_per_cell, args.duration,
                    args.seed, args.workers)
     print(f"wrote {out / 'manifest.csv'}")

@@ -91,25 +91,32 @@ def generate(frame: Airframe, out: str | Path, clips_per_cell: int | dict = 20,
     if workers < 1:
         raise UserError(f"workers: must be at least 1, got {workers}")
     out = Path(out)
-    clips = _prepare_folder(out, _settings(frame, clips_per_cell, duration_s, seed))
+    clips = prepare_folder(out, _settings(frame, clips_per_cell, duration_s, seed))
     plan = clip_plan(frame, clips_per_cell, duration_s, seed)
-    todo = [job for job in plan if not (clips / f"{job['id']}.json").exists()]
-    bar = tqdm(total=len(plan), initial=len(plan) - len(todo), unit="clip",
-               desc=f"propsim {frame.name}", disable=progress_disabled(progress))
+    render_jobs([frame] * len(plan), plan, clips, workers, f"propsim {frame.name}", progress)
+    rows = [json.loads((clips / f"{job['id']}.json").read_text()) for job in plan]
+    write_manifest(out, rows, "generated")
+    return out
+
+
+def render_jobs(frames: list[Airframe], plan: list[dict], clips: Path, workers: int,
+                desc: str, progress: bool | None = None) -> None:
+    """Render every clip of ``plan`` (``frames[i]`` for ``plan[i]``) whose row file is missing."""
+    todo = [(f, job) for f, job in zip(frames, plan) if not (clips / f"{job['id']}.json").exists()]
+    bar = tqdm(total=len(plan), initial=len(plan) - len(todo), unit="clip", desc=desc,
+               disable=progress_disabled(progress))
     with bar:
         if workers == 1 or len(todo) <= 1:
-            for job in todo:
+            for frame, job in todo:
                 _make_clip(frame, job, str(clips))
                 bar.update()
         else:
             with ProcessPoolExecutor(max_workers=workers) as pool:
-                done = pool.map(_make_clip, [frame] * len(todo), todo, [str(clips)] * len(todo),
+                done = pool.map(_make_clip, [f for f, _ in todo], [j for _, j in todo],
+                                [str(clips)] * len(todo),
                                 chunksize=max(1, len(todo) // (8 * workers)))
                 for _ in done:
                     bar.update()
-    rows = [json.loads((clips / f"{job['id']}.json").read_text()) for job in plan]
-    write_manifest(out, rows, "generated")
-    return out
 
 
 def _settings(frame: Airframe, clips_per_cell: dict, duration_s: float, seed: int) -> dict:
@@ -118,7 +125,7 @@ def _settings(frame: Airframe, clips_per_cell: dict, duration_s: float, seed: in
             "thrust_levels": list(THRUST_LEVELS), "sample_rate": frame.sample_rate}
 
 
-def _prepare_folder(out: Path, settings: dict) -> Path:
+def prepare_folder(out: Path, settings: dict) -> Path:
     """Create the folder, or check that the one there was started with the same settings."""
     clips = out / "clips"
     try:

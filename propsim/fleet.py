@@ -1,0 +1,59 @@
+"""One dataset folder for a whole randomised fleet: N airframes drawn from a family, their clips.
+
+The folder is a dataset folder (docs/ARCHITECTURE.md) whose manifest names every clip's
+airframe, plus ``airframes/<name>.yaml``, the resolved YAML of each drawn airframe, so any
+member can be generated, rendered or fitted again on its own. Resume and worker invariance are
+those of ``propsim.dataset``: each clip and its row file are written atomically, the manifest
+last.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import yaml
+
+from propsim.dataset import cell_counts, clip_plan, prepare_folder, render_jobs
+from propsim.family import Family, draw_airframes, family_conditions
+from propsim.io.dataset_folder import write_manifest
+from propsim.io.errors import UserError
+from propsim.io.files import write_text
+from propsim.seeds import clip_seeds
+
+
+def generate_fleet(family: Family, out: str | Path, airframes: int | None = None,
+                   clips_per_cell: int = 2, duration_s: float = 6.0, seed: int = 0,
+                   workers: int = 1, progress: bool | None = None) -> Path:
+    """Write (or finish writing) the fleet's dataset folder ``out`` and return it.
+
+    ``clips_per_cell`` healthy clips per thrust level and member, and about as many faulty
+    ones, split over prop_a, prop_b and the family's kinds of damage (at least one each).
+    """
+    n = family.airframes if airframes is None else airframes
+    if n < 1:
+        raise UserError(f"airframes: must be at least 1, got {n}")
+    if not duration_s > 0:
+        raise UserError(f"duration: must be greater than 0 seconds, got {duration_s}")
+    if workers < 1:
+        raise UserError(f"workers: must be at least 1, got {workers}")
+    counts = cell_counts(family_conditions(family, clips_per_cell))
+    frames = draw_airframes(family, n, seed)
+    out = Path(out)
+    settings = {"family": family.name, "family_file": family.source, "airframes": n,
+                "root_seed": seed, "clips_per_cell": counts, "duration_s": duration_s,
+                "members": [f.to_dict() for f in frames]}
+    clips = prepare_folder(out, settings)
+    members = out / "airframes"
+    members.mkdir(exist_ok=True)
+    plan_frames, plan = [], []
+    for frame, root in zip(frames, clip_seeds(seed, n)):
+        write_text(members / f"{frame.name}.yaml", yaml.safe_dump(frame.to_dict(),
+                                                                   sort_keys=False))
+        jobs = clip_plan(frame, counts, duration_s, root)
+        plan_frames += [frame] * len(jobs)
+        plan += jobs
+    render_jobs(plan_frames, plan, clips, workers, f"propsim {family.name}", progress)
+    rows = [json.loads((clips / f"{job['id']}.json").read_text()) for job in plan]
+    write_manifest(out, rows, "generated")
+    return out

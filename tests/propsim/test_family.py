@@ -1,0 +1,71 @@
+"""Families of airframes: strict validation, seeded draws, the default fleet."""
+
+import pytest
+
+from propsim.airframe import load_airframe
+from propsim.family import draw_airframes, load_family, parse_family
+from propsim.io.errors import UserError
+from propsim.io.schema import load_yaml_file
+from propsim.recipe import sample_recipe
+
+FLEET = load_family("fleet")
+
+
+def test_the_default_fleet_has_100_airframes_none_like_the_references_or_held_out_ones():
+    frames = draw_airframes(FLEET, FLEET.airframes, 0)
+    assert len(frames) >= 100 and len({f.name for f in frames}) == len(frames)
+    for name in ("quad_a", "quad_b", "quad_9in_3blade", "hexa_12in"):
+        ref = load_airframe(name)
+        for f in frames:
+            shape = (f.rotors.count, f.propeller.blades) == (ref.rotors.count,
+                                                             ref.propeller.blades)
+            assert not (shape and abs(f.propeller.diameter_in / ref.propeller.diameter_in - 1)
+                        < 0.15), (f.name, name)
+    assert {f.rotors.count for f in frames} == {3, 4, 6, 8}
+    assert {f.propeller.blades for f in frames} == {2, 3, 4, 5}
+    assert {f.environment.kind for f in frames} == {"free_field", "room"}
+
+
+def test_mass_and_speed_scale_plausibly_with_the_diameter():
+    frames = draw_airframes(FLEET, 100, 1)
+    small = [f for f in frames if f.propeller.diameter_in < 5]
+    large = [f for f in frames if f.propeller.diameter_in > 15]
+    assert small and large
+    rpm = lambda f: sample_recipe(f, "healthy", "medium", 0, 0.5)["rotors"][0]["rpm"]  # noqa: E731
+    assert max(f.mass_kg / f.rotors.count for f in small) < min(
+        f.mass_kg / f.rotors.count for f in large)
+    assert min(map(rpm, small)) > max(map(rpm, large))  # small props spin faster
+    for f in frames:
+        assert 500 < rpm(f) < 40000, f.name
+        assert 0.35 <= f.propeller.pitch_in / f.propeller.diameter_in <= 0.8
+
+
+def test_draws_are_seeded():
+    a = [f.to_dict() for f in draw_airframes(FLEET, 5, 3)]
+    assert a == [f.to_dict() for f in draw_airframes(FLEET, 5, 3)]
+    assert a != [f.to_dict() for f in draw_airframes(FLEET, 5, 4)]
+    assert a[:3] == [f.to_dict() for f in draw_airframes(FLEET, 3, 3)]  # more members, same first
+
+
+@pytest.mark.parametrize("key, value, reason", [
+    ("diameter_in", [], "expected a list of 2 numbers"),
+    ("diameter_in", [30.0, 2.0], "min above max"),
+    ("airframes", 0, "at least 1"),
+    ("rotor_count", [], "empty list of choices"),
+    ("blades", [2, 9], "9 is not allowed"),
+    ("damage_kinds", ["dented"], "'dented' is not allowed"),
+    ("severity", {"chipped_tip": [0.02, 0.7]}, "at most 0.5"),
+    ("wings", 2, "unknown key"),
+])
+def test_a_bad_family_names_file_key_and_reason(key, value, reason):
+    data = load_yaml_file(FLEET.source)
+    data[key] = value
+    with pytest.raises(UserError, match=reason) as caught:
+        parse_family(data, "mine.yaml")
+    assert str(caught.value).startswith(f"mine.yaml: {key}")
+
+
+def test_an_unknown_excluded_airframe_is_named_with_the_family():
+    family = parse_family({**load_yaml_file(FLEET.source), "exclude": ["nope"]}, "mine.yaml")
+    with pytest.raises(UserError, match="mine.yaml: exclude: airframe 'nope'"):
+        draw_airframes(family, 1, 0)
