@@ -21,6 +21,7 @@ from propsim.io.schema import (
     spec,
     to_dict,
 )
+from propsim.recording import Recording
 
 AIRFRAMES = builtin_folder("propsim", "configs", "airframes")  # the shipped airframe files
 CONDITIONS = ("healthy", "prop_a", "prop_b")
@@ -131,6 +132,7 @@ class Airframe:
     background: Background = field(default_factory=Background)
     variation: Variation = field(default_factory=Variation)
     severity: Severity = field(default_factory=Severity)  # of propsim.damage's kinds
+    recording: Recording | None = None  # the recording chain (propsim/recording.py), off if absent
     source: str | None = None  # the file it came from, for error messages
 
     def problem(self):
@@ -181,7 +183,7 @@ class Airframe:
         return out
 
 
-_LATER_SECTIONS = {"severity": Severity}
+_LATER_SECTIONS = {"severity": Severity, "recording": lambda: None}
 
 
 def parse_airframe(data: dict, source: str = "<airframe>") -> Airframe:

@@ -25,7 +25,8 @@ import numpy as np
 from propsim.airframe import Airframe, load_airframe, parse_airframe
 from propsim.damage import DAMAGE_KINDS, PAPER_FAULTS, Severity
 from propsim.io.errors import UserError
-from propsim.io.schema import Range, build, builtin_folder, find_yaml, load_yaml_file, spec
+from propsim.io.schema import Range, build, builtin_folder, find_yaml, load_yaml_file, spec, to_dict
+from propsim.recording import Recording
 from propsim.rotor import GRAVITY, INCH
 
 FAMILIES = builtin_folder("propsim", "configs", "families")
@@ -52,6 +53,7 @@ class Family:
     snr_db: Range = (5.0, 30.0)
     damage_kinds: tuple[str, ...] = DAMAGE_KINDS  # besides the paper's prop_a and prop_b
     severity: Severity = field(default_factory=Severity)
+    recording: Recording | None = None  # every member's recording chain (propsim/recording.py)
     exclude: tuple[str, ...] = ("quad_a", "quad_b")  # airframes a draw must not resemble
     airframes: int = spec(100, ge=1)  # how many to draw unless told otherwise
     sample_rate: int = spec(16000, ge=4000)
@@ -163,6 +165,7 @@ def airframe_data(family: Family, name: str, rng) -> dict:
                         "room_min_m": [6.0, 5.0, 4.2], "room_max_m": [10.0, 8.0, 5.0]},
         "background": {"snr_db": list(family.snr_db), "colour": colour},
         "severity": {k: list(getattr(family.severity, k)) for k in DAMAGE_KINDS},
+        **({} if family.recording is None else {"recording": to_dict(family.recording)}),
     }
 
 

@@ -17,12 +17,14 @@ from propsim import __version__
 from propsim.airframe import CONDITIONS, THRUST_LEVELS, Airframe
 from propsim.damage import DAMAGE_KINDS, damage_fault
 from propsim.io.errors import UserError
+from propsim.recording import draw_chain
 from propsim.rotor import GRAVITY, blade_radii, damaged_rpm_factor, hover_rpm, imbalance_moment
 
 RECIPE_VERSION = 1
 # Steps added after version 1 draw from their own child streams of the clip seed, so the draws
 # of every earlier step, and so the clips of existing airframes, stay what they were.
 DAMAGE_STREAM = 1
+RECORDING_STREAM = 2
 
 
 def rotor_positions(frame: Airframe) -> np.ndarray:
@@ -93,6 +95,9 @@ def sample_recipe(frame: Airframe, condition: str, thrust: str, seed: int,
     fault = None if length is None else fault_physics(frame, faulty_rotor, length, fault_onset_s)
     if condition in DAMAGE_KINDS:
         fault = _damage(frame, condition, faulty_rotor, fault_onset_s, seed)
+    later = {}
+    if frame.recording is not None:  # absent for an airframe without one: recipe as before
+        later["recording"] = draw_chain(frame.recording, step_rng(seed, RECORDING_STREAM))
     return {
         "recipe_version": RECIPE_VERSION, "propsim_version": __version__,
         "airframe": frame.name, "condition": condition, "thrust": thrust, "seed": int(seed),
@@ -106,6 +111,7 @@ def sample_recipe(frame: Airframe, condition: str, thrust: str, seed: int,
         "faulty_rotor": None if fault is None else faulty_rotor,
         "microphone_m": mic_pos.tolist(), "room": room,
         "noise_colour": frame.background.colour, "waveform_seed": waveform_seed, **draws,
+        **later,
     }
 
 

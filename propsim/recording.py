@@ -1,0 +1,116 @@
+"""The recording chain: what stands between the air and the file on a real drone.
+
+Drawn per clip into the recipe (``recipe["recording"]``) when the airframe has a ``recording``
+section, applied by ``synth.render`` after the acoustic mix, in the order of a real chain:
+wind buffeting on the capsule, the capsule's response, automatic gain and compression, a DC
+offset, clipping, then the band limit and smearing of a lossy codec.
+
+Sources. Capsule: a MEMS or electret capsule rolls off below its vent's corner (typically 50 to
+300 Hz) and has a port (Helmholtz) resonance of a few dB in the kHz range (TDK InvenSense
+AN-1112, Microphone specifications explained; Knowles, SiSonic design guide). Wind: turbulent
+pressure on an unshielded capsule is low-frequency, rising steeply below a few hundred Hz and
+gusty, the main outdoor noise of drone microphones (Strasberg, J. Acoust. Soc. Am. 83(2), 1988,
+Dimensional analysis of windscreen noise). Codecs: perceptual coders quantise short-time
+spectra coarsely and drop what the louder parts mask (Brandenburg, MP3 and AAC explained,
+AES 17th conf., 1999); the smearing is modelled as log-magnitude quantisation and a floor under
+each frame's peak.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import signal
+
+from propsim.io.schema import Range, spec
+
+
+@dataclass(frozen=True)
+class Recording:
+    """Ranges a clip's recording chain is drawn from."""
+    highpass_hz: Range = spec((50.0, 300.0), gt=0)
+    resonance_hz: Range = spec((2500.0, 6000.0), gt=0)
+    resonance_db: Range = spec((0.0, 6.0), ge=0, le=20)
+    lowpass_hz: Range = spec((3400.0, 7500.0), gt=0)
+    compression_ratio: Range = spec((1.0, 4.0), ge=1, le=20)
+    dc_offset: Range = spec((-0.02, 0.02), ge=-0.5, le=0.5)
+    clip_level: Range = spec((0.2, 1.0), gt=0, le=1)  # clipping at this fraction of full scale
+    wind_db: Range = spec((-40.0, -6.0), le=20)  # wind buffeting RMS re the clip's RMS
+    codec_step_db: Range = spec((0.0, 6.0), ge=0, le=20)  # log-magnitude quantisation step
+    codec_floor_db: Range = spec((-80.0, -40.0), le=0)  # bins this far under a frame's peak go
+
+
+def draw_chain(settings: Recording, rng: np.random.Generator) -> dict:
+    """One clip's chain, every value drawn in a fixed order."""
+    out = {name: float(rng.uniform(*getattr(settings, name)))
+           for name in Recording.__dataclass_fields__}
+    out["wind_seed"] = int(rng.integers(2**63))
+    return out
+
+
+def apply_chain(x: np.ndarray, chain: dict, fs: int) -> np.ndarray:
+    """The samples as the drone's recorder would have written them."""
+    rms = float(np.sqrt(np.mean(np.square(x)))) + 1e-12
+    x = x + wind_buffeting(len(x), fs, chain["wind_seed"]) * rms * 10 ** (chain["wind_db"] / 20)
+    x = capsule(x, chain, fs)
+    x = compress(x, chain["compression_ratio"], fs)
+    x = np.clip(x + chain["dc_offset"], -chain["clip_level"], chain["clip_level"])
+    return codec(x, chain, fs)
+
+
+def wind_buffeting(n: int, fs: int, seed: int) -> np.ndarray:
+    """Unit-RMS low-frequency turbulence: brown noise above 20 Hz, gusting over seconds."""
+    rng = np.random.default_rng(seed)
+    sos = signal.butter(2, [20.0, 200.0], "bandpass", fs=fs, output="sos")
+    noise = signal.sosfilt(sos, np.cumsum(rng.standard_normal(n)))
+    gust = np.interp(np.arange(n), np.linspace(0, n, max(2, n // fs * 2 + 2)),
+                     np.abs(rng.standard_normal(max(2, n // fs * 2 + 2))))
+    noise = noise * gust
+    return noise / (np.sqrt(np.mean(np.square(noise))) + 1e-12)
+
+
+def capsule(x: np.ndarray, chain: dict, fs: int) -> np.ndarray:
+    """Vent high-pass, port resonance, and the band limit before the converter."""
+    nyquist = fs / 2
+    x = signal.sosfilt(signal.butter(2, chain["highpass_hz"], "highpass", fs=fs, output="sos"), x)
+    centre = min(chain["resonance_hz"], 0.9 * nyquist)
+    b, a = _peaking(centre, chain["resonance_db"], 2.0, fs)
+    x = signal.lfilter(b, a, x)
+    low = min(chain["lowpass_hz"], 0.95 * nyquist)
+    return signal.sosfilt(signal.butter(6, low, "lowpass", fs=fs, output="sos"), x)
+
+
+def compress(x: np.ndarray, ratio: float, fs: int) -> np.ndarray:
+    """Automatic gain: the level above the clip's median envelope is divided by ``ratio``."""
+    if ratio <= 1.0:
+        return x
+    window = max(1, int(0.05 * fs))
+    envelope = np.sqrt(np.convolve(np.square(x), np.ones(window) / window, "same")) + 1e-9
+    reference = np.median(envelope)
+    gain = (np.maximum(envelope, reference) / reference) ** (1 / ratio - 1)
+    return x * gain
+
+
+def codec(x: np.ndarray, chain: dict, fs: int) -> np.ndarray:
+    """Lossy-codec smearing: short-time log magnitudes quantised, masked bins dropped."""
+    if chain["codec_step_db"] <= 0:
+        return x
+    _, _, z = signal.stft(x, fs, nperseg=512)
+    magnitude = np.abs(z) + 1e-12
+    level = 20 * np.log10(magnitude)
+    step = chain["codec_step_db"]
+    quantised = np.round(level / step) * step
+    quantised[level < level.max(axis=0, keepdims=True) + chain["codec_floor_db"]] = -np.inf
+    _, y = signal.istft(z / magnitude * 10 ** (quantised / 20), fs, nperseg=512)
+    return y[: len(x)] if len(y) >= len(x) else np.pad(y, (0, len(x) - len(y)))
+
+
+def _peaking(f0: float, gain_db: float, q: float, fs: int):
+    """RBJ audio-EQ-cookbook peaking biquad."""
+    a_gain = 10 ** (gain_db / 40)
+    w0 = 2 * np.pi * f0 / fs
+    alpha = np.sin(w0) / (2 * q)
+    b = np.array([1 + alpha * a_gain, -2 * np.cos(w0), 1 - alpha * a_gain])
+    a = np.array([1 + alpha / a_gain, -2 * np.cos(w0), 1 - alpha / a_gain])
+    return b / a[0], a / a[0]
