@@ -25,3 +25,4 @@ severity:
   added_mass: [0.03, 0.15]
   cracked_blade: [0.05, 0.25]
 exclude: [quad_a, quad_b, quad_9in_3blade, hexa_12in]
+recording: {}  # every member through a drawn recorder chain, at propsim/recording.py's ranges
