@@ -29,35 +29,35 @@ THRUST_LEVELS = ("low", "medium", "high")
 @dataclass(frozen=True)
 class Rotors:
     count: int = spec(ge=2, le=12)
-    arm_length_m: float = spec(gt=0)
+    arm_length_m: float = spec(gt=0, le=5)
     layout: str = spec("x", choices=("x", "plus"))  # x: first arm at 45 deg; plus: at 0 deg
-    height_m: float = 0.0  # rotor disc above the body centre
+    height_m: float = spec(0.0, ge=-2, le=2)  # rotor disc above the body centre
 
 
 @dataclass(frozen=True)
 class Propeller:
-    diameter_in: float = spec(gt=0)
-    pitch_in: float = spec(gt=0)
+    diameter_in: float = spec(ge=1, le=80)
+    pitch_in: float = spec(gt=0, le=80)
     blades: int = spec(ge=2, le=6)
-    thrust_coefficient: float = spec(0.11, gt=0)  # C_T in T = C_T rho n^2 D^4
-    harmonic_decay: float = spec(10.0, gt=0)  # tones fall as exp(-n / decay) per BPF harmonic n
+    thrust_coefficient: float = spec(0.11, ge=0.01, le=1)  # C_T in T = C_T rho n^2 D^4
+    harmonic_decay: float = spec(10.0, ge=0.1, le=1000)  # tones fall as exp(-n / decay) per BPF harmonic n
 
 
 @dataclass(frozen=True)
 class Motor:
-    poles: int = spec(14, ge=2)
+    poles: int = spec(14, ge=2, le=100)
     # electrical tones at poles/2 shaft orders, re BPF tone
-    tone_level_db: float = spec(-22.0, le=0)
-    pwm_hz: float = spec(2000.0, gt=0)  # commutation / PWM line
-    pwm_level_db: float = spec(-35.0, le=0)
+    tone_level_db: float = spec(-22.0, ge=-200, le=0)
+    pwm_hz: float = spec(2000.0, gt=0, le=96000)  # commutation / PWM line
+    pwm_level_db: float = spec(-35.0, ge=-200, le=0)
 
 
 @dataclass(frozen=True)
 class Thrust:
     """Total thrust at each command level, as a multiple of the aircraft's weight."""
-    low: float = spec(0.8, gt=0)
-    medium: float = spec(1.0, gt=0)
-    high: float = spec(1.25, gt=0)
+    low: float = spec(0.8, ge=0.1, le=10)
+    medium: float = spec(1.0, ge=0.1, le=10)
+    high: float = spec(1.25, ge=0.1, le=10)
 
     def problem(self):
         if not self.low < self.medium < self.high:
@@ -70,24 +70,24 @@ class Damage:
     """Tip-to-tip length of a propeller with one blade broken short, per fault condition."""
     prop_a_in: float = spec(8.6, gt=0)
     prop_b_in: float = spec(9.6, gt=0)
-    imbalance_db: float = spec(0.0, le=20)  # once-per-turn tone of prop_a at hover, re BPF tone
+    imbalance_db: float = spec(0.0, ge=-200, le=20)  # once-per-turn tone of prop_a at hover, re BPF tone
 
 
 @dataclass(frozen=True)
 class Microphone:
     mount: str = spec("body", choices=("body", "ground"))
     # body: offset from the body centre; ground: offset from the point on the ground below it.
-    position_m: Vec3 = (0.0, 0.0, -0.05)
-    jitter_m: float = spec(0.02, ge=0)
+    position_m: Vec3 = spec((0.0, 0.0, -0.05), ge=-100, le=100)
+    jitter_m: float = spec(0.02, ge=0, le=1)
 
 
 @dataclass(frozen=True)
 class Environment:
     kind: str = spec("free_field", choices=("free_field", "room"))
-    altitude_m: Range = spec((1.5, 3.0), gt=0)  # rotor height above the floor or ground
-    room_min_m: Vec3 = spec((5.0, 4.0, 3.0), gt=0)
-    room_max_m: Vec3 = spec((9.0, 7.0, 4.0), gt=0)
-    rt60_s: Range = spec((0.2, 0.6), gt=0)
+    altitude_m: Range = spec((1.5, 3.0), gt=0, le=100)  # rotor height above the floor or ground
+    room_min_m: Vec3 = spec((5.0, 4.0, 3.0), ge=1, le=50)
+    room_max_m: Vec3 = spec((9.0, 7.0, 4.0), ge=1, le=50)
+    rt60_s: Range = spec((0.2, 0.6), ge=0.05, le=5)
     max_order: int = spec(12, ge=0, le=40)  # image-source order cap keeps rendering fast
 
     def problem(self):
@@ -98,7 +98,7 @@ class Environment:
 
 @dataclass(frozen=True)
 class Background:
-    snr_db: Range = (10.0, 30.0)
+    snr_db: Range = spec((10.0, 30.0), ge=-40, le=120)
     colour: str = spec("pink", choices=("white", "pink", "brown"))
 
 
@@ -109,19 +109,19 @@ class Variation:
     rpm_wander_pct: float = spec(0.5, ge=0, le=10)  # slow shaft-speed wander (sigma)
     wind_pct: Range = spec((0.0, 0.5), ge=0, le=10)  # extra wander from gusts
     harmonic_jitter_db: float = spec(2.0, ge=0, le=20)
-    residual_imbalance_db: Range = spec((-45.0, -32.0), le=0)  # healthy props are not perfect
-    broadband_db: Range = spec((-18.0, -8.0), le=20)  # broadband level re BPF tone
-    level_dbfs: Range = spec((-30.0, -16.0), le=-3)  # recording gain: clip RMS
+    residual_imbalance_db: Range = spec((-45.0, -32.0), ge=-200, le=0)  # healthy props are not perfect
+    broadband_db: Range = spec((-18.0, -8.0), ge=-200, le=20)  # broadband level re BPF tone
+    level_dbfs: Range = spec((-30.0, -16.0), ge=-120, le=-3)  # recording gain: clip RMS
 
 
 @dataclass(frozen=True)
 class Airframe:
-    name: str
-    mass_kg: float = spec(gt=0)
+    name: str = spec(slug=True)  # part of every clip's file name
+    mass_kg: float = spec(gt=0, le=100)
     rotors: Rotors
     propeller: Propeller
     description: str = ""
-    sample_rate: int = spec(16000, ge=4000)
+    sample_rate: int = spec(16000, ge=4000, le=192000)
     motor: Motor = field(default_factory=Motor)
     thrust: Thrust = field(default_factory=Thrust)
     damage: Damage = field(default_factory=Damage)
