@@ -40,7 +40,8 @@ class Propeller:
     pitch_in: float = spec(gt=0, le=80)
     blades: int = spec(ge=2, le=6)
     thrust_coefficient: float = spec(0.11, ge=0.01, le=1)  # C_T in T = C_T rho n^2 D^4
-    harmonic_decay: float = spec(10.0, ge=0.1, le=1000)  # tones fall as exp(-n / decay) per BPF harmonic n
+    # tones fall as exp(-n / decay) per BPF harmonic n
+    harmonic_decay: float = spec(10.0, ge=0.1, le=1000)
 
 
 @dataclass(frozen=True)
@@ -70,7 +71,8 @@ class Damage:
     """Tip-to-tip length of a propeller with one blade broken short, per fault condition."""
     prop_a_in: float = spec(8.6, gt=0)
     prop_b_in: float = spec(9.6, gt=0)
-    imbalance_db: float = spec(0.0, ge=-200, le=20)  # once-per-turn tone of prop_a at hover, re BPF tone
+    # once-per-turn tone of prop_a at hover, re BPF tone
+    imbalance_db: float = spec(0.0, ge=-200, le=20)
 
 
 @dataclass(frozen=True)
@@ -109,7 +111,8 @@ class Variation:
     rpm_wander_pct: float = spec(0.5, ge=0, le=10)  # slow shaft-speed wander (sigma)
     wind_pct: Range = spec((0.0, 0.5), ge=0, le=10)  # extra wander from gusts
     harmonic_jitter_db: float = spec(2.0, ge=0, le=20)
-    residual_imbalance_db: Range = spec((-45.0, -32.0), ge=-200, le=0)  # healthy props are not perfect
+    # healthy props are not perfect
+    residual_imbalance_db: Range = spec((-45.0, -32.0), ge=-200, le=0)
     broadband_db: Range = spec((-18.0, -8.0), ge=-200, le=20)  # broadband level re BPF tone
     level_dbfs: Range = spec((-30.0, -16.0), ge=-120, le=-3)  # recording gain: clip RMS
 

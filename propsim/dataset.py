@@ -10,7 +10,9 @@ exists, so a run that is interrupted and started again renders only what is miss
 from __future__ import annotations
 
 import json
+import os
 import platform
+import shutil
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
@@ -25,9 +27,25 @@ from propsim.io.console import progress_disabled
 from propsim.io.dataset_folder import generated_row, write_manifest
 from propsim.io.errors import UserError
 from propsim.io.files import write_json, write_text
+from propsim.io.limits import (
+    available_memory_bytes,
+    check_fits,
+    free_disk_bytes,
+    max_workers,
+)
+from propsim.io.lock import exclusive_lock
+from propsim.io.processes import die_with_parent
+from propsim.io.schema import parse_yaml, read_yaml_text
 from propsim.recipe import sample_recipe
 from propsim.seeds import clip_seeds
 from propsim.synth import mean_shaft_rpm, render
+
+MIN_DURATION_S = 0.1  # shorter clips hold no full spectrogram frame
+MAX_DURATION_S = 3600.0
+MAX_CLIPS = 1_000_000
+RENDER_BYTES_PER_SAMPLE = 100  # peak memory of render(), measured at about 86
+ROW_BYTES = 4000  # a clip's row file and manifest row, recipe inside
+LOCK_FILE = ".propsim.lock"
 
 
 def cell_counts(clips_per_cell: int | dict) -> dict:
@@ -42,6 +60,10 @@ def cell_counts(clips_per_cell: int | dict) -> dict:
     if any(not isinstance(n, int) or n < 0 for n in counts.values()) or not any(counts.values()):
         raise UserError("clips-per-cell: must be whole numbers, at least one above 0, "
                         f"got {counts}")
+    total = sum(counts.values()) * len(THRUST_LEVELS)
+    if total > MAX_CLIPS:
+        raise UserError(f"clips-per-cell: {total} clips in all is more than {MAX_CLIPS}; "
+                        f"split the dataset")
     return counts
 
 
@@ -55,9 +77,20 @@ def clip_plan(frame: Airframe, clips_per_cell: int | dict, duration_s: float,
             for (c, t, k), clip_seed in zip(cells, clip_seeds(seed, len(cells)))]
 
 
+def check_duration(duration_s: float, sample_rate: int, workers: int = 1) -> None:
+    """A clip length that gives real samples and fits in memory, refused with one line."""
+    if not MIN_DURATION_S <= duration_s <= MAX_DURATION_S:
+        raise UserError(f"duration: must lie between {MIN_DURATION_S} and {MAX_DURATION_S:g} "
+                        f"seconds, got {duration_s}")
+    check_fits(RENDER_BYTES_PER_SAMPLE * duration_s * sample_rate * workers,
+               available_memory_bytes(), f"rendering {workers} clip(s) of {duration_s:g} s at "
+               f"once", "use a shorter --duration or fewer --workers")
+
+
 def render_clip(frame: Airframe, condition: str, thrust: str, seed: int, duration_s: float,
                 fault_onset_s=None, damaged_length_in=None) -> tuple[np.ndarray, dict]:
     """Samples and the sidecar of one clip: its recipe plus the mean rpm of each rotor."""
+    check_duration(duration_s, frame.sample_rate)
     recipe = sample_recipe(frame, condition, thrust, seed, duration_s, fault_onset_s,
                            damaged_length_in)
     return render(recipe), {**recipe, "rotor_rpm": mean_shaft_rpm(recipe)}
@@ -82,14 +115,35 @@ def generate(frame: Airframe, out: str | Path, clips_per_cell: int | dict = 20,
     healthy/faulty classes).
     """
     clips_per_cell = cell_counts(clips_per_cell)
-    if not duration_s > 0:
-        raise UserError(f"duration: must be greater than 0 seconds, got {duration_s}")
-    if workers < 1:
-        raise UserError(f"workers: must be at least 1, got {workers}")
-    out = Path(out)
-    clips = _prepare_folder(out, _settings(frame, clips_per_cell, duration_s, seed))
+    if not 1 <= workers <= max_workers():
+        raise UserError(f"workers: must lie between 1 and {max_workers()} (four per core), "
+                        f"got {workers}")
+    check_duration(duration_s, frame.sample_rate, workers)
     plan = clip_plan(frame, clips_per_cell, duration_s, seed)
-    todo = [job for job in plan if not (clips / f"{job['id']}.json").exists()]
+    out = Path(out)
+    _refuse_foreign_folder(out)
+    created = not out.exists()
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UserError(f"{out}: cannot write the output folder: {exc.strerror or exc}") from None
+    with exclusive_lock(out / LOCK_FILE, str(out)):
+        try:
+            _generate_locked(frame, out, plan, clips_per_cell, duration_s, seed, workers,
+                             progress)
+        except BaseException:
+            _remove_if_nothing_made(out, created)
+            raise
+    return out
+
+
+def _generate_locked(frame, out, plan, clips_per_cell, duration_s, seed, workers, progress):
+    clips = _prepare_folder(out, _settings(frame, clips_per_cell, duration_s, seed))
+    _clean_stale_temporaries(clips)
+    todo = [job for job in plan if not _row_done(clips, job)]
+    check_fits(len(todo) * (4 * duration_s * frame.sample_rate + ROW_BYTES),
+               free_disk_bytes(out), f"{out}: {len(todo)} clips of {duration_s:g} s",
+               "free some disk, or ask for fewer or shorter clips")
     bar = tqdm(total=len(plan), initial=len(plan) - len(todo), unit="clip",
                desc=f"propsim {frame.name}", disable=progress_disabled(progress))
     with bar:
@@ -98,14 +152,59 @@ def generate(frame: Airframe, out: str | Path, clips_per_cell: int | dict = 20,
                 _make_clip(frame, job, str(clips))
                 bar.update()
         else:
-            with ProcessPoolExecutor(max_workers=workers) as pool:
+            with ProcessPoolExecutor(max_workers=workers, initializer=die_with_parent,
+                                     initargs=(os.getpid(),)) as pool:
                 done = pool.map(_make_clip, [frame] * len(todo), todo, [str(clips)] * len(todo),
                                 chunksize=max(1, len(todo) // (8 * workers)))
                 for _ in done:
                     bar.update()
     rows = [json.loads((clips / f"{job['id']}.json").read_text()) for job in plan]
     write_manifest(out, rows, "generated")
-    return out
+
+
+def _refuse_foreign_folder(out: Path) -> None:
+    """Only an empty folder or one of our own (it has dataset.yaml) is written into."""
+    if out.exists() and not out.is_dir():
+        raise UserError(f"{out}: exists and is not a folder; --out names a dataset folder")
+    if out.is_dir() and any(out.iterdir()) and not (out / "dataset.yaml").is_file():
+        raise UserError(f"{out}: holds files but no dataset.yaml, so it is not a propsim "
+                        f"dataset to resume; use another --out folder")
+
+
+def _row_done(clips: Path, job: dict) -> bool:
+    """Whether the clip of ``job`` is finished: its row file exists, names the clip's own seed
+    and path, and its WAV is there. A row that disagrees with the plan is refused."""
+    row_file = clips / f"{job['id']}.json"
+    if not row_file.exists():
+        return False
+    try:
+        row = json.loads(row_file.read_text())
+        agrees = (row["seed"] == job["seed"] and row["path"] == f"clips/{job['id']}.wav"
+                  and row["duration_s"] == job["duration_s"])
+    except (OSError, ValueError, KeyError, TypeError):
+        agrees = False
+    if not agrees or not (clips / f"{job['id']}.wav").is_file():
+        raise UserError(f"{row_file}: does not match this dataset's dataset.yaml (another seed, "
+                        f"length or a missing WAV); use another --out folder or delete this one")
+    return True
+
+
+def _clean_stale_temporaries(clips: Path) -> None:
+    """Temporary files of a run that died (we hold the lock, so no live run owns them)."""
+    for stale in clips.glob(".*.part"):
+        stale.unlink(missing_ok=True)
+
+
+def _remove_if_nothing_made(out: Path, created: bool) -> None:
+    """A run that failed before its first clip leaves nothing behind: no stray dataset.yaml."""
+    clips = out / "clips"
+    if clips.is_dir() and any(clips.glob("*.json")):
+        return  # finished clips are kept for the resume
+    (out / "dataset.yaml").unlink(missing_ok=True)
+    if clips.is_dir():
+        shutil.rmtree(clips, ignore_errors=True)
+    if created:
+        shutil.rmtree(out, ignore_errors=True)
 
 
 def _settings(frame: Airframe, clips_per_cell: dict, duration_s: float, seed: int) -> dict:
@@ -118,7 +217,7 @@ def _prepare_folder(out: Path, settings: dict) -> Path:
     """Create the folder, or check that the one there was started with the same settings."""
     clips = out / "clips"
     try:
-        clips.mkdir(parents=True, exist_ok=True)
+        clips.mkdir(exist_ok=True)
         probe = clips / ".write-test"
         probe.write_text("")
         probe.unlink()
@@ -126,7 +225,7 @@ def _prepare_folder(out: Path, settings: dict) -> Path:
         raise UserError(f"{out}: cannot write the output folder: {exc.strerror or exc}") from None
     described = out / "dataset.yaml"
     if described.exists():
-        before = yaml.safe_load(described.read_text()) or {}
+        before = parse_yaml(read_yaml_text(described), described) or {}
         if before.get("settings") != yaml.safe_load(yaml.safe_dump(settings)):
             raise UserError(f"{out}: holds a dataset made with other settings; "
                             "use another --out folder or delete this one")

@@ -72,8 +72,8 @@ def read_yaml_text(path: Path) -> str:
     """The text of a YAML file: a regular file, at most MAX_YAML_BYTES, UTF-8, no NUL."""
     try:
         if not path.is_file():
-            raise UserError(f"{path}: not a regular file" if path.exists()
-                            else f"{path}: no such file")
+            raise UserError(f"{path}: cannot read: not a regular file" if path.exists()
+                            else f"{path}: cannot read: no such file")
         with open(path, "rb") as handle:
             raw = handle.read(MAX_YAML_BYTES + 1)
     except OSError as exc:

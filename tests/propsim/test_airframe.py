@@ -49,7 +49,7 @@ def edited(path, value):
     ("propeller.diamter_in", 10.0,
      "propeller.diamter_in: unknown key (did you mean 'diameter_in'?)"),
     ("rotors.count", "four", "rotors.count: expected an integer"),
-    ("propeller.diameter_in", 0.0, "propeller.diameter_in: must be greater than 0"),
+    ("propeller.diameter_in", 0.0, "propeller.diameter_in: must be at least 1"),
     ("mass_kg", -1.0, "mass_kg: must be greater than 0"),
     ("rotors.arm_length_m", -0.2, "rotors.arm_length_m: must be greater than 0"),
     ("damage.prop_a_in", 10.5, "damage.prop_a_in: a damaged propeller must be shorter"),

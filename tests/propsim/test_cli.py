@@ -54,7 +54,7 @@ def test_generate_from_the_command_line(tmp_path, capsys):
     (["render", QUAD_A, "--condition", "healthy", "--thrust", "max", "--out", "{tmp}/x.wav"],
      "unknown thrust level 'max'"),
     (["render", QUAD_A, "--condition", "healthy", "--thrust", "low", "--duration", "0",
-      "--out", "{tmp}/x.wav"], "duration: must be greater than 0"),
+      "--out", "{tmp}/x.wav"], "duration: must lie between"),
     (["render", QUAD_A, "--condition", "prop_a", "--thrust", "low", "--fault-onset", "9",
       "--out", "{tmp}/x.wav"], "fault onset: must lie inside the clip"),
     (["render", QUAD_A, "--condition", "prop_a", "--thrust", "low", "--damaged-length-in", "10.5",
