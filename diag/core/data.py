@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from propsim.io.dataset_folder import manifest_path, read_manifest
+from propsim.io.dataset_folder import clip_path, manifest_path, read_manifest
 from propsim.io.errors import UserError
 
 LABELS = ("healthy", "faulty")
@@ -180,4 +180,5 @@ def _clip(root: Path, row: dict, line: int, manifest: Path) -> Clip:
     if label not in LABELS:
         raise UserError(f"{manifest}, line {line}: label {label!r} is not healthy or faulty")
     extra = {c: (row.get(c) or "").strip() or None for c in OPTIONAL_COLUMNS}
-    return Clip(path=(root / path).resolve(), label=label, source=str(root), **extra)
+    return Clip(path=clip_path(root, path, line, manifest), label=label, source=str(root),
+                **extra)

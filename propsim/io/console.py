@@ -8,6 +8,8 @@ and progress bars show only on a terminal unless asked for.
 from __future__ import annotations
 
 import argparse
+import errno
+import math
 import os
 import sys
 
@@ -20,6 +22,14 @@ class OneLineParser(argparse.ArgumentParser):
     def error(self, message):
         self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
 
+    def parse_known_args(self, args=None, namespace=None):
+        parsed, rest = super().parse_known_args(args, namespace)
+        # Every number on a command line is finite: NaN passes every `<` check unnoticed.
+        for name, value in vars(parsed).items():
+            if isinstance(value, float) and not math.isfinite(value):
+                self.error(f"--{name.replace('_', '-')}: must be a finite number, got {value}")
+        return parsed, rest
+
 
 def run_reporting_errors(prog: str, command, interrupted: str) -> int:
     """Run ``command()``: bad input becomes one line on stderr and exit status 2, Ctrl-C 130."""
@@ -31,6 +41,22 @@ def run_reporting_errors(prog: str, command, interrupted: str) -> int:
     except KeyboardInterrupt:
         print(f"{prog}: interrupted; {interrupted}", file=sys.stderr)
         return 130
+    except MemoryError:
+        print(f"{prog}: error: out of memory; ask for less at once", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        # A full disk, a read-only folder: the system's reason is the user's to act on.
+        print(f"{prog}: error: {os_error_line(exc)}", file=sys.stderr)
+        return 2
+
+
+def os_error_line(exc: OSError) -> str:
+    """One line for a failed system call: the file it named and the reason."""
+    where = f"{exc.filename}: " if exc.filename else ""
+    reason = exc.strerror or str(exc) or type(exc).__name__
+    if exc.errno == errno.ENOSPC:
+        reason += "; free some disk and run the same command again"
+    return f"{where}{reason}".splitlines()[0]
 
 
 def progress_disabled(progress: bool | None) -> bool | None:

@@ -20,7 +20,8 @@ from pathlib import Path
 import numpy as np
 
 from propsim.io.errors import UserError
-from propsim.io.files import umask, write_csv
+from propsim.io.files import umask, unescape_cell, write_csv
+from propsim.io.lock import exclusive_lock
 
 REQUIRED = ("path", "label")
 # Columns every kind shares after the required ones.
@@ -83,11 +84,16 @@ def read_manifest(manifest: Path) -> tuple[list[dict], list[str]]:
 def read_table(path: Path, required: tuple, what: str) -> tuple[list[dict], list[str]]:
     """(rows, header) of a CSV table with the ``required`` columns; header cells stripped."""
     try:
-        with open(path, newline="", encoding="utf-8") as handle:
+        # utf-8-sig: Excel starts its CSV files with a byte-order mark.
+        with open(path, newline="", encoding="utf-8-sig") as handle:
+            if "\0" in handle.read():
+                raise UserError(f"{path}: cannot read the {what}: it holds NUL bytes, so it is "
+                                f"not a text table")
+            handle.seek(0)
             reader = csv.DictReader(handle)
             header = [h.strip() for h in (reader.fieldnames or [])]
             reader.fieldnames = header
-            rows = list(reader)
+            rows = [{k: unescape_cell(v) for k, v in row.items()} for row in reader]
     except OSError as exc:
         raise UserError(f"{path}: cannot read the {what}: {exc.strerror or exc}") from None
     except (UnicodeDecodeError, csv.Error) as exc:
@@ -101,8 +107,23 @@ def read_table(path: Path, required: tuple, what: str) -> tuple[list[dict], list
 
 def manifest_column(folder: Path, name: str) -> dict:
     """One manifest column of a dataset folder, by absolute clip path."""
-    rows, _ = read_manifest(manifest_path(folder))
-    return {(Path(folder) / row["path"]).resolve(): row[name] for row in rows}
+    manifest = manifest_path(folder)
+    rows, _ = read_manifest(manifest)
+    return {clip_path(manifest.parent, row.get("path") or "", line, manifest): row[name]
+            for line, row in enumerate(rows, start=2)}
+
+
+def clip_path(root: Path, path: str, line: int, manifest: Path) -> Path:
+    """The absolute file of a manifest row's ``path``, which must lie inside the dataset folder
+    (a manifest never reaches outside it: not by ``..``, an absolute path or a link)."""
+    if "\0" in path:
+        raise UserError(f"{manifest}, line {line}: path holds a NUL byte")
+    root = Path(root).resolve()
+    resolved = (root / path).resolve()
+    if not resolved.is_relative_to(root) or resolved == root:
+        raise UserError(f"{manifest}, line {line}: path {path!r} leads outside the dataset "
+                        f"folder {root}; paths are relative to it and stay inside")
+    return resolved
 
 
 @contextmanager
@@ -115,6 +136,24 @@ def new_dataset_folder(out: Path):
         raise UserError(f"{out}: already exists and is not empty; use another --out folder")
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UserError(f"{out}: cannot write the output folder: {exc.strerror or exc}") from None
+    with exclusive_lock(out.parent / f".{out.name}.lock", str(out)):
+        _remove_stale_staging(out)
+        with _staged(out) as staging:
+            yield staging
+
+
+def _remove_stale_staging(out: Path) -> None:
+    """Staging folders of runs that died (the lock is ours, so none of them is alive)."""
+    for stale in out.parent.glob(f".{out.name}.*.part"):
+        if stale.is_dir():
+            shutil.rmtree(stale, ignore_errors=True)
+
+
+@contextmanager
+def _staged(out: Path):
+    try:
         staging = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.", suffix=".part"))
         staging.chmod(0o777 & ~umask())  # mkdtemp makes it private; the dataset is not
     except OSError as exc:

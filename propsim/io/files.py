@@ -19,13 +19,38 @@ def write_json(path: Path, data) -> None:
         Path(tmp).write_text(json.dumps(data, indent=1) + "\n")
 
 
+FORMULA_STARTS = ("=", "+", "-", "@")
+
+
 def write_csv(path: Path, rows: list[dict], columns: list[str]) -> None:
-    """A table with a header row; every row a dict over ``columns``."""
+    """A table with a header row; every row a dict over ``columns``. Text that a spreadsheet
+    would run as a formula is escaped (``escape_cell``)."""
     buffer = io.StringIO()
     writer = csv.DictWriter(buffer, fieldnames=columns, lineterminator="\n")
     writer.writeheader()
-    writer.writerows(rows)
+    writer.writerows({k: escape_cell(v) for k, v in row.items()} for row in rows)
     write_text(path, buffer.getvalue())
+
+
+def escape_cell(value):
+    """A leading quote before text starting with = + - @ (a file or folder name such as
+    ``=HYPERLINK(...)``), so a spreadsheet shows it instead of running it. Numbers, negative
+    ones included, are left alone; ``unescape_cell`` undoes it on reading."""
+    if not isinstance(value, str) or not value.startswith(FORMULA_STARTS + ("'",)):
+        return value
+    try:
+        float(value)
+        return value
+    except ValueError:
+        return "'" + value
+
+
+def unescape_cell(value):
+    """The text ``escape_cell`` was given."""
+    if (isinstance(value, str) and value.startswith("'")
+            and value[1:].startswith(FORMULA_STARTS + ("'",))):
+        return value[1:]
+    return value
 
 
 def write_text(path: Path, text: str) -> None:
