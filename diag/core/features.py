@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from propsim.io.audio import read_audio, resample
+from propsim.io.audio import check_level, read_audio, resample
 from propsim.io.errors import UserError
 
 SCALES = ("linear", "mel", "log")
@@ -128,13 +128,19 @@ def spectrogram(samples, settings: FeatureSettings) -> torch.Tensor:
 def clip_spectrogram(path: str | Path, settings: FeatureSettings) -> torch.Tensor:
     """Read, mix down, resample and transform one file; errors name the file."""
     samples, rate = read_audio(path)
-    if rate / 2 < settings.fmax_hz:
-        raise UserError(f"{path}: sampled at {rate} Hz, so it holds nothing above {rate / 2:g} Hz, "
-                        f"but the model's features reach {settings.fmax_hz:g} Hz")
+    check_level(samples, path)
+    check_rate(rate, settings, path)
     try:
         return spectrogram(resample(samples, rate, settings.sample_rate), settings)
     except UserError as exc:
         raise UserError(f"{path}: {exc}") from None
+
+
+def check_rate(rate: int, settings: FeatureSettings, path) -> None:
+    """A file must hold the whole band the model's features read."""
+    if rate / 2 < settings.fmax_hz:
+        raise UserError(f"{path}: sampled at {rate} Hz, so it holds nothing above {rate / 2:g} Hz, "
+                        f"but the model's features reach {settings.fmax_hz:g} Hz")
 
 
 @lru_cache(maxsize=8)

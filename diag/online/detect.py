@@ -22,8 +22,8 @@ import torch
 
 from diag.core.features import FeatureSettings, band_bins, filterbank
 from diag.core.model_file import as_loaded, p_faulty
+from diag.online.recording import first_alarm_in, hop_samples, recording_samples
 from diag.online.rules import Cusum, KOfN
-from propsim.io.audio import load_audio
 from propsim.io.errors import UserError
 
 DEFAULT_HOP_S = 0.1  # the environment's hop; run_file reads files in hops of this length
@@ -182,12 +182,18 @@ class StreamingDetector:
 
     def run_file(self, path: str | Path, hop_s: float = DEFAULT_HOP_S) -> float | None:
         """Seconds into the file at which the alarm would have sounded, or None."""
-        samples = load_audio(path, self.features.sample_rate)
+        samples = recording_samples(path, self)
+        rate = self.features.sample_rate
         if len(samples) < self.window_samples:
-            raise UserError(f"{path}: {len(samples) / self.features.sample_rate:.3f} s of audio, "
+            raise UserError(f"{path}: {len(samples) / rate:.3f} s of audio, "
                             f"shorter than the detector's window of {self.window_s:.3f} s, so "
                             f"it is never judged")
-        return first_alarm_s(self, samples, hop_s)
+        hop = hop_samples(hop_s, len(samples), rate, path)
+        if hop > self.window_samples:
+            raise UserError(f"hop_s: {hop_s} s is longer than the detector's window of "
+                            f"{self.window_s:.3f} s: audio would be dropped unseen")
+        end = first_alarm_in(self, samples, hop)
+        return None if end is None else end / rate
 
 
 def first_alarm_s(detector: StreamingDetector, samples: np.ndarray,

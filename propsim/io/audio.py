@@ -7,6 +7,7 @@ read recordings through here.
 
 from __future__ import annotations
 
+import stat
 from math import gcd
 from pathlib import Path
 
@@ -25,8 +26,15 @@ def load_audio(path: str | Path, sample_rate: int, dtype: str = "float32") -> np
     return resample(samples, rate, sample_rate)
 
 
+MIN_RATE_HZ = 1000  # below this no rotor tone is even representable
+MAX_RATE_HZ = 768_000
+SILENT_RMS = 10 ** (-90 / 20)  # below 16-bit dither: nothing was recorded
+ABSURD_PEAK = 1e3  # +60 dBFS: no recording chain gives this; a broken file or a wrong scale
+
+
 def read_audio(path: str | Path, dtype: str = "float32") -> tuple[np.ndarray, int]:
     """Samples as mono at the file's own rate, and that rate."""
+    check_regular_file(path)
     try:
         data, rate = sf.read(str(path), dtype=dtype, always_2d=True)
     except (sf.LibsndfileError, RuntimeError, OSError, TypeError) as exc:
@@ -35,8 +43,36 @@ def read_audio(path: str | Path, dtype: str = "float32") -> tuple[np.ndarray, in
         raise UserError(f"{path}: audio file is empty (no samples)")
     if not np.isfinite(data).all():
         raise UserError(f"{path}: audio holds NaN or infinite samples")
+    if not MIN_RATE_HZ <= rate <= MAX_RATE_HZ:
+        raise UserError(f"{path}: sampled at {rate} Hz; audio must be sampled at "
+                        f"{MIN_RATE_HZ} to {MAX_RATE_HZ} Hz")
     # Channels are microphones at nearly the same place; their mean keeps every rotor audible.
     return np.ascontiguousarray(data.mean(axis=1), dtype=dtype), int(rate)
+
+
+def check_regular_file(path: str | Path) -> None:
+    """A FIFO, a device or a folder is never read as audio: it may never end."""
+    try:
+        mode = Path(path).stat().st_mode
+    except OSError as exc:
+        raise UserError(f"{path}: cannot read audio: {exc.strerror or exc}") from None
+    if not stat.S_ISREG(mode):
+        kind = "a folder" if stat.S_ISDIR(mode) else "not a regular file (a pipe or a device)"
+        raise UserError(f"{path}: cannot read audio: {kind}")
+
+
+def check_level(samples: np.ndarray, path) -> None:
+    """Refuse audio no model can judge: silence, or levels no recording chain gives."""
+    if len(samples) == 0:
+        return
+    rms = float(np.sqrt(np.mean(np.square(samples, dtype=np.float64))))
+    peak = float(np.max(np.abs(samples)))
+    if rms < SILENT_RMS:
+        level = "digital silence" if rms == 0 else f"RMS {20 * np.log10(rms):.0f} dBFS"
+        raise UserError(f"{path}: silent or nearly ({level}, below -90 dBFS); nothing to judge")
+    if peak > ABSURD_PEAK:
+        raise UserError(f"{path}: peak {peak:.3g} is over +60 dBFS; not a recording's level "
+                        f"(a broken file or samples in the wrong scale)")
 
 
 def resample(samples: np.ndarray, rate: int, target: int) -> np.ndarray:
