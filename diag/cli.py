@@ -31,11 +31,19 @@ def _pretrain_args(p) -> None:
     p.add_argument("--epochs", type=int, default=40, help="most epochs (default 40)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--classes", default="binary", choices=("binary", "three"))
+    _force_arg(p)
+
+
+def _force_arg(p) -> None:
+    p.add_argument("--force", action="store_true",
+                   help="replace an existing --out file that is not a model file")
 
 
 def _pretrain(args) -> int:
+    from diag.core.model_file import check_model_output
     from diag.core.train import TrainConfig, pretrain
 
+    check_model_output(args.out, args.data, args.force)
     cfg = TrainConfig(model=args.model, epochs=_positive(args.epochs, "epochs"), seed=args.seed,
                       classes=args.classes)
     result = pretrain(args.data, args.out, cfg)
@@ -57,12 +65,15 @@ def _finetune_args(p) -> None:
     p.add_argument("--head-only", action="store_true", help="train the new head alone")
     p.add_argument("--epochs", type=int, default=None, help="epochs (default 20)")
     p.add_argument("--seed", type=int, default=0)
+    _force_arg(p)
 
 
 def _finetune(args) -> int:
     from diag.core.data import load_datasets
+    from diag.core.model_file import check_model_output
     from diag.core.train import finetune, finetune_all, finetune_config
 
+    check_model_output(args.out, [args.model, *args.data], args.force)
     extra = {} if args.epochs is None else {"epochs": _positive(args.epochs, "epochs")}
     cfg = finetune_config(head_only=args.head_only, seed=args.seed, **extra)
     if args.shots is None:

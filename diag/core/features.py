@@ -45,8 +45,10 @@ class FeatureSettings:
             raise UserError(f"feature settings: {problem}")
 
     def _problem(self):
-        if self.sample_rate < 1000:
-            return f"sample_rate must be at least 1000 Hz, got {self.sample_rate}"
+        if not 1000 <= self.sample_rate <= 768_000:
+            return f"sample_rate must lie in 1000 to 768000 Hz, got {self.sample_rate}"
+        if not self.n_fft <= 65536 or not self.n_mels <= 4096:
+            return f"n_fft at most 65536 and n_mels at most 4096, got {self.n_fft}, {self.n_mels}"
         if self.n_fft < 16 or not 0 < self.hop <= self.n_fft:
             return f"need n_fft >= 16 and 0 < hop <= n_fft, got n_fft {self.n_fft}, hop {self.hop}"
         if not 0 <= self.fmin_hz < self.fmax_hz <= self.sample_rate / 2:
@@ -71,6 +73,13 @@ class FeatureSettings:
         unknown = sorted(set(data) - known)
         if unknown:
             raise UserError(f"feature settings: unknown key(s) {', '.join(unknown)}")
+        for f in fields(cls):
+            value = data.get(f.name, f.default)
+            kind = {"int": int, "float": (int, float), "str": str}[str(f.type)]
+            if isinstance(value, bool) or not isinstance(value, kind) or (
+                    isinstance(value, float) and not math.isfinite(value)):
+                raise UserError(f"feature settings: {f.name} must be a finite {f.type}, "
+                                f"got {value!r}")
         return cls(**data)
 
     @property

@@ -7,6 +7,7 @@ interrupted or failed save never leaves a half-written model under the final nam
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -70,9 +71,13 @@ def save_model(path: str | Path, model: nn.Module, name: str, features: FeatureS
 def load_model(path: str | Path, features: FeatureSettings | None = None) -> LoadedModel:
     """Read a model file; ``features``, if given, must equal the file's settings."""
     record = _read(Path(path))
-    settings = FeatureSettings.from_dict(record["features"])
+    try:
+        settings = FeatureSettings.from_dict(record["features"])
+    except UserError as exc:
+        raise UserError(f"{path}: {exc}") from None
     if features is not None:
         check_features(settings, features, path)
+    _check_sizes(path, record)
     model = build_model(record["model"], **record["model_kwargs"])
     try:
         model.load_state_dict(record["state_dict"])
@@ -87,6 +92,38 @@ def load_model(path: str | Path, features: FeatureSettings | None = None) -> Loa
     return LoadedModel(model, record["model"], settings, list(record["classes"]),
                        record.get("train_config", {}), record.get("metrics", {}),
                        record.get("version", ""), str(path))
+
+
+def check_model_output(out: str | Path, inputs, force: bool = False) -> Path:
+    """Refuse, before any training, a model-file output that would destroy something: an input
+    (a model file, a dataset folder or a file inside one) always; an existing file that is not a
+    model file unless ``force``; an output folder that is missing or not writable."""
+    out = Path(out)
+    target = out.resolve()
+    for given in inputs:
+        given = Path(given).resolve()
+        owned = [given / "manifest.csv", given / "dataset.yaml"] if given.is_dir() else []
+        if target == given or target in owned:
+            raise UserError(f"{out}: is an input of this command ({given}); write the model "
+                            f"elsewhere")
+    if out.is_dir():
+        raise UserError(f"{out}: is a folder; --out names the model file to write")
+    if out.exists() and not force and not _is_model_file(out):
+        raise UserError(f"{out}: exists and is not a propdiag model file; give --force to "
+                        f"replace it, or write elsewhere")
+    if not out.parent.is_dir():
+        raise UserError(f"{out}: folder {out.parent} does not exist")
+    if not os.access(out.parent, os.W_OK | os.X_OK):
+        raise UserError(f"{out}: folder {out.parent} is not writable")
+    return out
+
+
+def _is_model_file(path: Path) -> bool:
+    try:
+        _read(path)
+        return True
+    except UserError:
+        return False
 
 
 def check_features(model_features: FeatureSettings, data_features: FeatureSettings,
@@ -114,4 +151,48 @@ def _read(path: Path) -> dict:
                if k not in record]
     if missing:
         raise UserError(f"{path}: model file lacks {', '.join(missing)}")
+    _check_fields(path, record)
     return record
+
+
+_FIELD_TYPES = {"model": str, "model_kwargs": dict, "state_dict": dict, "features": dict,
+                "classes": list, "train_config": dict, "metrics": dict, "version": str}
+MAX_SIZE_ARGUMENT = 100_000  # no layer of ours is wider; a larger number is a tampered file
+
+
+def _check_fields(path: Path, record: dict) -> None:
+    """Each field of the right type before anything is built from it."""
+    version = record.get("format_version", 0)
+    if isinstance(version, bool) or not isinstance(version, int):
+        raise UserError(f"{path}: format_version must be a whole number, got {version!r}")
+    for key, kind in _FIELD_TYPES.items():
+        if key in record and not isinstance(record[key], kind):
+            raise UserError(f"{path}: field {key} must be a {kind.__name__}, "
+                            f"got {type(record[key]).__name__}")
+    classes = record["classes"]
+    if (len(classes) < 2 or not all(isinstance(c, str) for c in classes)
+            or len(set(classes)) != len(classes) or "healthy" not in classes):
+        raise UserError(f"{path}: classes must be two or more distinct names including "
+                        f"'healthy', got {classes!r}")
+    for key, value in record["model_kwargs"].items():
+        numbers = value if isinstance(value, list) else [value]
+        if any(isinstance(v, (int, float)) and not abs(v) <= MAX_SIZE_ARGUMENT for v in numbers):
+            raise UserError(f"{path}: model_kwargs.{key} = {value!r} is out of range "
+                            f"(at most {MAX_SIZE_ARGUMENT})")
+
+
+def _check_sizes(path, record: dict) -> None:
+    """The weights' shapes and the head's width, checked on a model built without memory
+    (the meta device), so a tampered size is refused before anything is allocated."""
+    with torch.device("meta"):
+        shapes = build_model(record["model"], **record["model_kwargs"]).state_dict()
+    for key, meta in shapes.items():
+        given = record["state_dict"].get(key)
+        if not isinstance(given, torch.Tensor) or tuple(given.shape) != tuple(meta.shape):
+            shape = tuple(given.shape) if isinstance(given, torch.Tensor) else given
+            raise UserError(f"{path}: weights do not fit model {record['model']}: {key} is "
+                            f"{shape}, the model needs {tuple(meta.shape)}")
+    n_out = record["model_kwargs"].get("n_classes", 2)
+    if n_out != len(record["classes"]):
+        raise UserError(f"{path}: {len(record['classes'])} class names "
+                        f"({', '.join(record['classes'])}) for a head of {n_out} outputs")

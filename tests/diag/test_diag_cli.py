@@ -1,6 +1,7 @@
 """Every bad input: exit status 2 and exactly one line on stderr, never a traceback."""
 
 import json
+import shutil
 
 import numpy as np
 import pytest
@@ -47,8 +48,8 @@ def test_manifest_without_path_or_label(untrained, tmp_path, capsys, header, mat
 
 
 def test_a_class_with_no_clips(quad_a, tmp_path, capsys):
-    (tmp_path / "manifest.csv").write_text(
-        f"path,label\n{quad_a}/clips/quad_a_healthy_low_0000.wav,healthy\n")
+    shutil.copy(quad_a / "clips/quad_a_healthy_low_0000.wav", tmp_path / "h.wav")
+    (tmp_path / "manifest.csv").write_text("path,label\nh.wav,healthy\n")
     _one_error_line(capsys, ["pretrain", "--data", str(tmp_path), "--out", str(tmp_path / "m.pt")],
                     "no clips of class 'faulty'")
     assert not (tmp_path / "m.pt").exists()
