@@ -9,6 +9,8 @@ a small airframe is never left out of validation.
 
 from __future__ import annotations
 
+import hashlib
+import sys
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -73,7 +75,34 @@ def load_datasets(folders: Sequence) -> Dataset:
         raise UserError("no dataset given")
     columns = tuple(c for c in OPTIONAL_COLUMNS if all(p.has(c) for p in parts))
     name = parts[0].name if len(parts) == 1 else f"{len(parts)} datasets"
-    return Dataset(name, tuple(c for p in parts for c in p.clips), columns)
+    return Dataset(name, unique_clips([c for p in parts for c in p.clips], name), columns)
+
+
+def unique_clips(clips: list[Clip], where: str) -> tuple[Clip, ...]:
+    """Each clip once, by the content of its file: a row listed twice, or one file copied
+    under two names, would otherwise land in training and in test at once. Duplicates are
+    merged with a warning; the same audio under two labels is refused."""
+    kept: dict = {}
+    dropped = 0
+    for clip in clips:
+        digest = file_digest(clip.path)
+        first = kept.get(digest)
+        if first is None:
+            kept[digest] = clip
+            continue
+        if first.label != clip.label:
+            raise UserError(f"{where}: {clip.path} and {first.path} hold the same audio but are "
+                            f"labelled {clip.label} and {first.label}")
+        dropped += 1
+    if dropped:
+        print(f"diag: warning: {where}: {dropped} duplicate clip(s) (same audio as another "
+              f"row) merged, so no clip sits on both sides of a split", file=sys.stderr)
+    return tuple(kept.values())
+
+
+def file_digest(path: Path) -> str:
+    with open(path, "rb") as handle:
+        return hashlib.sha256(handle.read()).hexdigest()
 
 
 def targets(dataset: Dataset, classes: Sequence[str]) -> np.ndarray:

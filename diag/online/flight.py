@@ -22,6 +22,14 @@ FAULT_CONDITIONS = ("prop_a", "prop_b")
 BASE_THRUST = "medium"  # the recipe's nominal rpm; the profile scales it per level
 
 
+# A flight shorter than a detector window plus a little is never judged fairly; a longer one
+# than an hour renders gigabytes at once. Thrust segments shorter than this would draw
+# millions of breakpoints.
+MIN_FLIGHT_S = 2.0
+MAX_FLIGHT_S = 3600.0
+MIN_SEGMENT_S = 0.05
+
+
 @dataclass(frozen=True)
 class FlightSettings:
     """What varies between flights, and how. Times in seconds, the onset window in fractions."""
@@ -57,8 +65,9 @@ def check_settings(s: FlightSettings) -> None:
     """Reject bad settings with the setting's name and the reason, before any flight is drawn."""
     if not s.airframes:
         raise UserError("airframes: give at least one airframe YAML file")
-    if not s.flight_s > 0:
-        raise UserError(f"flight_s: must be greater than 0 seconds, got {s.flight_s}")
+    if not MIN_FLIGHT_S <= s.flight_s <= MAX_FLIGHT_S:
+        raise UserError(f"flight_s: must lie between {MIN_FLIGHT_S:g} and {MAX_FLIGHT_S:g} "
+                        f"seconds, got {s.flight_s}")
     if not 0.0 <= s.fault_probability <= 1.0:
         raise UserError(f"fault_probability: must lie in [0, 1], got {s.fault_probability}")
     lo, hi = _pair("onset_window", s.onset_window)
@@ -71,9 +80,9 @@ def check_settings(s: FlightSettings) -> None:
                         f"got {list(s.conditions)}")
     for name in ("hold_s", "ramp_s"):
         lo, hi = _pair(name, getattr(s, name))
-        if not 0.0 < lo <= hi:
-            raise UserError(f"{name}: a range [min, max] of seconds with 0 < min <= max, "
-                            f"got {list(getattr(s, name))}")
+        if not MIN_SEGMENT_S <= lo <= hi <= MAX_FLIGHT_S:
+            raise UserError(f"{name}: a range [min, max] of seconds with {MIN_SEGMENT_S} <= "
+                            f"min <= max <= {MAX_FLIGHT_S:g}, got {list(getattr(s, name))}")
 
 
 def _pair(name: str, value) -> tuple:

@@ -37,9 +37,12 @@ from propsim.io.audio import read_audio, resample, write_wav
 from propsim.io.dataset_folder import new_dataset_folder, read_table, write_manifest
 from propsim.io.errors import UserError
 from propsim.io.files import write_text
+from propsim.io.limits import check_fits, free_disk_bytes
 
 SAMPLE_RATE = FeatureSettings().sample_rate
 MIN_SAMPLES = FeatureSettings().n_fft  # one analysis window
+MAX_CLIP_S = 600.0
+MAX_OVERLAP = 0.9
 SILENCE_DBFS = -90.0  # below this RMS a file holds no drone (16-bit dither sits near -101 dBFS)
 LAYOUTS = {"kaist": kaist_fields}  # corpus layouts whose file names carry the labels
 # Extensions looked at inside folders; a file named on the command line is tried whatever its name.
@@ -60,8 +63,11 @@ class Settings:
         if not self.clip_seconds * SAMPLE_RATE >= MIN_SAMPLES:
             raise UserError(f"clip-seconds: must be at least one analysis window "
                             f"({MIN_SAMPLES / SAMPLE_RATE:g} s), got {self.clip_seconds}")
-        if not 0 <= self.overlap < 1:
-            raise UserError(f"overlap: must lie in [0, 1), got {self.overlap}")
+        if not self.clip_seconds <= MAX_CLIP_S:
+            raise UserError(f"clip-seconds: at most {MAX_CLIP_S:g} s, got {self.clip_seconds}")
+        if not 0 <= self.overlap <= MAX_OVERLAP:
+            raise UserError(f"overlap: must lie in [0, {MAX_OVERLAP}] (more copies each sample "
+                            f"into over {1 / (1 - MAX_OVERLAP):.0f} clips), got {self.overlap}")
         if sum(x is not None for x in (self.label, self.labels_csv, self.layout)) > 1:
             raise UserError("give at most one of --label, --labels and --layout")
         if self.label is not None and self.label not in LABELS:
@@ -87,6 +93,7 @@ def import_recordings(sources: Sequence[str], out: str | Path, settings: Setting
     out = Path(out)
     labeller = _labeller(settings)
     files = _find_files(sources)
+    _check_disk(files, settings, out)
     result = Result(out)
     with new_dataset_folder(out) as staging:
         for index, (source, path) in enumerate(files):
@@ -127,7 +134,35 @@ def _find_files(sources: Sequence[str]) -> list[tuple[str, Path]]:
             found.extend((source, p) for p in audio_files(root))
         else:
             raise UserError(f"{source}: no such file or folder")
-    return found
+    return _unique(found)
+
+
+def _unique(found: list) -> list:
+    """Each file once, whether named twice or reached from two sources: a file imported twice
+    would put the same clip in training and in test."""
+    seen, unique = set(), []
+    for source, path in found:
+        key = path.resolve()
+        if key in seen:
+            print(f"diag import: {path} is given more than once; imported once", file=sys.stderr)
+            continue
+        seen.add(key)
+        unique.append((source, path))
+    return unique
+
+
+def _check_disk(files: list, settings: Settings, out: Path) -> None:
+    """The clips' size from the files' lengths, refused before starting when it cannot fit."""
+    seconds = 0.0
+    for _, path in files:
+        try:
+            info = sf.info(str(path))
+            seconds += info.frames / info.samplerate
+        except (sf.LibsndfileError, RuntimeError, OSError, ZeroDivisionError):
+            continue  # unreadable: skipped with its reason later
+    need = seconds * SAMPLE_RATE * 4 / (1 - settings.overlap)
+    check_fits(need, free_disk_bytes(out), f"{out}: the clips", "free some disk or lower "
+               "--overlap")
 
 
 def _import_file(index: int, source: str, path: Path, labeller, settings: Settings,

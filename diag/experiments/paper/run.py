@@ -32,6 +32,7 @@ from diag.experiments.common import (
 from diag.experiments.config import Experiment, load_experiment
 from propsim.airframe import load_airframe
 from propsim.io.files import write_json
+from propsim.io.lock import exclusive_lock
 
 CLASSES = CLASS_SETS["binary"]
 PIPELINES = ("paper_cnn", "propnet")
@@ -46,21 +47,23 @@ def run_experiment(path: str | Path | None = None, progress: bool | None = None)
     started = time.perf_counter()
     run_dir = Path(exp.runs_dir) / exp.name
     (run_dir / "seeds").mkdir(parents=True, exist_ok=True)
-    say(f"{exp.name}: generating or reusing datasets in {exp.data_dir}/")
-    data = prepare_data(exp, progress)
-    key = _experiment_key(exp)
-    data["pretrained"] = pretrain_fleet(exp.name, data["fleet"], exp.training,
-                                        exp.protocol.seeds[0], run_dir, key, progress)
-    seeds = [_seed_result(exp, data, seed, run_dir, key, progress) for seed in exp.protocol.seeds]
-    latency = None
-    if exp.latency.episodes:
-        from diag.experiments.paper.latency_stage import latency_stage
-        latency = latency_stage(exp, data, run_dir, progress)
-    summary = summarise(exp, seeds, latency, time.perf_counter() - started)
-    write_json(run_dir / "metrics.json", summary)
-    write_report(exp, summary, seeds, run_dir)
-    say(f"{exp.name}: done in {summary['wall_s']:.0f} s")
-    return run_dir
+    with exclusive_lock(run_dir / ".lock", str(run_dir)):  # one writer per run folder
+        say(f"{exp.name}: generating or reusing datasets in {exp.data_dir}/")
+        data = prepare_data(exp, progress)
+        key = _experiment_key(exp)
+        data["pretrained"] = pretrain_fleet(exp.name, data["fleet"], exp.training,
+                                            exp.protocol.seeds[0], run_dir, key, progress)
+        seeds = [_seed_result(exp, data, seed, run_dir, key, progress)
+                 for seed in exp.protocol.seeds]
+        latency = None
+        if exp.latency.episodes:
+            from diag.experiments.paper.latency_stage import latency_stage
+            latency = latency_stage(exp, data, run_dir, progress)
+        summary = summarise(exp, seeds, latency, time.perf_counter() - started)
+        write_json(run_dir / "metrics.json", summary)
+        write_report(exp, summary, seeds, run_dir)
+        say(f"{exp.name}: done in {summary['wall_s']:.0f} s")
+        return run_dir
 
 
 def prepare_data(exp: Experiment, progress=None) -> dict:

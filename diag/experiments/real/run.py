@@ -43,6 +43,7 @@ from propsim.fit import fit_twin, write_twin
 from propsim.inject import recipe_signature_db
 from propsim.io.dataset_folder import manifest_column
 from propsim.io.files import write_json
+from propsim.io.lock import exclusive_lock
 
 PIPELINES = ("naive", "twin", "real", "full")
 AUDIBLE_DB = 0.0  # an injected fault at least this loud against the clip's noise (signature_db)
@@ -62,21 +63,23 @@ def run_real(path: str | Path, recordings: str | Path | None = None,
     started = time.perf_counter()
     run_dir = Path(exp.runs_dir) / exp.name
     (run_dir / "seeds").mkdir(parents=True, exist_ok=True)
-    key = _key(exp)
-    say(f"{exp.name}: generating or reusing the fleet's datasets in {exp.data_dir}/")
-    fleet = [generated(f, exp.fleet_data, exp.data_dir, exp.workers, progress) for f in exp.fleet]
-    pretrained = pretrain_fleet(exp.name, fleet, exp.training, exp.seeds[0], run_dir,
-                                _fleet_key(exp), progress)
-    others = {d.folder: _imported(audio_files(root / d.folder), run_dir / "data" /
-                                  d.folder.replace("/", "_")) for d in exp.recordings.others}
-    seeds = [_seed_result(exp, drone, others, pretrained, seed, run_dir, key, progress)
-             for seed in exp.seeds]
-    summary = summarise(exp, seeds, time.perf_counter() - started)
-    write_json(run_dir / "metrics.json", summary)
-    from diag.experiments.real.report import write_real_report
-    write_real_report(exp, summary, run_dir)
-    say(f"{exp.name}: done in {summary['wall_s']:.0f} s")
-    return run_dir
+    with exclusive_lock(run_dir / ".lock", str(run_dir)):  # one writer per run folder
+        key = _key(exp)
+        say(f"{exp.name}: generating or reusing the fleet's datasets in {exp.data_dir}/")
+        fleet = [generated(f, exp.fleet_data, exp.data_dir, exp.workers, progress)
+                 for f in exp.fleet]
+        pretrained = pretrain_fleet(exp.name, fleet, exp.training, exp.seeds[0], run_dir,
+                                    _fleet_key(exp), progress)
+        others = {d.folder: _imported(audio_files(root / d.folder), run_dir / "data" /
+                                      d.folder.replace("/", "_")) for d in exp.recordings.others}
+        seeds = [_seed_result(exp, drone, others, pretrained, seed, run_dir, key, progress)
+                 for seed in exp.seeds]
+        summary = summarise(exp, seeds, time.perf_counter() - started)
+        write_json(run_dir / "metrics.json", summary)
+        from diag.experiments.real.report import write_real_report
+        write_real_report(exp, summary, run_dir)
+        say(f"{exp.name}: done in {summary['wall_s']:.0f} s")
+        return run_dir
 
 
 def split_by_recording(files: list[Path], n: int, separator: str, seed: int):
