@@ -166,7 +166,9 @@ def _refuse_foreign_folder(out: Path) -> None:
     """Only an empty folder or one of our own (it has dataset.yaml) is written into."""
     if out.exists() and not out.is_dir():
         raise UserError(f"{out}: exists and is not a folder; --out names a dataset folder")
-    if out.is_dir() and any(out.iterdir()) and not (out / "dataset.yaml").is_file():
+    ours = {LOCK_FILE, "clips"}  # what a run killed before dataset.yaml can leave
+    if (out.is_dir() and any(p.name not in ours for p in out.iterdir())
+            and not (out / "dataset.yaml").is_file()):
         raise UserError(f"{out}: holds files but no dataset.yaml, so it is not a propsim "
                         f"dataset to resume; use another --out folder")
 

@@ -1,0 +1,81 @@
+"""Class 5: no orphans, no leftovers."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from propsim.cli import main
+from tests.propsim.hostile import QUAD_B, airframe_with
+
+
+def _children_of(pid: int) -> list[int]:
+    out = subprocess.run(["ps", "-o", "pid=", "--ppid", str(pid)], capture_output=True, text=True)
+    return [int(p) for p in out.stdout.split()]
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    stat = open(f"/proc/{pid}/stat").read() if os.path.exists(f"/proc/{pid}/stat") else ""
+    return " Z " not in stat  # a zombie is dead, only not yet reaped
+
+
+@pytest.mark.slow
+def test_kill_9_of_generate_leaves_no_worker(tmp_path):
+    env = {**os.environ, "PROPDIAG_QUIET": "1"}
+    proc = subprocess.Popen([sys.executable, "-m", "propsim.cli", "generate", str(QUAD_B),
+                             "--out", str(tmp_path / "out"), "--clips-per-cell", "30",
+                             "--workers", "2"], env=env)
+    workers = []
+    for _ in range(200):  # the pool starts after the airframe loads
+        workers = _children_of(proc.pid)
+        if len(workers) >= 2:
+            break
+        time.sleep(0.1)
+    assert len(workers) >= 2, "the pool never started"
+    time.sleep(1.0)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    deadline = time.time() + 5
+    while time.time() < deadline and any(_alive(w) for w in workers):
+        time.sleep(0.2)
+    assert not [w for w in workers if _alive(w)]
+
+
+def test_a_failed_generate_leaves_no_dataset_yaml(tmp_path, monkeypatch):
+    import propsim.dataset as dataset
+
+    def broken(*args, **kwargs):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(dataset, "_make_clip", broken)
+    out = tmp_path / "out"
+    assert main(["generate", str(QUAD_B), "--out", str(out), "--clips-per-cell", "1",
+                 "--duration", "0.2"]) == 2
+    assert not out.exists()
+
+
+def test_stale_temporaries_and_staging_are_cleaned(tmp_path):
+    from diag.recordings.importer import import_recordings
+
+    out = tmp_path / "out"
+    frame = airframe_with(tmp_path, "name: quad_b", "name: quad_b")
+    assert main(["generate", str(frame), "--out", str(out), "--clips-per-cell", "1",
+                 "--duration", "0.2"]) == 0
+    stale = out / "clips" / ".quad_b_healthy_low_0000.wav.dead.part"
+    stale.write_bytes(b"half")
+    assert main(["generate", str(frame), "--out", str(out), "--clips-per-cell", "1",
+                 "--duration", "0.2"]) == 0
+    assert not stale.exists()
+    staging = tmp_path / ".imported.x1.part"
+    staging.mkdir()
+    import_recordings([str(out / "clips")], tmp_path / "imported",
+                      __import__("diag.recordings.importer").recordings.importer.Settings(
+                          clip_seconds=0.15, label="healthy"))
+    assert not staging.exists()
