@@ -65,7 +65,7 @@ def load_dataset(folder: str | Path) -> Dataset:
     if missing:
         more = f" and {len(missing) - 1} more" if len(missing) > 1 else ""
         raise UserError(f"{manifest}: clip file {missing[0]} does not exist{more}")
-    return Dataset(str(root), clips, columns)
+    return Dataset(str(root), unique_clips(list(clips), str(manifest)), columns)
 
 
 def load_datasets(folders: Sequence) -> Dataset:

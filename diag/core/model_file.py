@@ -144,6 +144,9 @@ def _read(path: Path) -> dict:
         raise UserError(f"{path}: not a propdiag model file (not a readable torch file)") from None
     if not isinstance(record, dict) or record.get("format") != FORMAT:
         raise UserError(f"{path}: not a propdiag model file (no '{FORMAT}' format marker)")
+    version = record.get("format_version", 0)
+    if isinstance(version, bool) or not isinstance(version, int):
+        raise UserError(f"{path}: format_version must be a whole number, got {version!r}")
     if record.get("format_version", 0) > FORMAT_VERSION:
         raise UserError(f"{path}: model file format {record['format_version']} is newer than this "
                         f"diag understands ({FORMAT_VERSION}); upgrade propdiag")
