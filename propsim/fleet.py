@@ -9,14 +9,19 @@ last.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import yaml
 
-from propsim.dataset import cell_counts, clip_plan, prepare_folder, render_jobs
+from propsim.dataset import (
+    cell_counts,
+    check_run,
+    clip_plan,
+    prepare_folder,
+    render_plan,
+    writing_folder,
+)
 from propsim.family import Family, draw_airframes, family_conditions
-from propsim.io.dataset_folder import write_manifest
 from propsim.io.errors import UserError
 from propsim.io.files import write_text
 from propsim.seeds import clip_seeds
@@ -33,27 +38,28 @@ def generate_fleet(family: Family, out: str | Path, airframes: int | None = None
     n = family.airframes if airframes is None else airframes
     if n < 1:
         raise UserError(f"airframes: must be at least 1, got {n}")
-    if not duration_s > 0:
-        raise UserError(f"duration: must be greater than 0 seconds, got {duration_s}")
-    if workers < 1:
-        raise UserError(f"workers: must be at least 1, got {workers}")
     counts = cell_counts(family_conditions(family, clips_per_cell))
     frames = draw_airframes(family, n, seed)
-    out = Path(out)
+    check_run(workers, duration_s, max(f.sample_rate for f in frames))
     settings = {"family": family.name, "family_file": family.source, "airframes": n,
                 "root_seed": seed, "clips_per_cell": counts, "duration_s": duration_s,
                 "members": [f.to_dict() for f in frames]}
-    clips = prepare_folder(out, settings)
+    with writing_folder(out) as out:
+        clips = prepare_folder(out, settings)
+        plan_frames, plan = _member_plans(out, frames, counts, duration_s, seed)
+        render_plan(plan_frames, plan, clips, workers, f"propsim {family.name}", progress)
+    return out
+
+
+def _member_plans(out: Path, frames: list, counts: dict, duration_s: float, seed: int):
+    """Every member's clips in one plan (its resolved YAML kept under ``out/airframes``)."""
     members = out / "airframes"
     members.mkdir(exist_ok=True)
     plan_frames, plan = [], []
-    for frame, root in zip(frames, clip_seeds(seed, n)):
+    for frame, root in zip(frames, clip_seeds(seed, len(frames))):
         write_text(members / f"{frame.name}.yaml", yaml.safe_dump(frame.to_dict(),
                                                                    sort_keys=False))
         jobs = clip_plan(frame, counts, duration_s, root)
         plan_frames += [frame] * len(jobs)
         plan += jobs
-    render_jobs(plan_frames, plan, clips, workers, f"propsim {family.name}", progress)
-    rows = [json.loads((clips / f"{job['id']}.json").read_text()) for job in plan]
-    write_manifest(out, rows, "generated")
-    return out
+    return plan_frames, plan

@@ -9,13 +9,15 @@ a small airframe is never left out of validation.
 
 from __future__ import annotations
 
+import hashlib
+import sys
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
-from propsim.io.dataset_folder import manifest_path, read_manifest
+from propsim.io.dataset_folder import clip_path, manifest_path, read_manifest
 from propsim.io.errors import UserError
 
 LABELS = ("healthy", "faulty")
@@ -63,7 +65,7 @@ def load_dataset(folder: str | Path) -> Dataset:
     if missing:
         more = f" and {len(missing) - 1} more" if len(missing) > 1 else ""
         raise UserError(f"{manifest}: clip file {missing[0]} does not exist{more}")
-    return Dataset(str(root), clips, columns)
+    return Dataset(str(root), unique_clips(list(clips), str(manifest)), columns)
 
 
 def load_datasets(folders: Sequence) -> Dataset:
@@ -73,7 +75,34 @@ def load_datasets(folders: Sequence) -> Dataset:
         raise UserError("no dataset given")
     columns = tuple(c for c in OPTIONAL_COLUMNS if all(p.has(c) for p in parts))
     name = parts[0].name if len(parts) == 1 else f"{len(parts)} datasets"
-    return Dataset(name, tuple(c for p in parts for c in p.clips), columns)
+    return Dataset(name, unique_clips([c for p in parts for c in p.clips], name), columns)
+
+
+def unique_clips(clips: list[Clip], where: str) -> tuple[Clip, ...]:
+    """Each clip once, by the content of its file: a row listed twice, or one file copied
+    under two names, would otherwise land in training and in test at once. Duplicates are
+    merged with a warning; the same audio under two labels is refused."""
+    kept: dict = {}
+    dropped = 0
+    for clip in clips:
+        digest = file_digest(clip.path)
+        first = kept.get(digest)
+        if first is None:
+            kept[digest] = clip
+            continue
+        if first.label != clip.label:
+            raise UserError(f"{where}: {clip.path} and {first.path} hold the same audio but are "
+                            f"labelled {clip.label} and {first.label}")
+        dropped += 1
+    if dropped:
+        print(f"diag: warning: {where}: {dropped} duplicate clip(s) (same audio as another "
+              f"row) merged, so no clip sits on both sides of a split", file=sys.stderr)
+    return tuple(kept.values())
+
+
+def file_digest(path: Path) -> str:
+    with open(path, "rb") as handle:
+        return hashlib.sha256(handle.read()).hexdigest()
 
 
 def targets(dataset: Dataset, classes: Sequence[str]) -> np.ndarray:
@@ -180,4 +209,5 @@ def _clip(root: Path, row: dict, line: int, manifest: Path) -> Clip:
     if label not in LABELS:
         raise UserError(f"{manifest}, line {line}: label {label!r} is not healthy or faulty")
     extra = {c: (row.get(c) or "").strip() or None for c in OPTIONAL_COLUMNS}
-    return Clip(path=(root / path).resolve(), label=label, source=str(root), **extra)
+    return Clip(path=clip_path(root, path, line, manifest), label=label, source=str(root),
+                **extra)

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from propsim.io.audio import read_audio, resample
+from propsim.io.audio import check_level, read_audio, resample
 from propsim.io.errors import UserError
 
 SCALES = ("linear", "mel", "log")
@@ -45,8 +45,10 @@ class FeatureSettings:
             raise UserError(f"feature settings: {problem}")
 
     def _problem(self):
-        if self.sample_rate < 1000:
-            return f"sample_rate must be at least 1000 Hz, got {self.sample_rate}"
+        if not 1000 <= self.sample_rate <= 768_000:
+            return f"sample_rate must lie in 1000 to 768000 Hz, got {self.sample_rate}"
+        if not self.n_fft <= 65536 or not self.n_mels <= 4096:
+            return f"n_fft at most 65536 and n_mels at most 4096, got {self.n_fft}, {self.n_mels}"
         if self.n_fft < 16 or not 0 < self.hop <= self.n_fft:
             return f"need n_fft >= 16 and 0 < hop <= n_fft, got n_fft {self.n_fft}, hop {self.hop}"
         if not 0 <= self.fmin_hz < self.fmax_hz <= self.sample_rate / 2:
@@ -71,6 +73,13 @@ class FeatureSettings:
         unknown = sorted(set(data) - known)
         if unknown:
             raise UserError(f"feature settings: unknown key(s) {', '.join(unknown)}")
+        for f in fields(cls):
+            value = data.get(f.name, f.default)
+            kind = {"int": int, "float": (int, float), "str": str}[str(f.type)]
+            if isinstance(value, bool) or not isinstance(value, kind) or (
+                    isinstance(value, float) and not math.isfinite(value)):
+                raise UserError(f"feature settings: {f.name} must be a finite {f.type}, "
+                                f"got {value!r}")
         return cls(**data)
 
     @property
@@ -128,13 +137,19 @@ def spectrogram(samples, settings: FeatureSettings) -> torch.Tensor:
 def clip_spectrogram(path: str | Path, settings: FeatureSettings) -> torch.Tensor:
     """Read, mix down, resample and transform one file; errors name the file."""
     samples, rate = read_audio(path)
-    if rate / 2 < settings.fmax_hz:
-        raise UserError(f"{path}: sampled at {rate} Hz, so it holds nothing above {rate / 2:g} Hz, "
-                        f"but the model's features reach {settings.fmax_hz:g} Hz")
+    check_level(samples, path)
+    check_rate(rate, settings, path)
     try:
         return spectrogram(resample(samples, rate, settings.sample_rate), settings)
     except UserError as exc:
         raise UserError(f"{path}: {exc}") from None
+
+
+def check_rate(rate: int, settings: FeatureSettings, path) -> None:
+    """A file must hold the whole band the model's features read."""
+    if rate / 2 < settings.fmax_hz:
+        raise UserError(f"{path}: sampled at {rate} Hz, so it holds nothing above {rate / 2:g} Hz, "
+                        f"but the model's features reach {settings.fmax_hz:g} Hz")
 
 
 @lru_cache(maxsize=8)
