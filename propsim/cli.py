@@ -32,6 +32,12 @@ def build_parser() -> argparse.ArgumentParser:
     gen.add_argument("--workers", type=int, default=1, help="processes (default 1)")
     gen.add_argument("--airframes", type=int, default=None,
                      help="family only: how many airframes to draw (default: the family's)")
+    gen.add_argument("--noise", metavar="DIR|BANK", default=None,
+                     help="mix noise into every clip, healthy and faulty alike: a folder of your "
+                          "own noise, or esc50-train, esc50-test, soundscape, real (ESC-50 folds "
+                          "1-3 and the soundscape of ../shared/realdata), synthetic")
+    gen.add_argument("--noise-snr", metavar="LO,HI", default=None,
+                     help="drone-to-noise ratio range, dB, drawn per clip (default -5,20)")
 
     one = commands.add_parser("render", help="render one clip and its JSON recipe")
     one.add_argument("airframe", help="airframe YAML file")
@@ -74,8 +80,24 @@ def main(argv=None) -> int:
                                 "run the same command again to resume")
 
 
+def _noise(args):
+    """The noise mix of --noise and --noise-snr, or None."""
+    from propsim.noise_bank import DEFAULT_SNR_DB, NoiseMix, load_noise_bank, parse_snr_range
+
+    if args.noise is None:
+        if args.noise_snr is not None:
+            raise UserError("noise-snr: needs --noise (which noise to mix)")
+        return None
+    snr = DEFAULT_SNR_DB if args.noise_snr is None else parse_snr_range(args.noise_snr)
+    mix = NoiseMix(load_noise_bank(args.noise), snr)
+    print(f"noise: {mix.bank.describe()} at {snr[0]:g} to {snr[1]:g} dB SNR")
+    return mix
+
+
 def _generate(args) -> None:
     from propsim.family import is_family_file, load_family
+
+    noise = _noise(args)
 
     if args.airframes is not None or is_family_file(args.airframe):
         from propsim.fleet import generate_fleet
@@ -84,11 +106,12 @@ def _generate(args) -> None:
             raise UserError("clips-per-cell: a family takes one number (healthy clips per "
                             "thrust level and airframe)")
         out = generate_fleet(load_family(args.airframe), args.out, args.airframes,
-                             args.clips_per_cell, args.duration, args.seed, args.workers)
+                             args.clips_per_cell, args.duration, args.seed, args.workers,
+                             noise=noise)
         print(f"wrote {out / 'manifest.csv'}")
         return
     out = generate(load_airframe(args.airframe), args.out, args.clips_per_cell, args.duration,
-                   args.seed, args.workers)
+                   args.seed, args.workers, noise=noise)
     print(f"wrote {out / 'manifest.csv'}")
 
 

@@ -26,6 +26,7 @@ from propsim.io.console import progress_disabled
 from propsim.io.dataset_folder import generated_row, write_manifest
 from propsim.io.errors import UserError
 from propsim.io.files import write_json, write_text
+from propsim.noise_bank import NoiseMix
 from propsim.recipe import sample_recipe
 from propsim.seeds import clip_seeds
 from propsim.synth import mean_shaft_rpm, render
@@ -60,16 +61,17 @@ def clip_plan(frame: Airframe, clips_per_cell: int | dict, duration_s: float,
 
 
 def render_clip(frame: Airframe, condition: str, thrust: str, seed: int, duration_s: float,
-                fault_onset_s=None, damaged_length_in=None) -> tuple[np.ndarray, dict]:
+                fault_onset_s=None, damaged_length_in=None,
+                noise: NoiseMix | None = None) -> tuple[np.ndarray, dict]:
     """Samples and the sidecar of one clip: its recipe plus the mean rpm of each rotor."""
     recipe = sample_recipe(frame, condition, thrust, seed, duration_s, fault_onset_s,
-                           damaged_length_in)
+                           damaged_length_in, noise=noise)
     return render(recipe), {**recipe, "rotor_rpm": mean_shaft_rpm(recipe)}
 
 
-def _make_clip(frame: Airframe, job: dict, clips_dir: str) -> str:
+def _make_clip(frame: Airframe, job: dict, clips_dir: str, noise: NoiseMix | None = None) -> str:
     samples, sidecar = render_clip(frame, job["condition"], job["thrust"], job["seed"],
-                                   job["duration_s"])
+                                   job["duration_s"], noise=noise)
     clips = Path(clips_dir)
     write_wav(clips / f"{job['id']}.wav", samples, frame.sample_rate)
     write_json(clips / f"{job['id']}.json", generated_row(sidecar, f"clips/{job['id']}.wav"))
@@ -78,12 +80,12 @@ def _make_clip(frame: Airframe, job: dict, clips_dir: str) -> str:
 
 def generate(frame: Airframe, out: str | Path, clips_per_cell: int | dict = 20,
              duration_s: float = 6.0, seed: int = 0, workers: int = 1,
-             progress: bool | None = None) -> Path:
+             progress: bool | None = None, noise: NoiseMix | None = None) -> Path:
     """Write (or finish writing) the dataset folder ``out`` and return it.
 
     ``clips_per_cell`` is the number of clips per condition and thrust level, or a mapping from
     condition to that number (e.g. ``{"healthy": 2, "prop_a": 1, "prop_b": 1}`` for balanced
-    healthy/faulty classes).
+    healthy/faulty classes). ``noise`` mixes a noise bank into every clip (a recipe step).
     """
     clips_per_cell = cell_counts(clips_per_cell)
     if not duration_s > 0:
@@ -91,16 +93,20 @@ def generate(frame: Airframe, out: str | Path, clips_per_cell: int | dict = 20,
     if workers < 1:
         raise UserError(f"workers: must be at least 1, got {workers}")
     out = Path(out)
-    clips = prepare_folder(out, _settings(frame, clips_per_cell, duration_s, seed))
+    settings = _settings(frame, clips_per_cell, duration_s, seed)
+    if noise is not None:  # only then, so folders made without noise resume as before
+        settings.update(noise.settings())
+    clips = prepare_folder(out, settings)
     plan = clip_plan(frame, clips_per_cell, duration_s, seed)
-    render_jobs([frame] * len(plan), plan, clips, workers, f"propsim {frame.name}", progress)
+    render_jobs([frame] * len(plan), plan, clips, workers, f"propsim {frame.name}", progress,
+                noise)
     rows = [json.loads((clips / f"{job['id']}.json").read_text()) for job in plan]
     write_manifest(out, rows, "generated")
     return out
 
 
 def render_jobs(frames: list[Airframe], plan: list[dict], clips: Path, workers: int,
-                desc: str, progress: bool | None = None) -> None:
+                desc: str, progress: bool | None = None, noise: NoiseMix | None = None) -> None:
     """Render every clip of ``plan`` (``frames[i]`` for ``plan[i]``) whose row file is missing."""
     todo = [(f, job) for f, job in zip(frames, plan) if not (clips / f"{job['id']}.json").exists()]
     bar = tqdm(total=len(plan), initial=len(plan) - len(todo), unit="clip", desc=desc,
@@ -108,12 +114,12 @@ def render_jobs(frames: list[Airframe], plan: list[dict], clips: Path, workers: 
     with bar:
         if workers == 1 or len(todo) <= 1:
             for frame, job in todo:
-                _make_clip(frame, job, str(clips))
+                _make_clip(frame, job, str(clips), noise)
                 bar.update()
         else:
             with ProcessPoolExecutor(max_workers=workers) as pool:
                 done = pool.map(_make_clip, [f for f, _ in todo], [j for _, j in todo],
-                                [str(clips)] * len(todo),
+                                [str(clips)] * len(todo), [noise] * len(todo),
                                 chunksize=max(1, len(todo) // (8 * workers)))
                 for _ in done:
                     bar.update()

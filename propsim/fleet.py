@@ -19,16 +19,19 @@ from propsim.family import Family, draw_airframes, family_conditions
 from propsim.io.dataset_folder import write_manifest
 from propsim.io.errors import UserError
 from propsim.io.files import write_text
+from propsim.noise_bank import NoiseMix
 from propsim.seeds import clip_seeds
 
 
 def generate_fleet(family: Family, out: str | Path, airframes: int | None = None,
                    clips_per_cell: int = 2, duration_s: float = 6.0, seed: int = 0,
-                   workers: int = 1, progress: bool | None = None) -> Path:
+                   workers: int = 1, progress: bool | None = None,
+                   noise: NoiseMix | None = None) -> Path:
     """Write (or finish writing) the fleet's dataset folder ``out`` and return it.
 
     ``clips_per_cell`` healthy clips per thrust level and member, and about as many faulty
     ones, split over prop_a, prop_b and the family's kinds of damage (at least one each).
+    ``noise`` mixes a noise bank into every clip (a recipe step).
     """
     n = family.airframes if airframes is None else airframes
     if n < 1:
@@ -43,6 +46,8 @@ def generate_fleet(family: Family, out: str | Path, airframes: int | None = None
     settings = {"family": family.name, "family_file": family.source, "airframes": n,
                 "root_seed": seed, "clips_per_cell": counts, "duration_s": duration_s,
                 "members": [f.to_dict() for f in frames]}
+    if noise is not None:  # only then, so folders made without noise resume as before
+        settings.update(noise.settings())
     clips = prepare_folder(out, settings)
     members = out / "airframes"
     members.mkdir(exist_ok=True)
@@ -53,7 +58,7 @@ def generate_fleet(family: Family, out: str | Path, airframes: int | None = None
         jobs = clip_plan(frame, counts, duration_s, root)
         plan_frames += [frame] * len(jobs)
         plan += jobs
-    render_jobs(plan_frames, plan, clips, workers, f"propsim {family.name}", progress)
+    render_jobs(plan_frames, plan, clips, workers, f"propsim {family.name}", progress, noise)
     rows = [json.loads((clips / f"{job['id']}.json").read_text()) for job in plan]
     write_manifest(out, rows, "generated")
     return out

@@ -17,6 +17,7 @@ from propsim import __version__
 from propsim.airframe import CONDITIONS, THRUST_LEVELS, Airframe
 from propsim.damage import DAMAGE_KINDS, damage_fault
 from propsim.io.errors import UserError
+from propsim.noise_bank import NoiseMix, draw_noise_mix
 from propsim.recording import draw_chain
 from propsim.rotor import GRAVITY, blade_radii, damaged_rpm_factor, hover_rpm, imbalance_moment
 
@@ -25,6 +26,7 @@ RECIPE_VERSION = 1
 # of every earlier step, and so the clips of existing airframes, stay what they were.
 DAMAGE_STREAM = 1
 RECORDING_STREAM = 2
+NOISE_STREAM = 3
 
 
 def rotor_positions(frame: Airframe) -> np.ndarray:
@@ -39,13 +41,14 @@ def rotor_positions(frame: Airframe) -> np.ndarray:
 def sample_recipe(frame: Airframe, condition: str, thrust: str, seed: int,
                   duration_s: float = 6.0, fault_onset_s: float | None = None,
                   damaged_length_in: float | None = None,
-                  thrust_profile: list | None = None) -> dict:
+                  thrust_profile: list | None = None, noise: NoiseMix | None = None) -> dict:
     """Draw one clip's recipe. ``damaged_length_in`` overrides the condition's broken length.
 
     ``thrust_profile`` makes the thrust command move during the clip: a list of
     ``(time_s, level)`` breakpoints, level a name from THRUST_LEVELS, with linear ramps between
     them and holds before the first and after the last. ``thrust`` is then the level that the
-    recipe's nominal rpm refers to.
+    recipe's nominal rpm refers to. ``noise`` mixes a real (or synthetic) noise file into the
+    clip at a drawn SNR (propsim/noise_bank.py).
     """
     _check_request(frame, condition, thrust, duration_s, fault_onset_s, damaged_length_in)
     rpm_profile = _rpm_profile(frame, thrust, thrust_profile)
@@ -98,6 +101,9 @@ def sample_recipe(frame: Airframe, condition: str, thrust: str, seed: int,
     later = {}
     if frame.recording is not None:  # absent for an airframe without one: recipe as before
         later["recording"] = draw_chain(frame.recording, step_rng(seed, RECORDING_STREAM))
+    if noise is not None:  # absent without a noise bank: recipe as before
+        later["noise_mix"] = draw_noise_mix(noise.bank, noise.snr_db, duration_s,
+                                            step_rng(seed, NOISE_STREAM))
     return {
         "recipe_version": RECIPE_VERSION, "propsim_version": __version__,
         "airframe": frame.name, "condition": condition, "thrust": thrust, "seed": int(seed),

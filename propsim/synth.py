@@ -14,6 +14,7 @@ import numpy as np
 
 from propsim.damage import FLUTTER_BANDWIDTH
 from propsim.noise import coloured_noise, fast_broadband, ornstein_uhlenbeck, speed_jumps
+from propsim.noise_bank import mix_noise
 from propsim.recording import apply_chain
 from propsim.room import SPEED_OF_SOUND, distances, room_mix
 from propsim.rotor import blade_thrust_share, shaft_order_spectrum
@@ -53,6 +54,9 @@ def render(recipe: dict) -> np.ndarray:
     reference = _rms(_before_the_break(recipe, mix))
     mix = mix + background * (reference * 10 ** (-recipe["snr_db"] / 20))
     mix *= 10 ** (recipe["level_dbfs"] / 20) / _rms(_before_the_break(recipe, mix))
+    if recipe.get("noise_mix"):  # real noise in the air around the drone (propsim/noise_bank.py)
+        mix = mix_noise(mix, recipe["noise_mix"], recipe["sample_rate"])
+        mix *= 10 ** (recipe["level_dbfs"] / 20) / _rms(_before_the_break(recipe, mix))
     if recipe.get("recording"):  # the drone's microphone and recorder (propsim/recording.py)
         mix = apply_chain(mix, recipe["recording"], fs)
     return np.clip(mix, -1.0, 1.0).astype(np.float32)

@@ -29,7 +29,7 @@ COLUMNS = {
     # propsim generate: one synthetic clip per row, its whole recipe inside.
     "generated": _COMMON + ["thrust", "duration_s", "sample_rate", "faulty_rotor", "rpm", "seed",
                             "damaged_length_in", "severity", "fault_onset_s", "snr_db",
-                            "room_rt60_s", "rotor_rpm", "recipe"],
+                            "room_rt60_s", "noise_file", "noise_snr_db", "rotor_rpm", "recipe"],
     # diag import: clips cut from real recordings.
     "imported": _COMMON + ["faulty_rotor", "duration_s", "sample_rate", "source_file",
                            "source_rate", "start_s"],
@@ -58,9 +58,17 @@ def generated_row(sidecar: dict, path: str) -> dict:
         "fault_onset_s": "" if fault is None or fault["onset_s"] is None else fault["onset_s"],
         "snr_db": round(sidecar["snr_db"], 3),
         "room_rt60_s": "" if sidecar["room"] is None else round(sidecar["room"]["rt60_s"], 4),
+        **_noise_columns(sidecar.get("noise_mix")),
         "rotor_rpm": json.dumps([round(r, 3) for r in sidecar["rotor_rpm"]]),
         "recipe": json.dumps({k: v for k, v in sidecar.items() if k != "rotor_rpm"}),
     }
+
+
+def _noise_columns(step: dict | None) -> dict:
+    """Which noise a clip was mixed with (propsim/noise_bank.py), and at what SNR."""
+    if step is None:
+        return {"noise_file": "", "noise_snr_db": ""}
+    return {"noise_file": step.get("file", step["bank"]), "noise_snr_db": round(step["snr_db"], 3)}
 
 
 def _severity(fault: dict, diameter_in: float) -> float:

@@ -1,0 +1,222 @@
+"""Real noise mixed into clips: a bank of noise files and the recipe step that draws from it.
+
+A detector trained on propsim's own background only takes wind, engines or birds for a broken
+blade. Mixing real recordings of such sounds into training clips, healthy and faulty alike, at a
+drawn signal-to-noise ratio, teaches it that they say nothing about the propellers.
+
+The step is drawn into the recipe (``draw_noise_mix``: which file, where in it, at what SNR) and
+applied purely at render (``mix_noise``), so a mixed clip re-renders from its recipe alone,
+given the same noise folder. A bank is named by a spec:
+
+- ``esc50-train``: ESC-50 folds 1 to 3 of the shared real data (never fold 4);
+- ``esc50-test``: ESC-50 fold 4, held out for testing;
+- ``soundscape``: the 24 h outdoor soundscape of the shared real data;
+- ``real``: ``esc50-train`` and ``soundscape`` together, the default for training;
+- any folder of the user's own noise (every audio file under it);
+- ``synthetic``: propsim.distractor's stand-ins (voices, birds, engines, wind).
+
+Built-in names are resolved against $PROPDIAG_REALDATA, else ``../shared/realdata`` (from the
+working folder, then from the repository), at draw and at render time: the recipe stores
+``realdata`` and the path inside it, so it does not depend on where the data sits. Without the
+shared data a built-in bank falls back to the synthetic distractors and says so in one line.
+"""
+
+from __future__ import annotations
+
+import csv
+import functools
+import os
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import soundfile as sf
+
+from propsim.distractor import add as add_distractor
+from propsim.distractor import draw_distractor
+from propsim.io.audio import read_audio, resample
+from propsim.io.errors import UserError
+
+REALDATA_VARIABLE = "PROPDIAG_REALDATA"
+REALDATA = "realdata"  # the bank name a recipe stores for files of the shared real data
+SYNTHETIC = "synthetic"
+BUILT_IN = ("esc50-train", "esc50-test", "soundscape", "real")
+DEFAULT_SNR_DB = (-5.0, 20.0)  # drone re noise; low end: noise as loud as a far drone
+SILENT_RMS = 1e-4  # about -80 dBFS: a file this quiet adds nothing but its own hiss
+AUDIO_SUFFIXES = (".wav", ".flac", ".ogg", ".aiff", ".aif")
+
+
+@dataclass(frozen=True)
+class NoiseBank:
+    """Noise files to draw from: ``root`` (``realdata``, an absolute folder, or ``synthetic``),
+    their paths inside it and their lengths in seconds."""
+
+    spec: str
+    root: str
+    files: tuple[str, ...] = ()
+    durations_s: tuple[float, ...] = ()
+
+    @property
+    def synthetic(self) -> bool:
+        return self.root == SYNTHETIC
+
+    def describe(self) -> str:
+        if self.synthetic:
+            return "synthetic distractors (propsim.distractor)"
+        return f"{self.spec} ({len(self.files)} files)"
+
+
+@dataclass(frozen=True)
+class NoiseMix:
+    """What a dataset mixes into every clip: a bank and the range the SNR is drawn from."""
+
+    bank: NoiseBank
+    snr_db: tuple[float, float] = DEFAULT_SNR_DB
+
+    def settings(self) -> dict:
+        """What dataset.yaml records, so a resumed folder mixes the same noise."""
+        return {"noise": self.bank.describe(), "noise_root": self.bank.root,
+                "noise_snr_db": list(self.snr_db)}
+
+
+def realdata_root() -> Path | None:
+    """The shared real data folder, or None when it is not on this machine."""
+    chosen = os.environ.get(REALDATA_VARIABLE)
+    candidates = [Path(chosen)] if chosen else [
+        Path.cwd().parent / "shared" / "realdata",
+        Path(__file__).resolve().parents[1].parent / "shared" / "realdata"]
+    for folder in candidates:
+        if (folder / "esc50").is_dir() or (folder / "soundscapes").is_dir():
+            return folder.resolve()
+    return None
+
+
+def load_noise_bank(spec: str, announce: bool = True) -> NoiseBank:
+    """The bank a spec names (see the module docstring); a user's folder is checked file by file
+    and refused when empty, unreadable or all silent."""
+    if spec == SYNTHETIC:
+        return NoiseBank(SYNTHETIC, SYNTHETIC)
+    if spec in BUILT_IN:
+        root = realdata_root()
+        if root is None:
+            if announce:
+                print(f"noise: no shared real data (../shared/realdata or ${REALDATA_VARIABLE}) "
+                      f"for {spec!r}; mixing propsim's synthetic distractors instead",
+                      file=sys.stderr)
+            return NoiseBank(SYNTHETIC, SYNTHETIC)
+        return _built_in(spec, root)
+    return _user_folder(Path(spec))
+
+
+def parse_snr_range(text) -> tuple[float, float]:
+    """'LO,HI' (dB) or a two-item list, LO <= HI."""
+    try:
+        parts = text.split(",") if isinstance(text, str) else list(text)
+        lo, hi = (float(p) for p in parts)
+    except (TypeError, ValueError):
+        raise UserError(f"noise-snr: expected a range LO,HI in dB, got {text!r}") from None
+    if not (np.isfinite(lo) and np.isfinite(hi)) or lo > hi:
+        raise UserError(f"noise-snr: expected LO <= HI, both finite, got {lo}, {hi}")
+    return lo, hi
+
+
+def draw_noise_mix(bank: NoiseBank, snr_db: tuple[float, float], duration_s: float,
+                   rng: np.random.Generator) -> dict:
+    """The noise step of one clip's recipe, in a fixed order of draws."""
+    snr = float(rng.uniform(*snr_db))
+    if bank.synthetic:
+        return {"bank": SYNTHETIC, "snr_db": snr,
+                "distractor": draw_distractor(rng, duration_s)}
+    index = int(rng.integers(len(bank.files)))
+    spare = max(0.0, bank.durations_s[index] - duration_s)
+    return {"bank": bank.root, "spec": bank.spec, "file": bank.files[index],
+            "offset_s": float(rng.uniform(0.0, spare)), "snr_db": snr}
+
+
+def mix_noise(mix: np.ndarray, step: dict, fs: int) -> np.ndarray:
+    """``mix`` with the step's noise added at its SNR re ``mix``'s RMS (float64 out)."""
+    if step["bank"] == SYNTHETIC:
+        # The distractor's level is re the clip; the step's SNR is the drone re the noise.
+        drawn = {**step["distractor"], "level_db": -step["snr_db"]}
+        return add_distractor(mix, fs, drawn).astype(np.float64)
+    noise = noise_excerpt(step, len(mix), fs)
+    scale = _rms(mix) / _rms(noise) * 10 ** (-step["snr_db"] / 20)
+    return mix + noise * scale
+
+
+def noise_excerpt(step: dict, length: int, fs: int) -> np.ndarray:
+    """``length`` samples of the step's file from its offset, looped when the file is shorter."""
+    samples = _noise_file(_resolve(step), fs)
+    start = int(round(step["offset_s"] * fs)) % len(samples)
+    reps = -(-(start + length) // len(samples))
+    return np.tile(samples, reps)[start:start + length]
+
+
+@functools.lru_cache(maxsize=256)
+def _noise_file(path: str, fs: int) -> np.ndarray:
+    """A noise file at ``fs``, its mean removed (a recorder's DC offset is not noise)."""
+    samples, rate = read_audio(path, "float64")
+    samples = resample(samples, rate, fs)
+    return samples - samples.mean()
+
+
+def _resolve(step: dict) -> str:
+    if step["bank"] != REALDATA:
+        return str(Path(step["bank"]) / step["file"])
+    root = realdata_root()
+    if root is None:
+        raise UserError(f"noise: the recipe mixes {step['file']} of the shared real data, which "
+                        f"is not here (../shared/realdata or ${REALDATA_VARIABLE})")
+    return str(root / step["file"])
+
+
+def _built_in(spec: str, root: Path) -> NoiseBank:
+    parts = {"real": ("esc50-train", "soundscape")}.get(spec, (spec,))
+    files, durations = [], []
+    for part in parts:
+        if part == "soundscape":
+            found = sorted((root / "soundscapes" / "clips").glob("*.wav"))
+            found = [str(p.relative_to(root)) for p in found]
+        else:
+            found = _esc50(root, {"esc50-train": {"1", "2", "3"}, "esc50-test": {"4"}}[part])
+        files += found
+        durations += [sf.info(str(root / f)).duration for f in found]
+    if not files:
+        raise UserError(f"{root}: noise {spec!r} has no files there")
+    return NoiseBank(spec, REALDATA, tuple(files), tuple(durations))
+
+
+def _esc50(root: Path, folds: set) -> list[str]:
+    """ESC-50 pieces of the given folds, the near-silent ones left out."""
+    labels = root / "esc50" / "labels.csv"
+    try:
+        with open(labels, newline="", encoding="utf-8") as handle:
+            rows = list(csv.DictReader(handle))
+    except OSError as exc:
+        raise UserError(f"{labels}: cannot read: {exc.strerror or exc}") from None
+    return [f"esc50/{r['path']}" for r in rows
+            if r["fold"] in folds and r.get("near_silent", "False") != "True"]
+
+
+def _user_folder(folder: Path) -> NoiseBank:
+    if not folder.is_dir():
+        raise UserError(f"{folder}: --noise must be a folder of noise recordings or one of "
+                        f"{', '.join(BUILT_IN + (SYNTHETIC,))}")
+    paths = sorted(p for p in folder.rglob("*") if p.suffix.lower() in AUDIO_SUFFIXES)
+    if not paths:
+        raise UserError(f"{folder}: noise folder holds no audio files "
+                        f"({', '.join(AUDIO_SUFFIXES)})")
+    files, durations = [], []
+    for path in paths:
+        samples, rate = read_audio(path, "float64")  # an unreadable file is refused here
+        if _rms(samples - samples.mean()) > SILENT_RMS:
+            files.append(str(path.relative_to(folder)))
+            durations.append(len(samples) / rate)
+    if not files:
+        raise UserError(f"{folder}: every noise file is silent (RMS under {SILENT_RMS})")
+    return NoiseBank(str(folder), str(folder.resolve()), tuple(files), tuple(durations))
+
+
+def _rms(x: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(np.square(x)))) + 1e-12
