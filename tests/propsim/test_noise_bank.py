@@ -8,8 +8,7 @@ import soundfile as sf
 from propsim.cli import main as propsim_main
 from propsim.dataset import generate
 from propsim.io.errors import UserError
-from propsim.noise_bank import (SYNTHETIC, NoiseMix, load_noise_bank, mix_noise,
-                                parse_snr_range)
+from propsim.noise_bank import SYNTHETIC, NoiseMix, load_noise_bank, mix_noise, parse_snr_range
 from propsim.synth import render
 
 
