@@ -148,7 +148,8 @@ def _predict(args) -> int:
 
 def _run_args(p) -> None:
     p.add_argument("experiment", nargs="?", metavar="EXPERIMENT",
-                   help="experiment file, or a built-in by name: quickstart, paper, real_bebop "
+                   help="experiment file, or a built-in by name: quickstart, paper, real_bebop, "
+                        "transfer "
                         "(default: quickstart)")
     p.add_argument("--recordings", metavar="DIR",
                    help="real-recordings root for a kind: real experiment (default: the "
@@ -158,8 +159,13 @@ def _run_args(p) -> None:
 def _run(args) -> int:
     from diag.experiments.paper.run import run_experiment
     from diag.experiments.real.config import is_real_experiment
+    from diag.experiments.transfer.config import is_transfer_experiment
 
-    if is_real_experiment(args.experiment):
+    if is_transfer_experiment(args.experiment):
+        from diag.experiments.transfer.run import run_transfer
+
+        run_dir = run_transfer(args.experiment)
+    elif is_real_experiment(args.experiment):
         from diag.experiments.real.run import run_real
 
         run_dir = run_real(args.experiment, args.recordings)

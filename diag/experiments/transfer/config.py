@@ -1,0 +1,122 @@
+"""A transfer experiment (``kind: transfer``, e.g. transfer.yaml): pretrain on a randomised
+fleet, test on airframes the fleet never resembles, outdoors, with held-out real noise.
+
+Loaded with the strict loader of ``propsim.io.schema`` like the other kinds: unknown keys,
+wrong types and bad values are refused with file, key and reason.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from diag.experiments.config import Training, find_experiment, resolve_path
+from propsim.io.errors import UserError
+from propsim.io.schema import Range, build, load_yaml_file, spec, to_dict
+
+
+@dataclass(frozen=True)
+class FleetData:
+    """The pretraining fleet: members drawn from a family, every clip mixed with train noise."""
+    family: str = "fleet"
+    airframes: int = spec(100, ge=1)
+    clips_per_cell: int = spec(2, ge=1)  # healthy per thrust level; as many faulty (fleet.py)
+    duration_s: float = spec(2.0, gt=0)
+    seed: int = 0
+    noise: str = "real"  # propsim/noise_bank.py: ESC-50 folds 1-3 and the soundscape
+    noise_snr_db: Range = (-5.0, 20.0)
+
+
+@dataclass(frozen=True)
+class TargetClips:
+    """Clips per thrust level of each condition of a held-out airframe."""
+    healthy: int = spec(8, ge=1)
+    prop_a: int = spec(1, ge=0)
+    prop_b: int = spec(1, ge=0)
+    chipped_tip: int = spec(2, ge=0)
+    bent_blade: int = spec(2, ge=0)
+    added_mass: int = spec(2, ge=0)
+    cracked_blade: int = spec(2, ge=0)
+
+    def as_counts(self) -> dict:
+        return dict(self.__dict__)
+
+
+@dataclass(frozen=True)
+class TargetData:
+    """Per held-out airframe, two datasets made apart (own seeds, own noise), so no recording
+    sits on both sides: a pool for the user's shots and a test set."""
+    pool: TargetClips = field(default_factory=TargetClips)
+    test: TargetClips = field(default_factory=TargetClips)
+    duration_s: float = spec(2.0, gt=0)
+    pool_seed: int = 101
+    test_seed: int = 202
+    pool_noise: str = "real"  # what a user's own training clips would hear
+    test_noise: str = "esc50-test"  # ESC-50 fold 4, never heard in training
+    pool_snr_db: Range = (-5.0, 20.0)
+    test_snr_db: Range = (-5.0, 5.0)  # low SNR outdoors
+
+
+@dataclass(frozen=True)
+class Protocol:
+    learning_curve: tuple[int, ...] = (0, 2, 5, 10, 20)  # shots per class
+    val_per_class: int = spec(4, ge=1)  # from the pool, beside the shots
+    seeds: tuple[int, ...] = (0, 1, 2)
+
+    def problem(self):
+        if not self.seeds:
+            return "seeds", "needs at least one seed"
+        if any(k < 0 for k in self.learning_curve):
+            return "learning_curve", "shot counts cannot be negative"
+        return None
+
+
+@dataclass(frozen=True)
+class TransferExperiment:
+    name: str
+    kind: str = spec("transfer", choices=("transfer",))
+    description: str = ""
+    fleet: FleetData = field(default_factory=FleetData)
+    targets: tuple[str, ...] = ()  # held-out airframes, each tested on its own
+    target_data: TargetData = field(default_factory=TargetData)
+    protocol: Protocol = field(default_factory=Protocol)
+    training: Training = field(default_factory=Training)
+    workers: int = spec(2, ge=1)
+    data_dir: str = "data"
+    runs_dir: str = "runs"
+    source_file: str = ""
+
+    def problem(self):
+        if not self.targets:
+            return "targets", "needs at least one held-out airframe"
+        return None
+
+    def to_dict(self) -> dict:
+        return to_dict(self)
+
+
+def load_transfer_experiment(path: str | Path) -> TransferExperiment:
+    path = find_experiment(path)
+    exp = build(TransferExperiment, load_yaml_file(path), "", str(path))
+    return TransferExperiment(**{**exp.__dict__, "source_file": str(path),
+                                 "targets": tuple(str(_target(t, path))
+                                                  for t in exp.targets)})
+
+
+def _target(name: str, experiment_file: Path) -> Path:
+    """A held-out airframe: a file beside the experiment file first (the shipped outdoor
+    variants sit in configs/airframes/), else a file or a built-in name."""
+    beside = Path(experiment_file).parent / name
+    return beside.resolve() if beside.is_file() else resolve_path(name, experiment_file)
+
+
+def is_transfer_experiment(path: str | Path | None) -> bool:
+    """Does the experiment file say ``kind: transfer``? (A missing file is left to the loader.)"""
+    if path is None:
+        return False
+    try:
+        path = find_experiment(path)
+    except UserError:
+        return False
+    data = load_yaml_file(path)
+    return isinstance(data, dict) and data.get("kind") == "transfer"

@@ -1,0 +1,61 @@
+"""runs/<name>/report.md of a transfer experiment, from the summary `diag run` computes."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from diag.experiments.transfer.config import TransferExperiment
+from propsim.io.files import write_text
+
+NAMES = {"propnet": "propnet, pretrained on the fleet",
+         "paper_cnn": "paper_cnn, pretrained on the fleet",
+         "baseline": "shaft-order baseline (fleet + shots)"}
+
+
+def write_report(exp: TransferExperiment, summary: dict, run_dir: Path) -> Path:
+    shots = list(summary["learning_curve"]["propnet"])
+    at = "10" if "10" in shots else shots[-1]
+    lines = [f"# {exp.name}", "", exp.description.strip(), "",
+             f"Held-out airframes: {', '.join(summary['targets'])}. "
+             f"Seeds: {', '.join(map(str, summary['seeds']))}. "
+             f"Wall time {summary['wall_s']:.0f} s. Accuracy in % on each airframe's test set, "
+             "mean over the held-out airframes, then mean +/- standard deviation over seeds "
+             "(minimum in brackets).", "",
+             "Noise mixed in: " + "; ".join(f"{k}: {v}" for k, v in summary["noise"].items())
+             + ".", "",
+             "## Learning curve", "", "K: target clips per class used for fine-tuning.", "",
+             *_table(summary["learning_curve"], shots), "",
+             "## Per held-out airframe", ""]
+    for name, curve in summary["per_airframe"].items():
+        lines += [f"### {name}", "", *_table(curve, shots), ""]
+    lines += [f"## Per condition at K = {at}", "",
+              "Share of the test clips of each condition called right (healthy: not faulty).", "",
+              *_conditions(summary["by_condition"], at), "",
+              "## Models", "", *[f"- `{m}`" for m in summary["fleet_models"].values()],
+              f"- and {len(summary['models']) - len(summary['fleet_models'])} fine-tuned model "
+              "files, listed in metrics.json under `models`", ""]
+    path = run_dir / "report.md"
+    write_text(path, "\n".join(lines) + "\n")
+    return path
+
+
+def _table(curve: dict, shots: list[str]) -> list[str]:
+    header = ["| method | " + " | ".join(f"K={k}" for k in shots) + " |",
+              "|---|" + "---:|" * len(shots)]
+    return header + [f"| {NAMES[m]} | " + " | ".join(_cell(curve[m][k]) for k in shots) + " |"
+                     for m in curve]
+
+
+def _conditions(by_condition: dict, at: str) -> list[str]:
+    conditions = list(by_condition["propnet"][at])
+    header = ["| method | " + " | ".join(conditions) + " |", "|---|" + "---:|" * len(conditions)]
+    return header + [f"| {NAMES[m]} | " + " | ".join(_cell(by_condition[m][at][c])
+                                                     for c in conditions) + " |"
+                     for m in by_condition]
+
+
+def _cell(stats: dict | None) -> str:
+    if stats is None:
+        return ""
+    return (f"{100 * stats['mean']:.1f} +/- {100 * stats['std']:.1f} "
+            f"({100 * stats['min']:.1f})")

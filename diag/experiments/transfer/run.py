@@ -1,0 +1,218 @@
+"""`diag run transfer`: pretrain on a randomised fleet mixed with real noise, then test on
+held-out airframes outdoors, at low SNR, with real noise never heard (ESC-50 fold 4).
+
+Stages: generate (or reuse) the fleet and, per held-out airframe, a pool of the user's clips
+(train noise) and a test set (test noise), each with its own seed, so no recording sits on both
+sides; pretrain propnet and paper_cnn on the fleet once; then per seed and airframe a learning
+curve over K shots per class for both networks (fine-tuned from the fleet) and the classical
+shaft-order baseline (fitted on the fleet plus the shots). Each finished seed is kept in
+``runs/<name>/seeds/``; a rerun carries on.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from diag.core.baseline import dataset_features, fit_baseline
+from diag.core.data import CLASS_SETS, Dataset, load_dataset, split_counts, targets
+from diag.core.evaluate import evaluate
+from diag.core.train import TrainConfig, finetune, finetune_config, pretrain
+from diag.experiments.common import cached_seed, say, seed_stats
+from diag.experiments.transfer.config import TransferExperiment, load_transfer_experiment
+from propsim.airframe import load_airframe
+from propsim.dataset import generate
+from propsim.family import load_family
+from propsim.fleet import generate_fleet
+from propsim.io.files import write_json
+from propsim.noise_bank import NoiseMix, load_noise_bank, parse_snr_range
+
+CLASSES = CLASS_SETS["binary"]
+NETWORKS = ("propnet", "paper_cnn")
+METHODS = NETWORKS + ("baseline",)
+
+
+def run_transfer(path: str | Path, progress: bool | None = None) -> Path:
+    """Run (or finish) a ``kind: transfer`` experiment file; returns the run folder."""
+    from diag.experiments.transfer.report import write_report
+
+    exp = load_transfer_experiment(path)
+    started = time.perf_counter()
+    run_dir = Path(exp.runs_dir) / exp.name
+    (run_dir / "seeds").mkdir(parents=True, exist_ok=True)
+    say(f"{exp.name}: generating or reusing datasets in {exp.data_dir}/")
+    data = prepare_data(exp, progress)
+    key = experiment_key(exp)
+    fleet_models = {m: pretrained(exp, m, data["fleet"], run_dir, key, progress)
+                    for m in NETWORKS}
+    features = BaselineFeatures(data["blades"])
+    seeds = [cached_seed(exp.name, seed, run_dir, key, "fine-tuning and testing",
+                         lambda seed=seed: run_seed(exp, data, fleet_models, features, seed,
+                                                    run_dir / "models" / f"seed{seed}",
+                                                    progress))
+             for seed in exp.protocol.seeds]
+    summary = summarise(exp, data, seeds, fleet_models, run_dir, time.perf_counter() - started)
+    write_json(run_dir / "metrics.json", summary)
+    write_report(exp, summary, run_dir)
+    say(f"{exp.name}: done in {summary['wall_s']:.0f} s")
+    return run_dir
+
+
+def prepare_data(exp: TransferExperiment, progress=None) -> dict:
+    """The fleet's folder and each held-out airframe's pool and test folders."""
+    f, t = exp.fleet, exp.target_data
+    family = load_family(f.family)
+    fleet_noise = _noise(f.noise, f.noise_snr_db)
+    fleet = generate_fleet(family, Path(exp.data_dir) / _fleet_name(exp), f.airframes,
+                           f.clips_per_cell, f.duration_s, f.seed, exp.workers, progress,
+                           noise=fleet_noise)
+    blades = {p.stem: yaml.safe_load(p.read_text())["propeller"]["blades"]
+              for p in (fleet / "airframes").glob("*.yaml")}
+    out = {"fleet": fleet, "targets": {}, "blades": blades,
+           "noise": {"fleet": fleet_noise.bank.describe()}}
+    for target in exp.targets:
+        frame = load_airframe(target)
+        blades[frame.name] = frame.propeller.blades
+        made = {}
+        for part, clips, seed, noise, snr in (
+                ("pool", t.pool, t.pool_seed, t.pool_noise, t.pool_snr_db),
+                ("test", t.test, t.test_seed, t.test_noise, t.test_snr_db)):
+            mix = _noise(noise, snr)
+            counts = clips.as_counts()
+            name = (f"{frame.name}_{t.duration_s:g}s_{part}_"
+                    f"{'-'.join(str(counts[c]) for c in counts)}_{_slug(noise)}_seed{seed}")
+            made[part] = generate(frame, Path(exp.data_dir) / name, counts, t.duration_s, seed,
+                                  exp.workers, progress, noise=mix)
+            out["noise"][f"{frame.name} {part}"] = mix.bank.describe()
+        out["targets"][frame.name] = made
+    return out
+
+
+def pretrained(exp: TransferExperiment, model: str, fleet: Path, run_dir: Path, key: str,
+               progress) -> Path:
+    """``model`` pretrained on the fleet once (first seed), reused while the experiment is
+    unchanged: what a user would start fine-tuning from."""
+    out = run_dir / "models" / f"{model}_fleet.pt"
+    stamp, key = out.with_suffix(".key"), f"{key}-seed{exp.protocol.seeds[0]}"
+    if out.exists() and stamp.exists() and stamp.read_text() == key:
+        return out
+    out.parent.mkdir(parents=True, exist_ok=True)
+    t = exp.training
+    say(f"{exp.name}: pretraining {model} on the fleet ({fleet})")
+    pretrain([fleet], out, TrainConfig(model=model, epochs=t.pretrain_epochs,
+                                       seed=exp.protocol.seeds[0], window_s=t.window_s,
+                                       batch_size=t.batch_size, progress=progress))
+    stamp.write_text(key)
+    return out
+
+
+class BaselineFeatures:
+    """Shaft-order features of every clip, each computed once."""
+
+    def __init__(self, blades: dict):
+        self.blades, self.table = blades, {}
+
+    def __call__(self, data: Dataset) -> np.ndarray:
+        todo = data.subset([c for c in data.clips if c.path not in self.table])
+        if len(todo):
+            counts = [self.blades.get(c.airframe, 2) for c in todo.clips]
+            self.table.update(zip((c.path for c in todo.clips), dataset_features(todo, counts)))
+        return np.array([self.table[c.path] for c in data.clips])
+
+
+def run_seed(exp, data, fleet_models, features, seed, models: Path, progress=None) -> dict:
+    """Per held-out airframe: each method's test result at every K of the learning curve."""
+    models.mkdir(parents=True, exist_ok=True)
+    fleet = load_dataset(data["fleet"])
+    result = {}
+    for name, parts in data["targets"].items():
+        pool, test = load_dataset(parts["pool"]), load_dataset(parts["test"])
+        curve = {m: {} for m in METHODS}
+        for k in exp.protocol.learning_curve:
+            for m in NETWORKS:
+                model = fleet_models[m]
+                if k:
+                    model = finetune(model, pool, k, models / f"{m}_{name}_{k}shots.pt",
+                                     finetune_config(
+                                         seed=seed, epochs=exp.training.finetune_epochs,
+                                         window_s=exp.training.window_s, new_head=False,
+                                         val_per_class=exp.protocol.val_per_class,
+                                         evaluate_rest=False, progress=progress))["model"]
+                curve[m][str(k)] = _scored(evaluate(model, test))
+            # the very shots finetune draws (diag.core.data.select_shots)
+            shots = split_counts(pool, [k, None], CLASSES, seed)[0] if k else pool.subset([])
+            fitted = fleet.subset(fleet.clips + shots.clips)
+            predicted = fit_baseline(fitted, features(fitted), CLASSES).probabilities(
+                features(test)).argmax(axis=1)
+            curve["baseline"][str(k)] = _baseline_scored(test, predicted)
+        result[name] = curve
+    return {"targets": result}
+
+
+def _scored(result: dict) -> dict:
+    return {"accuracy": result["accuracy"], "balanced_accuracy": result["balanced_accuracy"],
+            "by_condition": {c: v["accuracy"] for c, v in result.get("by_condition", {}).items()}}
+
+
+def _baseline_scored(test: Dataset, predicted: np.ndarray) -> dict:
+    truth = targets(test, CLASSES)
+    correct = predicted == truth
+    conditions = np.array([c.condition for c in test.clips])
+    return {"accuracy": float(correct.mean()),
+            "balanced_accuracy": float(np.mean([correct[truth == k].mean()
+                                                for k in np.unique(truth)])),
+            "by_condition": {c: float(correct[conditions == c].mean())
+                             for c in sorted(set(conditions))}}
+
+
+def summarise(exp, data, seeds, fleet_models, run_dir: Path, wall_s: float) -> dict:
+    """Mean over seeds of every figure (each seed's figure the mean over held-out airframes),
+    and per airframe; every model file the run made under ``models``."""
+    shots = [str(k) for k in exp.protocol.learning_curve]
+    names = list(data["targets"])
+
+    def over(method, k, pick, airframes=names):
+        return seed_stats([float(np.mean([pick(s["targets"][a][method][k]) for a in airframes]))
+                           for s in seeds])
+
+    conditions = sorted({c for s in seeds for a in names
+                         for c in s["targets"][a]["propnet"][shots[-1]]["by_condition"]})
+    curve = {m: {k: over(m, k, lambda r: r["accuracy"]) for k in shots} for m in METHODS}
+    per_airframe = {a: {m: {k: over(m, k, lambda r: r["accuracy"], [a]) for k in shots}
+                        for m in METHODS} for a in names}
+    by_condition = {m: {k: {c: over(m, k, lambda r, c=c: r["by_condition"][c])
+                            for c in conditions} for k in shots} for m in METHODS}
+    made = sorted(str(p) for p in (run_dir / "models").rglob("*.pt"))
+    return {"experiment": exp.name, "seeds": list(exp.protocol.seeds), "targets": names,
+            "learning_curve": curve, "per_airframe": per_airframe,
+            "by_condition": by_condition, "noise": data["noise"],
+            "fleet_models": {m: str(p) for m, p in fleet_models.items()}, "models": made,
+            "wall_s": round(wall_s, 1), "seed_wall_s": [s.get("wall_s") for s in seeds],
+            "config": exp.to_dict()}
+
+
+def experiment_key(exp: TransferExperiment) -> str:
+    """Changes whenever anything that shapes a seed's results changes (not the seeds list)."""
+    relevant = {k: v for k, v in exp.to_dict().items() if k != "description"}
+    relevant["protocol"] = {k: v for k, v in relevant["protocol"].items() if k != "seeds"}
+    return hashlib.sha256(json.dumps(relevant, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def _noise(spec: str, snr_db) -> NoiseMix:
+    return NoiseMix(load_noise_bank(spec), parse_snr_range(list(snr_db)))
+
+
+def _fleet_name(exp: TransferExperiment) -> str:
+    f = exp.fleet
+    return (f"{Path(f.family).stem}_{f.airframes}x{f.clips_per_cell}_{f.duration_s:g}s_"
+            f"{_slug(f.noise)}_seed{f.seed}")
+
+
+def _slug(spec: str) -> str:
+    """A noise spec as a folder-name part: a user's folder by its last name."""
+    return Path(spec).name or "noise"
