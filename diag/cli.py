@@ -297,12 +297,24 @@ def _distract_args(p) -> None:
     p.add_argument("--out", required=True, metavar="DIR", help="dataset folder to write")
     p.add_argument("--per-clip", type=int, default=4, help="copies per clip (4)")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--noise", metavar="DIR|BANK", default=None,
+                   help="add real noise instead of synthetic sounds: a folder of your own, or "
+                        "esc50-train, soundscape, real (../shared/realdata)")
+    p.add_argument("--noise-snr", metavar="LO,HI", default="-5,20",
+                   help="clip-to-noise ratio range, dB (default -5,20)")
 
 
 def _distract(args) -> int:
     from diag.recordings.distract import distract_dataset
 
-    made = distract_dataset(args.data, args.out, _positive(args.per_clip, "per-clip"), args.seed)
+    noise = None
+    if args.noise is not None:
+        from propsim.noise_bank import NoiseMix, load_noise_bank, parse_snr_range
+
+        noise = NoiseMix(load_noise_bank(args.noise), parse_snr_range(args.noise_snr))
+        print(f"noise: {noise.bank.describe()}")
+    made = distract_dataset(args.data, args.out, _positive(args.per_clip, "per-clip"), args.seed,
+                            noise=noise)
     print(f"wrote {args.out}/manifest.csv: {len(made)} clips with a sound that is not the drone "
           f"added (labels kept)")
     return 0

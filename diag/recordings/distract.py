@@ -19,14 +19,19 @@ from propsim.distractor import add, draw_distractor
 from propsim.io.audio import load_audio, write_wav
 from propsim.io.console import progress_disabled
 from propsim.io.dataset_folder import new_dataset_folder, write_manifest
+from propsim.noise_bank import NoiseMix, draw_noise_mix, mix_noise
 from propsim.seeds import clip_seeds
 
 SAMPLE_RATE = FeatureSettings().sample_rate
 
 
 def distract_dataset(data: Dataset | str | Path, out: str | Path, per_clip: int = 1,
-                     seed: int = 0, progress: bool | None = None) -> Dataset:
-    """Write ``per_clip`` distracted copies of every clip of ``data`` to ``out``; return them."""
+                     seed: int = 0, progress: bool | None = None,
+                     noise: NoiseMix | None = None) -> Dataset:
+    """Write ``per_clip`` distracted copies of every clip of ``data`` to ``out``; return them.
+
+    With ``noise``, the sound added is a file of that bank at a drawn SNR (real noise for a
+    user's fine-tuning clips) instead of a synthetic distractor."""
     data = data if isinstance(data, Dataset) else load_dataset(data)
     seeds = clip_seeds(seed, len(data) * per_clip)
     rows = []
@@ -36,10 +41,16 @@ def distract_dataset(data: Dataset | str | Path, out: str | Path, per_clip: int 
             samples = load_audio(clip.path, SAMPLE_RATE)
             for k in range(per_clip):
                 n = i * per_clip + k
-                drawn = draw_distractor(np.random.default_rng(seeds[n]),
-                                        len(samples) / SAMPLE_RATE)
+                rng, seconds = np.random.default_rng(seeds[n]), len(samples) / SAMPLE_RATE
+                if noise is None:
+                    drawn = draw_distractor(rng, seconds)
+                    mixed = add(samples, SAMPLE_RATE, drawn)
+                else:
+                    drawn = draw_noise_mix(noise.bank, noise.snr_db, seconds, rng)
+                    drawn["kind"] = "noise_file"
+                    mixed = np.clip(mix_noise(samples, drawn, SAMPLE_RATE), -1, 1)
                 name = f"clips/{n:05d}_{drawn['kind']}_{clip.path.stem[:60]}.wav"
-                write_wav(staging / name, add(samples, SAMPLE_RATE, drawn), SAMPLE_RATE)
+                write_wav(staging / name, mixed, SAMPLE_RATE)
                 rows.append({"path": name, "label": clip.label,
                              "condition": clip.condition or clip.label,
                              "evidence": clip.evidence or "", "airframe": clip.airframe or "",

@@ -1,0 +1,26 @@
+import pytest
+
+from diag.experiments.transfer.config import is_transfer_experiment, load_transfer_experiment
+from propsim.airframe import load_airframe
+from propsim.family import load_family
+from propsim.io.errors import UserError
+
+
+def test_builtin_transfer_tests_outdoor_airframes_the_fleet_excludes():
+    exp = load_transfer_experiment("transfer")
+    assert is_transfer_experiment("transfer") and not is_transfer_experiment("quickstart")
+    excluded = set(load_family(exp.fleet.family).exclude)
+    for target in exp.targets:
+        frame = load_airframe(target)
+        assert frame.environment.kind == "free_field"
+        assert frame.name.removesuffix("_outdoor") in excluded
+    assert exp.target_data.test_noise == "esc50-test" and exp.fleet.noise == "real"
+    assert tuple(exp.protocol.learning_curve) == (0, 2, 5, 10, 20)
+    assert len(exp.protocol.seeds) >= 3
+
+
+def test_an_unknown_key_is_refused_with_file_and_key(tmp_path):
+    path = tmp_path / "t.yaml"
+    path.write_text("name: t\nkind: transfer\ntargets: [quad_b]\nfleet: {airframez: 3}\n")
+    with pytest.raises(UserError, match="airframez"):
+        load_transfer_experiment(path)
