@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from diag.core.baseline import dataset_features, fit_baseline
+from diag.core.baseline import dataset_features, fit_baseline, order_grid
 from diag.core.data import CLASS_SETS, Dataset, load_dataset, split_counts, targets
 from diag.core.evaluate import evaluate
 from diag.core.train import TrainConfig, finetune, finetune_config, pretrain
@@ -112,16 +112,20 @@ def pretrained(exp: TransferExperiment, model: str, fleet: Path, run_dir: Path, 
 
 
 class BaselineFeatures:
-    """Shaft-order features of every clip, each computed once."""
+    """Shaft-order features of every clip, each computed once, padded to the width of the most
+    blades anywhere (fewer blades give fewer orders), so fleet and target rows line up."""
 
     def __init__(self, blades: dict):
         self.blades, self.table = blades, {}
+        self.width = len(order_grid(max(blades.values())))
 
     def __call__(self, data: Dataset) -> np.ndarray:
         todo = data.subset([c for c in data.clips if c.path not in self.table])
         if len(todo):
             counts = [self.blades.get(c.airframe, 2) for c in todo.clips]
-            self.table.update(zip((c.path for c in todo.clips), dataset_features(todo, counts)))
+            rows = [np.pad(r, (0, self.width - len(r)), constant_values=r.min())
+                    for r in dataset_features(todo, counts)]
+            self.table.update(zip((c.path for c in todo.clips), rows))
         return np.array([self.table[c.path] for c in data.clips])
 
 
