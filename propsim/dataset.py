@@ -38,6 +38,7 @@ from propsim.io.limits import (
 from propsim.io.lock import exclusive_lock
 from propsim.io.processes import die_with_parent
 from propsim.io.schema import parse_yaml, read_yaml_text
+from propsim.noise_bank import NoiseMix
 from propsim.recipe import sample_recipe
 from propsim.seeds import clip_seeds
 from propsim.synth import mean_shaft_rpm, render
@@ -93,17 +94,18 @@ def check_duration(duration_s: float, sample_rate: int, workers: int = 1) -> Non
 
 
 def render_clip(frame: Airframe, condition: str, thrust: str, seed: int, duration_s: float,
-                fault_onset_s=None, damaged_length_in=None) -> tuple[np.ndarray, dict]:
+                fault_onset_s=None, damaged_length_in=None,
+                noise: NoiseMix | None = None) -> tuple[np.ndarray, dict]:
     """Samples and the sidecar of one clip: its recipe plus the mean rpm of each rotor."""
     check_duration(duration_s, frame.sample_rate)
     recipe = sample_recipe(frame, condition, thrust, seed, duration_s, fault_onset_s,
-                           damaged_length_in)
+                           damaged_length_in, noise=noise)
     return render(recipe), {**recipe, "rotor_rpm": mean_shaft_rpm(recipe)}
 
 
-def _make_clip(frame: Airframe, job: dict, clips_dir: str) -> str:
+def _make_clip(frame: Airframe, job: dict, clips_dir: str, noise: NoiseMix | None = None) -> str:
     samples, sidecar = render_clip(frame, job["condition"], job["thrust"], job["seed"],
-                                   job["duration_s"])
+                                   job["duration_s"], noise=noise)
     clips = Path(clips_dir)
     write_wav(clips / f"{job['id']}.wav", samples, frame.sample_rate)
     write_json(clips / f"{job['id']}.json", generated_row(sidecar, f"clips/{job['id']}.wav"))
@@ -112,19 +114,23 @@ def _make_clip(frame: Airframe, job: dict, clips_dir: str) -> str:
 
 def generate(frame: Airframe, out: str | Path, clips_per_cell: int | dict = 20,
              duration_s: float = 6.0, seed: int = 0, workers: int = 1,
-             progress: bool | None = None) -> Path:
+             progress: bool | None = None, noise: NoiseMix | None = None) -> Path:
     """Write (or finish writing) the dataset folder ``out`` and return it.
 
     ``clips_per_cell`` is the number of clips per condition and thrust level, or a mapping from
     condition to that number (e.g. ``{"healthy": 2, "prop_a": 1, "prop_b": 1}`` for balanced
-    healthy/faulty classes).
+    healthy/faulty classes). ``noise`` mixes a noise bank into every clip (a recipe step).
     """
     clips_per_cell = cell_counts(clips_per_cell)
     check_run(workers, duration_s, frame.sample_rate)
     plan = clip_plan(frame, clips_per_cell, duration_s, seed)
+    settings = _settings(frame, clips_per_cell, duration_s, seed)
+    if noise is not None:  # only then, so folders made without noise resume as before
+        settings.update(noise.settings())
     with writing_folder(out) as out:
-        clips = prepare_folder(out, _settings(frame, clips_per_cell, duration_s, seed))
-        render_plan([frame] * len(plan), plan, clips, workers, f"propsim {frame.name}", progress)
+        clips = prepare_folder(out, settings)
+        render_plan([frame] * len(plan), plan, clips, workers, f"propsim {frame.name}", progress,
+                    noise)
     return out
 
 
@@ -156,14 +162,14 @@ def writing_folder(out: str | Path):
 
 
 def render_plan(frames: list[Airframe], plan: list[dict], clips: Path, workers: int, desc: str,
-                progress: bool | None = None) -> None:
+                progress: bool | None = None, noise: NoiseMix | None = None) -> None:
     """Render what is missing of ``plan`` after checking the disk, then write the manifest."""
     _clean_stale_temporaries(clips)
     todo = [(f, job) for f, job in zip(frames, plan) if not row_done(clips, job)]
     need = sum(4 * job["duration_s"] * f.sample_rate + ROW_BYTES for f, job in todo)
     check_fits(need, free_disk_bytes(clips), f"{clips.parent}: {len(todo)} clips",
                "free some disk, or ask for fewer or shorter clips")
-    render_jobs(frames, plan, clips, workers, desc, progress)
+    render_jobs(frames, plan, clips, workers, desc, progress, noise)
     rows = [json.loads((clips / f"{job['id']}.json").read_text()) for job in plan]
     write_manifest(clips.parent, rows, "generated")
 
@@ -216,7 +222,7 @@ def _remove_if_nothing_made(out: Path, created: bool) -> None:
 
 
 def render_jobs(frames: list[Airframe], plan: list[dict], clips: Path, workers: int,
-                desc: str, progress: bool | None = None) -> None:
+                desc: str, progress: bool | None = None, noise: NoiseMix | None = None) -> None:
     """Render every clip of ``plan`` (``frames[i]`` for ``plan[i]``) whose row file is missing."""
     todo = [(f, job) for f, job in zip(frames, plan) if not row_done(clips, job)]
     bar = tqdm(total=len(plan), initial=len(plan) - len(todo), unit="clip", desc=desc,
@@ -224,13 +230,13 @@ def render_jobs(frames: list[Airframe], plan: list[dict], clips: Path, workers: 
     with bar:
         if workers == 1 or len(todo) <= 1:
             for frame, job in todo:
-                _make_clip(frame, job, str(clips))
+                _make_clip(frame, job, str(clips), noise)
                 bar.update()
         else:
             with ProcessPoolExecutor(max_workers=workers, initializer=die_with_parent,
                                      initargs=(os.getpid(),)) as pool:
                 done = pool.map(_make_clip, [f for f, _ in todo], [j for _, j in todo],
-                                [str(clips)] * len(todo),
+                                [str(clips)] * len(todo), [noise] * len(todo),
                                 chunksize=max(1, len(todo) // (8 * workers)))
                 for _ in done:
                     bar.update()

@@ -24,16 +24,19 @@ from propsim.dataset import (
 from propsim.family import Family, draw_airframes, family_conditions
 from propsim.io.errors import UserError
 from propsim.io.files import write_text
+from propsim.noise_bank import NoiseMix
 from propsim.seeds import clip_seeds
 
 
 def generate_fleet(family: Family, out: str | Path, airframes: int | None = None,
                    clips_per_cell: int = 2, duration_s: float = 6.0, seed: int = 0,
-                   workers: int = 1, progress: bool | None = None) -> Path:
+                   workers: int = 1, progress: bool | None = None,
+                   noise: NoiseMix | None = None) -> Path:
     """Write (or finish writing) the fleet's dataset folder ``out`` and return it.
 
     ``clips_per_cell`` healthy clips per thrust level and member, and about as many faulty
     ones, split over prop_a, prop_b and the family's kinds of damage (at least one each).
+    ``noise`` mixes a noise bank into every clip (a recipe step).
     """
     n = family.airframes if airframes is None else airframes
     if n < 1:
@@ -44,10 +47,13 @@ def generate_fleet(family: Family, out: str | Path, airframes: int | None = None
     settings = {"family": family.name, "family_file": family.source, "airframes": n,
                 "root_seed": seed, "clips_per_cell": counts, "duration_s": duration_s,
                 "members": [f.to_dict() for f in frames]}
+    if noise is not None:  # only then, so folders made without noise resume as before
+        settings.update(noise.settings())
     with writing_folder(out) as out:
         clips = prepare_folder(out, settings)
         plan_frames, plan = _member_plans(out, frames, counts, duration_s, seed)
-        render_plan(plan_frames, plan, clips, workers, f"propsim {family.name}", progress)
+        render_plan(plan_frames, plan, clips, workers, f"propsim {family.name}", progress,
+                    noise)
     return out
 
 
