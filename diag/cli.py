@@ -129,13 +129,19 @@ def _evaluate(args) -> int:
 
 
 def _predict_args(p) -> None:
-    p.add_argument("--model", required=True, metavar="MODEL.pt")
+    p.add_argument("--model", required=True, metavar="MODEL.pt",
+                   help="model file, or an .onnx from diag export (ONNX Runtime, no torch)")
     p.add_argument("files", nargs="+", metavar="FILE", help="audio files")
     p.add_argument("--json", action="store_true", help="print one JSON list")
 
 
 def _predict(args) -> int:
-    from diag.core.evaluate import predict
+    from diag.core.open_model import is_onnx
+
+    if is_onnx(args.model):  # ONNX Runtime, no torch imported
+        from diag.core.onnx_model import predict
+    else:
+        from diag.core.evaluate import predict
 
     rows = predict(args.model, args.files)
     if args.json:
@@ -143,6 +149,24 @@ def _predict(args) -> int:
     else:
         for row in rows:
             print(f"{row['predicted']:<8} p_faulty {row['p_faulty']:.4f}  {row['path']}")
+    return 0
+
+
+def _export_args(p) -> None:
+    p.add_argument("--model", required=True, metavar="MODEL.pt", help="model file to export")
+    p.add_argument("--out", required=True, metavar="MODEL.onnx", help="ONNX file to write")
+    p.add_argument("--int8", action="store_true",
+                   help="statically quantised to int8 (needs --calibration)")
+    p.add_argument("--calibration", nargs="+", metavar="FILE",
+                   help="audio files or folders whose clips set the int8 activation ranges")
+
+
+def _export(args) -> int:
+    from diag.core.onnx_export import export_onnx
+
+    out = export_onnx(args.model, args.out, args.int8, args.calibration or ())
+    print(f"wrote {out}: {'int8' if args.int8 else 'fp32'}, {out.stat().st_size / 1024:.0f} KiB, "
+          f"input: spectrogram windows (diag.core.numpy_features makes them)")
     return 0
 
 
@@ -235,7 +259,8 @@ def _latency_table(r: dict) -> str:
 
 
 def _watch_args(p) -> None:
-    p.add_argument("--model", required=True, metavar="MODEL.pt")
+    p.add_argument("--model", required=True, metavar="MODEL.pt",
+                   help="model file, or an .onnx from diag export (ONNX Runtime, no torch)")
     p.add_argument("file", metavar="FILE.wav", help="a recording of a flight")
     p.add_argument("--threshold", type=float, default=None,
                    help="the rule's threshold (default: the rule's; diag latency picks one)")
@@ -338,6 +363,8 @@ COMMANDS: dict[str, Command] = {
                         _finetune_args, _finetune),
     "evaluate": Command("score a model on a dataset folder", _evaluate_args, _evaluate),
     "predict": Command("judge audio files", _predict_args, _predict),
+    "export": Command("write a model as ONNX (fp32 or int8) for ONNX Runtime on the drone",
+                      _export_args, _export),
     "latency": Command("how soon the streaming detector hears a propeller break, and how often "
                        "it cries wolf", _latency_args, _latency),
     "watch": Command("when the streaming detector would raise the alarm on a recording",

@@ -10,14 +10,19 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
 import torch
 from torch import nn
 
 from diag import __version__
-from diag.core.features import FeatureSettings
+from diag.core.feature_settings import FeatureSettings, check_features
 from diag.core.models import build_model
+from diag.core.verdict import p_faulty
 from propsim.io.errors import UserError
 from propsim.io.files import atomic_path
+
+__all__ = ["LoadedModel", "as_loaded", "check_features", "load_model", "p_faulty",
+           "save_model"]
 
 FORMAT = "propdiag-model"
 FORMAT_VERSION = 1
@@ -33,17 +38,22 @@ class LoadedModel:
     metrics: dict = field(default_factory=dict)
     version: str = ""
     path: str = ""
+    backend = "torch"
+
+    @property
+    def fixed_frames(self) -> int | None:
+        """Frames every window must have (paper_cnn), or None (any length)."""
+        return getattr(self.model, "fixed_frames", None)
+
+    def window_probabilities(self, windows) -> np.ndarray:
+        """Class probabilities (windows, classes), float32, of spectrogram windows of one shape."""
+        with torch.inference_mode():
+            return self.model(torch.stack(list(windows))).softmax(dim=1).numpy()
 
 
 def as_loaded(model: str | Path | LoadedModel) -> LoadedModel:
     """A loaded model as it is; a path is loaded."""
     return model if isinstance(model, LoadedModel) else load_model(model)
-
-
-def p_faulty(probs, classes):
-    """P(faulty) from class probabilities (last axis over ``classes``): one minus P(healthy),
-    whatever the other classes are."""
-    return 1.0 - probs[..., list(classes).index("healthy")]
 
 
 def save_model(path: str | Path, model: nn.Module, name: str, features: FeatureSettings,
@@ -87,15 +97,6 @@ def load_model(path: str | Path, features: FeatureSettings | None = None) -> Loa
     return LoadedModel(model, record["model"], settings, list(record["classes"]),
                        record.get("train_config", {}), record.get("metrics", {}),
                        record.get("version", ""), str(path))
-
-
-def check_features(model_features: FeatureSettings, data_features: FeatureSettings,
-                   where="model") -> None:
-    """Features must be made exactly as the model was trained on them."""
-    ours, theirs = model_features.to_dict(), data_features.to_dict()
-    differ = [f"{k} {ours[k]} (model) vs {theirs[k]}" for k in ours if ours[k] != theirs[k]]
-    if differ:
-        raise UserError(f"{where}: feature settings do not match the model's: {'; '.join(differ)}")
 
 
 def _read(path: Path) -> dict:

@@ -9,6 +9,9 @@ each frame's sample energy, from which the window's RMS follows without touching
 The model's P(faulty) (1 - P(healthy)) goes to a decision rule (diag/online/rules.py) that decides
 the alarm. The detector is also a policy for ``diag/PropFault-v0``: ``detector(observation)``
 returns 1 (alarm) or 0; call ``reset()`` between episodes.
+
+A ``.pt`` model runs in torch; an ``.onnx`` model (``diag export``) runs in ONNX Runtime with
+the frames made in numpy, so this module imports no torch itself: a drone needs none.
 """
 
 from __future__ import annotations
@@ -18,10 +21,10 @@ from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
-import torch
 
-from diag.core.features import FeatureSettings, band_bins, filterbank
-from diag.core.model_file import as_loaded, p_faulty
+from diag.core.feature_settings import FeatureSettings
+from diag.core.open_model import open_model
+from diag.core.verdict import p_faulty
 from diag.online.rules import Cusum, KOfN
 from propsim.io.audio import load_audio
 from propsim.io.errors import UserError
@@ -38,11 +41,9 @@ class Decision(NamedTuple):
 class FrameRing:
     """The newest ``size`` band-power frames of a stream, made incrementally."""
 
-    def __init__(self, settings: FeatureSettings, size: int):
+    def __init__(self, settings: FeatureSettings, size: int, backend: str = "torch"):
         self.settings, self.size = settings, size
-        self._window = torch.hann_window(settings.n_fft, periodic=True)
-        self._rows = (torch.as_tensor(band_bins(settings)) if settings.scale == "linear"
-                      else filterbank(settings)[0])
+        self.maths = frame_maths(settings, backend)
         self.reset()
 
     def reset(self) -> None:
@@ -63,11 +64,7 @@ class FrameRing:
         if n == 0:
             self._pending = x
             return 0
-        frames = torch.from_numpy(x[: s.n_fft + (n - 1) * s.hop])
-        stft = torch.stft(frames, s.n_fft, s.hop, window=self._window, center=False,
-                          return_complex=True)
-        power = stft.real.square() + stft.imag.square()
-        power = power[self._rows] if s.scale == "linear" else self._rows @ power
+        power = self.maths.band_power(x[: s.n_fft + (n - 1) * s.hop])
         sq = x.astype(np.float64) ** 2
         for i in range(n):
             self._power.append(power[:, i])
@@ -76,31 +73,43 @@ class FrameRing:
         self._pending = x[n * s.hop:]
         return n
 
-    def spectrogram(self) -> torch.Tensor:
+    def spectrogram(self):
         """``features.spectrogram`` of the audio under the ring's frames, (bins, frames)."""
         s = self.settings
         # Energy of the covered span: the first hop of every frame but the newest, then the
         # newest frame whole. Unit RMS scales the power by 1 / mean square.
         energy = sum(list(self._lead)[:-1]) + self._full
         mean_square = max(energy / (s.n_fft + (len(self._power) - 1) * s.hop), 1e-24)
-        power = torch.stack(list(self._power), dim=1) / mean_square
-        logp = torch.log10(power + s.eps)
-        return logp - logp.mean()
+        return self.maths.log_power(self.maths.stack(self._power) / mean_square)
+
+
+def frame_maths(settings: FeatureSettings, backend: str):
+    """The STFT and log of the frame ring: torch for a torch model, numpy for ONNX Runtime."""
+    if backend == "torch":
+        from diag.core.features import TorchFrames
+
+        return TorchFrames(settings)
+    from diag.core.numpy_features import NumpyFrames
+
+    return NumpyFrames(settings)
 
 
 class StreamingDetector:
     """P(faulty) over a sliding window, updated every hop, and a decision rule on it.
 
-    ``model_file``: a path or a LoadedModel. ``window_s``: the window the model judges (default:
-    the model's own training window, which paper_cnn requires). ``rule``: a KOfN or Cusum
+    ``model_file``: a path (``.pt``, or ``.onnx`` for ONNX Runtime) or a LoadedModel.
+    ``window_s``: the window the model judges (default: the model's own training window, which
+    paper_cnn requires). ``rule``: a KOfN or Cusum
     (default Cusum()); ``threshold`` overrides the rule's. ``every_n_hops``: run the model on
     every n-th hop only (the rule sees only those), trading delay for compute.
     """
 
     def __init__(self, model_file, window_s: float | None = None, rule=None,
                  threshold: float | None = None, every_n_hops: int = 1):
-        self.loaded = as_loaded(model_file)
-        self.model = self.loaded.model.eval()
+        self.loaded = open_model(model_file)
+        self.model = self.loaded.model  # the torch module; None on ONNX Runtime
+        if self.model is not None:
+            self.model.eval()
         self.features = self.loaded.features
         self.n_frames = self._window_frames(window_s)
         self.window_samples = self.features.n_fft + (self.n_frames - 1) * self.features.hop
@@ -114,11 +123,11 @@ class StreamingDetector:
             raise UserError(f"every_n_hops: a whole number >= 1, got {every_n_hops}")
         self.every_n_hops = int(every_n_hops)
         self.healthy_index = self.loaded.classes.index("healthy")
-        self.ring = FrameRing(self.features, self.n_frames)
+        self.ring = FrameRing(self.features, self.n_frames, self.loaded.backend)
         self.reset()
 
     def _window_frames(self, window_s) -> int:
-        fixed = getattr(self.model, "fixed_frames", None)
+        fixed = self.loaded.fixed_frames
         if window_s is None:
             window_s = self.loaded.train_config.get("window_s", 1.0)
             if fixed:
@@ -170,11 +179,10 @@ class StreamingDetector:
         self._full_hops += 1
         return (self._full_hops - 1) % self.every_n_hops == 0
 
-    @torch.inference_mode()
     def probability(self) -> float:
         """The model's P(faulty) for the current window (the window must be full)."""
-        logits = self.model(self.ring.spectrogram().unsqueeze(0))
-        return float(p_faulty(logits.softmax(dim=1)[0], self.loaded.classes))
+        probs = self.loaded.window_probabilities([self.ring.spectrogram()])
+        return float(p_faulty(probs[0], self.loaded.classes))
 
     def __call__(self, observation) -> int:
         """Gymnasium policy: 1 (raise the alarm) or 0 (fly on) for the newest hop."""
@@ -203,7 +211,6 @@ def first_alarm_s(detector: StreamingDetector, samples: np.ndarray,
     return None
 
 
-@torch.inference_mode()
 def hop_probabilities(detector: StreamingDetector, samples: np.ndarray, hop: int,
                       batch_size: int = 64) -> np.ndarray:
     """P(faulty) after each whole hop of ``samples``, as ``update`` would give it online (NaN
@@ -221,8 +228,8 @@ def hop_probabilities(detector: StreamingDetector, samples: np.ndarray, hop: int
             judged.append(i)
     p = np.full(len(samples) // hop, np.nan)
     for start in range(0, len(windows), batch_size):
-        logits = detector.model(torch.stack(windows[start:start + batch_size]))
-        probs = logits.softmax(dim=1).double().numpy()
+        probs = detector.loaded.window_probabilities(windows[start:start + batch_size])
+        probs = probs.astype(np.float64)
         p[judged[start:start + batch_size]] = p_faulty(probs, detector.loaded.classes)
     detector.reset()
     return p

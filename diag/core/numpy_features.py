@@ -1,0 +1,76 @@
+"""The spectrogram of ``diag/core/features.py`` in numpy alone, for the ONNX Runtime path.
+
+An exported model (``diag export``) starts at the spectrogram, so a drone's companion computer
+needs this half and no torch. It matches ``features.spectrogram`` up to float rounding (the FFT
+runs in float64 here, in float32 in torch); ``tests/diag/core/test_numpy_features.py`` holds
+it to that.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from diag.core.feature_settings import FeatureSettings, band_bins, filterbank_weights
+from propsim.io.audio import read_audio, resample
+from propsim.io.errors import UserError
+
+
+class NumpyFrames:
+    """Band power of whole STFT frames, and the log spectrogram of a run of them, in numpy.
+
+    The streaming detector's frame ring calls these; ``features.TorchFrames`` is its torch twin.
+    """
+
+    def __init__(self, settings: FeatureSettings):
+        self.settings = settings
+        n = np.arange(settings.n_fft)
+        self.window = (0.5 - 0.5 * np.cos(2 * np.pi * n / settings.n_fft)).astype(np.float32)
+        self.linear = settings.scale == "linear"
+        self.rows = band_bins(settings) if self.linear else filterbank_weights(settings)[0]
+
+    def band_power(self, samples: np.ndarray) -> np.ndarray:
+        """(bins, frames) float32 power of every whole frame of ``samples`` (no centre padding)."""
+        s = self.settings
+        frames = np.lib.stride_tricks.sliding_window_view(samples, s.n_fft)[::s.hop]
+        spectrum = np.fft.rfft(frames * self.window, axis=1).T
+        power = spectrum.real ** 2 + spectrum.imag ** 2
+        power = power[self.rows] if self.linear else self.rows @ power
+        return power.astype(np.float32)
+
+    @staticmethod
+    def stack(frames) -> np.ndarray:
+        return np.stack(list(frames), axis=1)
+
+    def log_power(self, power: np.ndarray) -> np.ndarray:
+        """log10(power + eps) with the mean removed: the model's input."""
+        logp = np.log10(power + np.float32(self.settings.eps))
+        return logp - logp.mean()
+
+
+def spectrogram(samples, settings: FeatureSettings) -> np.ndarray:
+    """``features.spectrogram`` in numpy: (freq, time) float32, mean log power removed."""
+    x = np.asarray(samples, dtype=np.float32)
+    if x.ndim != 1:
+        raise UserError(f"spectrogram: expected mono samples, got shape {x.shape}")
+    if len(x) < settings.n_fft:
+        raise UserError(f"clip is {len(x)} samples ({len(x) / settings.sample_rate:.3f} s), "
+                        f"shorter than one analysis window of {settings.n_fft} samples "
+                        f"({settings.n_fft / settings.sample_rate:.3f} s)")
+    # Unit RMS first, as in torch, so eps sits at the same depth below every clip.
+    x = x / max(float(np.sqrt(np.mean(np.square(x, dtype=np.float64)))), 1e-12)
+    frames = NumpyFrames(settings)
+    return frames.log_power(frames.band_power(x.astype(np.float32)))
+
+
+def clip_spectrogram(path: str | Path, settings: FeatureSettings) -> np.ndarray:
+    """Read, mix down, resample and transform one file; errors name the file."""
+    samples, rate = read_audio(path)
+    if rate / 2 < settings.fmax_hz:
+        raise UserError(f"{path}: sampled at {rate} Hz, so it holds nothing above {rate / 2:g} Hz, "
+                        f"but the model's features reach {settings.fmax_hz:g} Hz")
+    try:
+        return spectrogram(resample(samples, rate, settings.sample_rate), settings)
+    except UserError as exc:
+        raise UserError(f"{path}: {exc}") from None

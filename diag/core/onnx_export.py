@@ -1,0 +1,173 @@
+"""``diag export``: a model file as an ONNX graph for ONNX Runtime, in fp32 or static int8.
+
+The graph judges spectrogram windows (``onnx_model.INPUT``) and gives class probabilities; it
+starts at the spectrogram, not at audio, because the streaming detector computes only the new
+STFT frames of each 0.1 s hop and keeps the rest (a graph from audio would redo the whole
+window's STFT every hop), and ONNX's STFT operator is the least portable part of a runtime.
+The other half is ``numpy_features``. Export traces the layers as built (``nn.MaxPool2d`` and
+``avg_pool2d``), not the hand-written inference shortcuts, which branch on the input's shape
+and would freeze one frame count into the graph.
+
+``int8``: ONNX Runtime's static quantisation (QDQ, per-channel int8 weights, uint8 activations)
+with activation ranges from windows of clips the user names.
+"""
+
+from __future__ import annotations
+
+import json
+import tempfile
+import warnings
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+
+from diag.core.model_file import LoadedModel, load_model
+from diag.core.numpy_features import clip_spectrogram
+from diag.core.onnx_model import FORMAT, FORMAT_VERSION, INPUT, METADATA_KEY, OUTPUT
+from propsim.io.errors import UserError
+from propsim.io.files import atomic_path
+
+OPSET = 17
+AUDIO_SUFFIXES = (".wav", ".flac", ".ogg")
+MAX_CALIBRATION_WINDOWS = 256
+
+
+class _Probabilities(nn.Module):
+    """The model and its softmax: the whole judge of one window."""
+
+    def __init__(self, model: nn.Module):
+        super().__init__()
+        self.model = model
+
+    def forward(self, spectrogram: torch.Tensor) -> torch.Tensor:
+        return self.model(spectrogram).softmax(dim=1)
+
+
+def export_onnx(model_path: str | Path, out: str | Path, int8: bool = False,
+                calibration=()) -> Path:
+    """Write ``out`` (atomically) from the model file ``model_path``; returns ``out``."""
+    out = Path(out)
+    _check_request(out, int8, calibration)
+    loaded = load_model(model_path)
+    calibration_files = calibration_clips(calibration) if int8 else []
+    with tempfile.TemporaryDirectory(prefix="diag-export-") as tmp:
+        fp32 = Path(tmp) / "fp32.onnx"
+        _trace(loaded, fp32)
+        final = fp32
+        if int8:
+            final = Path(tmp) / "int8.onnx"
+            _quantise(loaded, fp32, final, calibration_files)
+        _finish(loaded, final, out, "int8" if int8 else "fp32")
+    return out
+
+
+def window_frames(loaded: LoadedModel) -> int:
+    """Frames of the window the model judges online: its fixed size, or its training window."""
+    return loaded.fixed_frames or loaded.features.frames_for_seconds(
+        loaded.train_config.get("window_s", 1.0))
+
+
+def _check_request(out: Path, int8: bool, calibration) -> None:
+    if out.suffix.lower() != ".onnx":
+        raise UserError(f"--out {out}: an ONNX model file must end in .onnx")
+    if not out.parent.is_dir():
+        raise UserError(f"--out {out}: folder {out.parent} does not exist")
+    if int8 and not calibration:
+        raise UserError("--int8 needs --calibration FILES: clips whose activations set the "
+                        "int8 ranges (a few dozen of the drone's own, healthy and faulty)")
+    if calibration and not int8:
+        raise UserError("--calibration is only used with --int8")
+
+
+def calibration_clips(sources) -> list[Path]:
+    """Audio files from files and folders (searched recursively); each must exist."""
+    files = []
+    for source in map(Path, sources):
+        if source.is_dir():
+            found = sorted(p for p in source.rglob("*") if p.suffix.lower() in AUDIO_SUFFIXES)
+            if not found:
+                raise UserError(f"calibration: {source}: a folder with no audio files")
+            files += found
+        elif source.is_file():
+            files.append(source)
+        else:
+            raise UserError(f"calibration: {source}: no such file or folder")
+    return files
+
+
+def _trace(loaded: LoadedModel, path: Path) -> None:
+    frames = window_frames(loaded)
+    example = torch.zeros(1, loaded.features.n_bins, frames)
+    axes = {0: "batch"} if loaded.fixed_frames else {0: "batch", 2: "frames"}
+    module = _Probabilities(loaded.model.eval())
+    # The TorchScript exporter on purpose: it needs no onnxscript, and it warns that it is old.
+    with torch.enable_grad(), warnings.catch_warnings():  # enable_grad: the layers as built
+        warnings.simplefilter("ignore", DeprecationWarning)
+        torch.onnx.export(module, (example,), str(path), dynamo=False, opset_version=OPSET,
+                          input_names=[INPUT], output_names=[OUTPUT],
+                          dynamic_axes={INPUT: axes, OUTPUT: {0: "batch"}})
+
+
+def calibration_windows(loaded: LoadedModel, files) -> list[np.ndarray]:
+    """Back-to-back windows of the model's online size, cut from each clip, at most 256."""
+    frames = window_frames(loaded)
+    windows = []
+    for path in files:
+        spec = clip_spectrogram(path, loaded.features)
+        windows += [spec[:, i:i + frames] for i in range(0, spec.shape[1] - frames + 1, frames)]
+    if not windows:
+        raise UserError(f"calibration: no clip is as long as the model's window of {frames} "
+                        f"frames")
+    step = max(1, len(windows) // MAX_CALIBRATION_WINDOWS)
+    return windows[::step][:MAX_CALIBRATION_WINDOWS]
+
+
+def _quantise(loaded: LoadedModel, fp32: Path, int8: Path, files) -> None:
+    from onnxruntime.quantization import (
+        CalibrationDataReader,
+        QuantFormat,
+        QuantType,
+        quant_pre_process,
+        quantize_static,
+    )
+
+    class Windows(CalibrationDataReader):
+        def __init__(self, windows):
+            self.items = iter([{INPUT: w[None].astype(np.float32)} for w in windows])
+
+        def get_next(self):
+            return next(self.items, None)
+
+    prepared = fp32.with_name("prepared.onnx")  # shapes inferred, as the quantiser wants
+    quant_pre_process(str(fp32), str(prepared), skip_symbolic_shape=True)
+    quantize_static(str(prepared), str(int8), Windows(calibration_windows(loaded, files)),
+                    quant_format=QuantFormat.QDQ, per_channel=True,
+                    activation_type=QuantType.QUInt8, weight_type=QuantType.QInt8)
+
+
+def metadata(loaded: LoadedModel, precision: str) -> dict:
+    """What the ``.onnx`` says about itself (``onnx_model`` reads it back)."""
+    return {"format": FORMAT, "format_version": FORMAT_VERSION, "version": loaded.version,
+            "model": loaded.name, "model_kwargs": loaded.model.kwargs,
+            "features": loaded.features.to_dict(), "classes": loaded.classes,
+            "fixed_frames": loaded.fixed_frames, "precision": precision,
+            "train_config": loaded.train_config, "metrics": loaded.metrics,
+            "source": str(loaded.path)}
+
+
+def _finish(loaded: LoadedModel, graph: Path, out: Path, precision: str) -> None:
+    import onnx
+
+    model = onnx.load(str(graph))
+    del model.metadata_props[:]
+    entry = model.metadata_props.add()
+    entry.key, entry.value = METADATA_KEY, json.dumps(metadata(loaded, precision), default=str)
+    model.producer_name = "propdiag diag export"
+    onnx.checker.check_model(model, full_check=True)
+    try:
+        with atomic_path(out) as tmp:
+            onnx.save(model, tmp)
+    except OSError as exc:
+        raise UserError(f"{out}: cannot write the ONNX model: {exc.strerror or exc}") from None

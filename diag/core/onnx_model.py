@@ -1,0 +1,136 @@
+"""An exported model (``diag export``) judged by ONNX Runtime, with no torch anywhere.
+
+The ONNX graph takes spectrogram windows, ``spectrogram`` (batch, freq, frames) float32, and
+gives ``probabilities`` (batch, classes); ``diag/core/numpy_features.py`` makes its input. The
+file's metadata property ``propdiag`` holds, as JSON, what the ``.pt`` model file holds besides
+the weights: the model's name and arguments, the feature settings, the classes, the training
+settings and the precision, so an ``.onnx`` refuses data made with other features just as the
+``.pt`` does, and a file without it is refused as not ours.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from diag.core.feature_settings import FeatureSettings, check_features
+from diag.core.numpy_features import clip_spectrogram
+from diag.core.verdict import p_faulty
+from propsim.io.errors import UserError
+
+METADATA_KEY = "propdiag"
+FORMAT = "propdiag-onnx"
+FORMAT_VERSION = 1
+INPUT, OUTPUT = "spectrogram", "probabilities"
+INSTALL_HINT = ('ONNX Runtime is not installed: pip install onnxruntime '
+                '(or pip install -e ".[onnx]")')
+
+
+@dataclass
+class OnnxModel:
+    session: object  # onnxruntime.InferenceSession
+    name: str
+    features: FeatureSettings
+    classes: list[str]
+    fixed_frames: int | None
+    precision: str  # fp32 or int8
+    train_config: dict = field(default_factory=dict)
+    metrics: dict = field(default_factory=dict)
+    version: str = ""
+    path: str = ""
+    backend = "onnxruntime"
+    model = None  # no torch module here
+
+    def window_probabilities(self, windows) -> np.ndarray:
+        """Class probabilities (windows, classes), float32, of spectrogram windows of one shape."""
+        batch = np.stack([np.asarray(w, dtype=np.float32) for w in windows])
+        return self.session.run([OUTPUT], {INPUT: batch})[0]
+
+
+def load_onnx_model(path: str | Path, features: FeatureSettings | None = None,
+                    threads: int | None = None) -> OnnxModel:
+    """Open an exported model; ``features``, if given, must equal the file's settings.
+    ``threads``: ONNX Runtime's intra-op threads (default: its own choice)."""
+    path = Path(path)
+    if not path.is_file():
+        raise UserError(f"{path}: no such model file")
+    session = _session(path, threads)
+    record = _metadata(session, path)
+    settings = FeatureSettings.from_dict(record["features"])
+    if features is not None:
+        check_features(settings, features, path)
+    return OnnxModel(session, record["model"], settings, list(record["classes"]),
+                     record.get("fixed_frames"), record.get("precision", "fp32"),
+                     record.get("train_config", {}), record.get("metrics", {}),
+                     record.get("version", ""), str(path))
+
+
+def _session(path: Path, threads: int | None):
+    try:
+        import onnxruntime as ort
+    except ImportError:
+        raise UserError(INSTALL_HINT) from None
+    options = ort.SessionOptions()
+    if threads is not None:
+        options.intra_op_num_threads = options.inter_op_num_threads = threads
+    try:
+        return ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
+    except Exception:  # ORT raises its own types, with long texts, for a file that is not ONNX
+        raise UserError(f"{path}: not a readable ONNX model") from None
+
+
+def _metadata(session, path: Path) -> dict:
+    text = session.get_modelmeta().custom_metadata_map.get(METADATA_KEY)
+    if text is None:
+        raise UserError(f"{path}: an ONNX model without propdiag's metadata (not made by "
+                        f"diag export), so its feature settings are unknown")
+    try:
+        record = json.loads(text)
+    except json.JSONDecodeError:
+        raise UserError(f"{path}: propdiag metadata is not valid JSON") from None
+    if not isinstance(record, dict) or record.get("format") != FORMAT:
+        raise UserError(f"{path}: propdiag metadata lacks the '{FORMAT}' format marker")
+    if record.get("format_version", 0) > FORMAT_VERSION:
+        raise UserError(f"{path}: ONNX model format {record['format_version']} is newer than "
+                        f"this diag understands ({FORMAT_VERSION}); upgrade propdiag")
+    missing = [k for k in ("model", "features", "classes") if k not in record]
+    if missing:
+        raise UserError(f"{path}: propdiag metadata lacks {', '.join(missing)}")
+    inputs = [i.name for i in session.get_inputs()]
+    outputs = [o.name for o in session.get_outputs()]
+    if inputs != [INPUT] or OUTPUT not in outputs:
+        raise UserError(f"{path}: expected input {INPUT!r} and output {OUTPUT!r}, got "
+                        f"{inputs} and {outputs}")
+    return record
+
+
+def clip_windows(model: OnnxModel, spec: np.ndarray) -> list[np.ndarray]:
+    """The windows that judge one clip, as ``models.clip_windows``: the whole clip for propnet,
+    half-overlapping windows of the fixed size for paper_cnn."""
+    size = model.fixed_frames
+    if size is None:
+        return [spec]
+    if spec.shape[-1] < size:
+        raise UserError(f"clip has {spec.shape[-1]} frames, but this model needs windows of "
+                        f"{size} frames")
+    step = max(1, size // 2)
+    return [spec[:, start:start + size] for start in range(0, spec.shape[-1] - size + 1, step)]
+
+
+def clip_probabilities(model: OnnxModel, specs: Sequence[np.ndarray]) -> np.ndarray:
+    """Class probabilities per clip (clips, classes): the mean over the clip's windows."""
+    return np.stack([model.window_probabilities(clip_windows(model, s)).mean(axis=0)
+                     for s in specs])
+
+
+def predict(model: str | Path | OnnxModel, files: Sequence) -> list[dict]:
+    """``evaluate.predict`` on ONNX Runtime: one ``{path, p_faulty, predicted}`` per file."""
+    model = model if isinstance(model, OnnxModel) else load_onnx_model(model)
+    specs = [clip_spectrogram(f, model.features) for f in files]
+    probs = clip_probabilities(model, specs)
+    return [{"path": str(f), "p_faulty": round(float(p_faulty(p, model.classes)), 6),
+             "predicted": model.classes[int(p.argmax())]} for f, p in zip(files, probs)]
