@@ -26,7 +26,13 @@ def build_parser() -> argparse.ArgumentParser:
                           "healthy=2,prop_a=1,prop_b=1")
     gen.add_argument("--duration", type=float, default=6.0, help="clip length, s (default 6)")
     gen.add_argument("--seed", type=int, default=0, help="root seed (default 0)")
-    gen.add_argument("--workers", type=int, default=1, help="processes (default 1)")
+    gen.add_argument("--workers", type=int, default=1,
+                     help="processes, or a local Ray's CPUs (default 1)")
+    gen.add_argument("--executor", choices=("local", "ray"), default="local",
+                     help="local processes (default) or Ray tasks (pip install \"propdiag[ray]\")")
+    gen.add_argument("--address", metavar="ADDR",
+                     help="with --executor ray: a running cluster (HOST:6379, or auto); "
+                          "default: start a local Ray with --workers CPUs")
 
     one = commands.add_parser("render", help="render one clip and its JSON recipe")
     one.add_argument("airframe", help="airframe YAML file")
@@ -69,8 +75,15 @@ def main(argv=None) -> int:
 
 
 def _generate(args) -> None:
-    out = generate(load_airframe(args.airframe), args.out, args.clips_per_cell, args.duration,
-                   args.seed, args.workers)
+    from contextlib import nullcontext
+
+    from propsim.executors import make_executor
+
+    frame = load_airframe(args.airframe)
+    executor = make_executor(args.executor, args.address, args.workers)
+    with executor or nullcontext():  # connected before anything is written
+        out = generate(frame, args.out, args.clips_per_cell, args.duration, args.seed,
+                       args.workers, executor=executor)
     print(f"wrote {out / 'manifest.csv'}")
 
 

@@ -63,23 +63,34 @@ def render_clip(frame: Airframe, condition: str, thrust: str, seed: int, duratio
     return render(recipe), {**recipe, "rotor_rpm": mean_shaft_rpm(recipe)}
 
 
-def _make_clip(frame: Airframe, job: dict, clips_dir: str) -> str:
+def rendered_job(frame: Airframe, job: dict) -> tuple[np.ndarray, dict]:
+    """Samples and manifest row of one planned clip (a pure function of the job)."""
     samples, sidecar = render_clip(frame, job["condition"], job["thrust"], job["seed"],
                                    job["duration_s"])
-    clips = Path(clips_dir)
-    write_wav(clips / f"{job['id']}.wav", samples, frame.sample_rate)
-    write_json(clips / f"{job['id']}.json", generated_row(sidecar, f"clips/{job['id']}.wav"))
+    return samples, generated_row(sidecar, f"clips/{job['id']}.wav")
+
+
+def write_clip(clips: Path, job: dict, samples: np.ndarray, row: dict, sample_rate: int) -> None:
+    """The clip, then its row file: a clip is done exactly when its row file exists."""
+    write_wav(clips / f"{job['id']}.wav", samples, sample_rate)
+    write_json(clips / f"{job['id']}.json", row)
+
+
+def _make_clip(frame: Airframe, job: dict, clips_dir: str) -> str:
+    write_clip(Path(clips_dir), job, *rendered_job(frame, job), frame.sample_rate)
     return job["id"]
 
 
 def generate(frame: Airframe, out: str | Path, clips_per_cell: int | dict = 20,
              duration_s: float = 6.0, seed: int = 0, workers: int = 1,
-             progress: bool | None = None) -> Path:
+             progress: bool | None = None, executor=None) -> Path:
     """Write (or finish writing) the dataset folder ``out`` and return it.
 
     ``clips_per_cell`` is the number of clips per condition and thrust level, or a mapping from
     condition to that number (e.g. ``{"healthy": 2, "prop_a": 1, "prop_b": 1}`` for balanced
-    healthy/faulty classes).
+    healthy/faulty classes). ``executor``: None renders in this machine's processes
+    (``workers`` of them); a ``propsim.executors.RayExecutor`` renders on Ray. The bytes are the
+    same either way.
     """
     clips_per_cell = cell_counts(clips_per_cell)
     if not duration_s > 0:
@@ -93,7 +104,9 @@ def generate(frame: Airframe, out: str | Path, clips_per_cell: int | dict = 20,
     bar = tqdm(total=len(plan), initial=len(plan) - len(todo), unit="clip",
                desc=f"propsim {frame.name}", disable=progress_disabled(progress))
     with bar:
-        if workers == 1 or len(todo) <= 1:
+        if executor is not None:
+            executor.render(frame, todo, clips, bar.update)
+        elif workers == 1 or len(todo) <= 1:
             for job in todo:
                 _make_clip(frame, job, str(clips))
                 bar.update()

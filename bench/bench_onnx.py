@@ -1,0 +1,154 @@
+"""torch fp32, ONNX Runtime fp32 and ONNX Runtime int8 side by side, on one thread.
+
+    python bench/bench_onnx.py [--pretrain-epochs N] [--data DIR] [--out DIR]
+
+Data: paper.yaml's ``paper_data`` for quad_a and quad_b (165 clips of 6 s each, made under
+``data/`` as ``diag run paper`` makes them, and reused). Model: propnet trained on quad_a's
+paper training and validation clips (not the full pipeline's fleet pretraining, which this
+machine cannot afford here), then fine-tuned on 5 clips per class of quad_b with 15 per class
+for validation, paper.yaml's settings; the rest of quad_b is the paper's test set for 10 clips
+(60 per class). int8 is calibrated on those 40 shot and validation clips, never the test set.
+
+Printed per runtime: milliseconds per 0.1 s hop of ``StreamingDetector.update`` (the new STFT
+frames, the window, one forward pass) over 30 s of test audio, the real-time factor, the file
+size, the largest |P(faulty) - torch's| over the first 200 judged windows (of the same audio
+streamed; and, for the model alone, on the torch ring's own windows), and test accuracy on
+whole clips. Not a test: it prints, it asserts nothing.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("PROPDIAG_QUIET", "1")
+
+import numpy as np  # noqa: E402
+import soundfile as sf  # noqa: E402
+import torch  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from diag.core.data import CLASS_SETS, load_dataset, select_shots, split_counts  # noqa: E402
+from diag.core.evaluate import evaluate  # noqa: E402
+from diag.core.model_file import load_model  # noqa: E402
+from diag.core.numpy_features import clip_spectrogram  # noqa: E402
+from diag.core.onnx_export import export_onnx  # noqa: E402
+from diag.core.onnx_model import clip_probabilities, load_onnx_model  # noqa: E402
+from diag.core.train import TrainConfig, finetune, finetune_config, pretrain  # noqa: E402
+from diag.experiments.common import generated  # noqa: E402
+from diag.experiments.config import load_experiment  # noqa: E402
+from diag.online.detect import StreamingDetector  # noqa: E402
+
+torch.set_num_threads(1)
+CLASSES = CLASS_SETS["binary"]
+SHOTS, VAL, SEED = 5, 15, 0
+HOP = 1600  # 0.1 s at 16 kHz
+N_WINDOWS = 200
+
+
+def make_models(args, exp) -> tuple[Path, object]:
+    """(fine-tuned .pt, quad_b's test set), trained once and reused from ``args.out``."""
+    source = load_dataset(generated(exp.source, exp.paper_data, args.data, 1))
+    target = load_dataset(generated(exp.target, exp.paper_data, args.data, 1))
+    p, t = exp.protocol, exp.training
+    shots, rest = select_shots(target, SHOTS, CLASSES, SEED)
+    val, test = split_counts(rest, [VAL, None], CLASSES, SEED)
+    tuned = args.out / "propnet_B_5shots.pt"
+    if not tuned.exists():
+        a_train, a_val, _ = split_counts(source, [p.train_per_class, p.val_per_class,
+                                                  p.test_per_class], CLASSES, SEED)
+        on_a = args.out / "propnet_A.pt"
+        pretrain([a_train.subset(a_train.clips + a_val.clips)], on_a,
+                 TrainConfig(epochs=args.pretrain_epochs, window_s=t.window_s, seed=SEED))
+        cfg = finetune_config(seed=SEED, epochs=t.finetune_epochs, window_s=t.window_s,
+                              val_per_class=VAL)
+        finetune(on_a, target, SHOTS, tuned, cfg)
+    return tuned, shots.subset(shots.clips + val.clips), test
+
+
+def detectors(pt: Path, fp32: Path, int8: Path) -> dict:
+    return {"torch fp32": StreamingDetector(load_model(pt)),
+            "ORT fp32": StreamingDetector(load_onnx_model(fp32, threads=1)),
+            "ORT int8": StreamingDetector(load_onnx_model(int8, threads=1))}
+
+
+def stream(detector: StreamingDetector, samples: np.ndarray) -> tuple[float, np.ndarray]:
+    """(ms per hop once the window is full, P(faulty) per hop)."""
+    detector.reset()
+    p, t0, timed = [], None, 0
+    for end in range(HOP, len(samples) + 1, HOP):
+        if t0 is None and detector.ring.full:
+            t0 = time.perf_counter()
+        p.append(detector.update(samples[end - HOP:end]).p_faulty)
+        timed += t0 is not None
+    return 1e3 * (time.perf_counter() - t0) / timed, np.array(p)
+
+
+def ring_windows(detector: StreamingDetector, samples: np.ndarray) -> list:
+    """The torch ring's own model inputs, the first N_WINDOWS of them."""
+    detector.reset()
+    windows = []
+    for end in range(HOP, len(samples) + 1, HOP):
+        detector.ring.push(samples[end - HOP:end])
+        if detector.ring.full and len(windows) < N_WINDOWS:
+            windows.append(detector.ring.spectrogram())
+    detector.reset()
+    return windows
+
+
+def accuracy(model, test) -> float:
+    truth = np.array([c.label == "faulty" for c in test.clips])
+    if hasattr(model, "session"):
+        probs = clip_probabilities(model, [clip_spectrogram(c.path, model.features)
+                                           for c in test.clips])
+        return float(((probs.argmax(axis=1) == model.classes.index("faulty")) == truth).mean())
+    return evaluate(model, test)["accuracy"]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--pretrain-epochs", type=int, default=10)
+    parser.add_argument("--data", type=Path, default=Path("data"))
+    parser.add_argument("--out", type=Path, default=Path("runs/bench_onnx"))
+    args = parser.parse_args()
+    args.out.mkdir(parents=True, exist_ok=True)
+    exp = load_experiment("paper")
+    pt, calibration, test = make_models(args, exp)
+    fp32 = export_onnx(pt, args.out / "propnet_B.onnx")
+    int8 = export_onnx(pt, args.out / "propnet_B_int8.onnx", int8=True,
+                       calibration=[c.path for c in calibration.clips])
+    samples = np.concatenate([sf.read(c.path, dtype="float32")[0] for c in test.clips[::12]])
+    samples = samples[:30 * 16000]
+    runs = detectors(pt, fp32, int8)
+    windows = ring_windows(runs["torch fp32"], samples)
+    reference = runs["torch fp32"].loaded.window_probabilities(windows)[:, 1]
+    sizes = {"torch fp32": pt.stat().st_size, "ORT fp32": fp32.stat().st_size,
+             "ORT int8": int8.stat().st_size}
+    print(f"quad_b test set: {len(test)} clips of 6 s; streamed: {len(samples) / 16000:.0f} s; "
+          f"one thread; {os.cpu_count()} cores, load {os.getloadavg()[0]:.2f}")
+    print(f"{'runtime':<12}{'ms/hop':>8}{'x real':>8}{'KiB':>8}{'max|dP| stream':>16}"
+          f"{'max|dP| model':>15}{'accuracy':>10}")
+    base_ms, base_p = None, None
+    for name, detector in runs.items():
+        stream(detector, samples[:5 * 16000])  # warm up
+        ms, p = stream(detector, samples)
+        judged = np.flatnonzero(~np.isnan(p))[:N_WINDOWS]
+        base_p = p if base_p is None else base_p
+        base_ms = ms if base_ms is None else base_ms
+        own = windows if detector.loaded.backend == "torch" else [w.numpy() for w in windows]
+        model_p = detector.loaded.window_probabilities(own)[:, 1]
+        print(f"{name:<12}{ms:>8.3f}{100 / ms:>8.0f}{sizes[name] / 1024:>8.0f}"
+              f"{np.abs(p[judged] - base_p[judged]).max():>16.2e}"
+              f"{np.abs(model_p - reference).max():>15.2e}"
+              f"{100 * accuracy(detector.loaded, test):>9.2f}%"
+              f"   ({base_ms / ms:.2f}x torch's speed)")
+    print(f"int8 / fp32 ONNX size: {sizes['ORT int8'] / sizes['ORT fp32']:.3f}")
+
+
+if __name__ == "__main__":
+    main()
