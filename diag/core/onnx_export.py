@@ -9,7 +9,10 @@ The other half is ``numpy_features``. Export traces the layers as built (``nn.Ma
 and would freeze one frame count into the graph.
 
 ``int8``: ONNX Runtime's static quantisation (QDQ, per-channel int8 weights, uint8 activations)
-with activation ranges from windows of clips the user names.
+with activation ranges from windows of clips the user names. Weights use 7 bits
+(``reduce_range``): on x86 CPUs without VNNI, ONNX Runtime's uint8 x int8 convolution sums
+pairs of products in 16 bits, which saturate at 8 bits and moved P(faulty) by up to 0.35 on
+quad_b (bench/bench_onnx.py); with 7 bits it moved by 0.02 and no clip's verdict changed.
 """
 
 from __future__ import annotations
@@ -143,7 +146,7 @@ def _quantise(loaded: LoadedModel, fp32: Path, int8: Path, files) -> None:
     prepared = fp32.with_name("prepared.onnx")  # shapes inferred, as the quantiser wants
     quant_pre_process(str(fp32), str(prepared), skip_symbolic_shape=True)
     quantize_static(str(prepared), str(int8), Windows(calibration_windows(loaded, files)),
-                    quant_format=QuantFormat.QDQ, per_channel=True,
+                    quant_format=QuantFormat.QDQ, per_channel=True, reduce_range=True,
                     activation_type=QuantType.QUInt8, weight_type=QuantType.QInt8)
 
 
