@@ -106,8 +106,10 @@ def _trace(loaded: LoadedModel, path: Path) -> None:
     axes = {0: "batch"} if loaded.fixed_frames else {0: "batch", 2: "frames"}
     module = _Probabilities(loaded.model.eval())
     # The TorchScript exporter on purpose: it needs no onnxscript, and it warns that it is old.
+    # paper_cnn's shape check is a constant in the trace, as it should be (its window is fixed).
     with torch.enable_grad(), warnings.catch_warnings():  # enable_grad: the layers as built
         warnings.simplefilter("ignore", DeprecationWarning)
+        warnings.simplefilter("ignore", torch.jit.TracerWarning)
         torch.onnx.export(module, (example,), str(path), dynamo=False, opset_version=OPSET,
                           input_names=[INPUT], output_names=[OUTPUT],
                           dynamic_axes={INPUT: axes, OUTPUT: {0: "batch"}})

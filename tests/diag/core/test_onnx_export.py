@@ -105,3 +105,19 @@ def test_features_other_than_the_files_are_refused(onnx_models):
 
     with pytest.raises(UserError, match="feature settings do not match"):
         load_onnx_model(onnx_models[0], features=FeatureSettings(n_fft=1024))
+
+
+def test_paper_cnn_exports_with_its_fixed_window(tmp_path):
+    from diag.core.model_file import save_model
+    from diag.core.models import build_model
+    from diag.core.onnx_export import export_onnx
+
+    settings = FeatureSettings()
+    torch.manual_seed(0)
+    model = build_model("paper_cnn", n_freq=settings.n_bins, n_frames=28).eval()
+    pt = save_model(tmp_path / "paper.pt", model, "paper_cnn", settings, ["healthy", "faulty"])
+    exported = load_onnx_model(export_onnx(pt, tmp_path / "paper.onnx"))
+    assert exported.fixed_frames == 28
+    windows = [torch.randn(settings.n_bins, 28) for _ in range(3)]
+    assert np.abs(exported.window_probabilities([w.numpy() for w in windows])
+                  - load_model(pt).window_probabilities(windows)).max() <= 1e-4
