@@ -13,7 +13,9 @@ Printed per runtime: milliseconds per 0.1 s hop of ``StreamingDetector.update`` 
 frames, the window, one forward pass) over 30 s of test audio, the real-time factor, the file
 size, the largest |P(faulty) - torch's| over the first 200 judged windows (of the same audio
 streamed; and, for the model alone, on the torch ring's own windows), and test accuracy on
-whole clips. Not a test: it prints, it asserts nothing.
+whole clips. ``--real DIR``: also every 10th recording in DIR (e.g. the DroneAudioDataset
+Bebop folder, all healthy) judged by ORT fp32 and int8: verdicts that agree, max |dP|. Not a
+test: it prints, it asserts nothing.
 """
 
 from __future__ import annotations
@@ -38,7 +40,7 @@ from diag.core.evaluate import evaluate  # noqa: E402
 from diag.core.model_file import load_model  # noqa: E402
 from diag.core.numpy_features import clip_spectrogram  # noqa: E402
 from diag.core.onnx_export import export_onnx  # noqa: E402
-from diag.core.onnx_model import clip_probabilities, load_onnx_model  # noqa: E402
+from diag.core.onnx_model import clip_probabilities, load_onnx_model, predict  # noqa: E402
 from diag.core.train import TrainConfig, finetune, finetune_config, pretrain  # noqa: E402
 from diag.experiments.common import generated  # noqa: E402
 from diag.experiments.config import load_experiment  # noqa: E402
@@ -110,11 +112,23 @@ def accuracy(model, test) -> float:
     return evaluate(model, test)["accuracy"]
 
 
+def real_agreement(fp32: Path, int8: Path, folder: Path) -> str:
+    """int8 against fp32 on real recordings: the same model, audio it was never tuned on."""
+    files = sorted(folder.glob("*.wav"))[::10]
+    p = {name: np.array([r["p_faulty"] for r in predict(load_onnx_model(path, threads=1), files)])
+         for name, path in (("fp32", fp32), ("int8", int8))}
+    agree = ((p["fp32"] > 0.5) == (p["int8"] > 0.5)).mean()
+    return (f"real: {len(files)} recordings of {folder}: int8 verdicts agree with fp32 on "
+            f"{100 * agree:.1f}%, max |dP| {np.abs(p['fp32'] - p['int8']).max():.3f}, fp32 calls "
+            f"{100 * (p['fp32'] > 0.5).mean():.1f}% faulty")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--pretrain-epochs", type=int, default=10)
     parser.add_argument("--data", type=Path, default=Path("data"))
     parser.add_argument("--out", type=Path, default=Path("runs/bench_onnx"))
+    parser.add_argument("--real", type=Path, help="a folder of real recordings")
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
     exp = load_experiment("paper")
@@ -148,6 +162,8 @@ def main() -> None:
               f"{100 * accuracy(detector.loaded, test):>9.2f}%"
               f"   ({base_ms / ms:.2f}x torch's speed)")
     print(f"int8 / fp32 ONNX size: {sizes['ORT int8'] / sizes['ORT fp32']:.3f}")
+    if args.real:
+        print(real_agreement(fp32, int8, args.real))
 
 
 if __name__ == "__main__":
