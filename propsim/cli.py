@@ -29,7 +29,13 @@ def build_parser() -> argparse.ArgumentParser:
                           f"{', '.join(DAMAGE_KINDS)})")
     gen.add_argument("--duration", type=float, default=6.0, help="clip length, s (default 6)")
     gen.add_argument("--seed", type=int, default=0, help="root seed (default 0)")
-    gen.add_argument("--workers", type=int, default=1, help="processes (default 1)")
+    gen.add_argument("--workers", type=int, default=1,
+                     help="processes, or a local Ray's CPUs (default 1)")
+    gen.add_argument("--executor", choices=("local", "ray"), default="local",
+                     help="local processes (default) or Ray tasks (pip install \"propdiag[ray]\")")
+    gen.add_argument("--address", metavar="ADDR",
+                     help="with --executor ray: a running cluster (HOST:6379, or auto); "
+                          "default: start a local Ray with --workers CPUs")
     gen.add_argument("--airframes", type=int, default=None,
                      help="family only: how many airframes to draw (default: the family's)")
     gen.add_argument("--noise", metavar="DIR|BANK", default=None,
@@ -95,23 +101,27 @@ def _noise(args):
 
 
 def _generate(args) -> None:
+    from contextlib import nullcontext
+
+    from propsim.executors import make_executor
     from propsim.family import is_family_file, load_family
 
     noise = _noise(args)
+    executor = make_executor(args.executor, args.address, args.workers)
+    with executor or nullcontext():  # connected before anything is written
+        if args.airframes is not None or is_family_file(args.airframe):
+            from propsim.fleet import generate_fleet
 
-    if args.airframes is not None or is_family_file(args.airframe):
-        from propsim.fleet import generate_fleet
-
-        if not isinstance(args.clips_per_cell, int):
-            raise UserError("clips-per-cell: a family takes one number (healthy clips per "
-                            "thrust level and airframe)")
-        out = generate_fleet(load_family(args.airframe), args.out, args.airframes,
-                             args.clips_per_cell, args.duration, args.seed, args.workers,
-                             noise=noise)
-        print(f"wrote {out / 'manifest.csv'}")
-        return
-    out = generate(load_airframe(args.airframe), args.out, args.clips_per_cell, args.duration,
-                   args.seed, args.workers, noise=noise)
+            if not isinstance(args.clips_per_cell, int):
+                raise UserError("clips-per-cell: a family takes one number (healthy clips per "
+                                "thrust level and airframe)")
+            out = generate_fleet(load_family(args.airframe), args.out, args.airframes,
+                                 args.clips_per_cell, args.duration, args.seed, args.workers,
+                                 noise=noise, executor=executor)
+        else:
+            out = generate(load_airframe(args.airframe), args.out, args.clips_per_cell,
+                           args.duration, args.seed, args.workers, noise=noise,
+                           executor=executor)
     print(f"wrote {out / 'manifest.csv'}")
 
 

@@ -103,23 +103,36 @@ def render_clip(frame: Airframe, condition: str, thrust: str, seed: int, duratio
     return render(recipe), {**recipe, "rotor_rpm": mean_shaft_rpm(recipe)}
 
 
-def _make_clip(frame: Airframe, job: dict, clips_dir: str, noise: NoiseMix | None = None) -> str:
+def rendered_job(frame: Airframe, job: dict,
+                 noise: NoiseMix | None = None) -> tuple[np.ndarray, dict]:
+    """Samples and manifest row of one planned clip (a pure function of the job)."""
     samples, sidecar = render_clip(frame, job["condition"], job["thrust"], job["seed"],
                                    job["duration_s"], noise=noise)
-    clips = Path(clips_dir)
-    write_wav(clips / f"{job['id']}.wav", samples, frame.sample_rate)
-    write_json(clips / f"{job['id']}.json", generated_row(sidecar, f"clips/{job['id']}.wav"))
+    return samples, generated_row(sidecar, f"clips/{job['id']}.wav")
+
+
+def write_clip(clips: Path, job: dict, samples: np.ndarray, row: dict, sample_rate: int) -> None:
+    """The clip, then its row file: a clip is done exactly when its row file exists."""
+    write_wav(clips / f"{job['id']}.wav", samples, sample_rate)
+    write_json(clips / f"{job['id']}.json", row)
+
+
+def _make_clip(frame: Airframe, job: dict, clips_dir: str, noise: NoiseMix | None = None) -> str:
+    write_clip(Path(clips_dir), job, *rendered_job(frame, job, noise), frame.sample_rate)
     return job["id"]
 
 
 def generate(frame: Airframe, out: str | Path, clips_per_cell: int | dict = 20,
              duration_s: float = 6.0, seed: int = 0, workers: int = 1,
-             progress: bool | None = None, noise: NoiseMix | None = None) -> Path:
+             progress: bool | None = None, noise: NoiseMix | None = None,
+             executor=None) -> Path:
     """Write (or finish writing) the dataset folder ``out`` and return it.
 
     ``clips_per_cell`` is the number of clips per condition and thrust level, or a mapping from
     condition to that number (e.g. ``{"healthy": 2, "prop_a": 1, "prop_b": 1}`` for balanced
     healthy/faulty classes). ``noise`` mixes a noise bank into every clip (a recipe step).
+    ``executor``: None renders in this machine's processes (``workers`` of them); a
+    ``propsim.executors.RayExecutor`` renders on Ray. The bytes are the same either way.
     """
     clips_per_cell = cell_counts(clips_per_cell)
     check_run(workers, duration_s, frame.sample_rate)
@@ -130,7 +143,7 @@ def generate(frame: Airframe, out: str | Path, clips_per_cell: int | dict = 20,
     with writing_folder(out) as out:
         clips = prepare_folder(out, settings)
         render_plan([frame] * len(plan), plan, clips, workers, f"propsim {frame.name}", progress,
-                    noise)
+                    noise, executor)
     return out
 
 
@@ -162,14 +175,15 @@ def writing_folder(out: str | Path):
 
 
 def render_plan(frames: list[Airframe], plan: list[dict], clips: Path, workers: int, desc: str,
-                progress: bool | None = None, noise: NoiseMix | None = None) -> None:
+                progress: bool | None = None, noise: NoiseMix | None = None,
+                executor=None) -> None:
     """Render what is missing of ``plan`` after checking the disk, then write the manifest."""
     _clean_stale_temporaries(clips)
     todo = [(f, job) for f, job in zip(frames, plan) if not row_done(clips, job)]
     need = sum(4 * job["duration_s"] * f.sample_rate + ROW_BYTES for f, job in todo)
     check_fits(need, free_disk_bytes(clips), f"{clips.parent}: {len(todo)} clips",
                "free some disk, or ask for fewer or shorter clips")
-    render_jobs(frames, plan, clips, workers, desc, progress, noise)
+    render_jobs(frames, plan, clips, workers, desc, progress, noise, executor)
     rows = [json.loads((clips / f"{job['id']}.json").read_text()) for job in plan]
     write_manifest(clips.parent, rows, "generated")
 
@@ -222,13 +236,16 @@ def _remove_if_nothing_made(out: Path, created: bool) -> None:
 
 
 def render_jobs(frames: list[Airframe], plan: list[dict], clips: Path, workers: int,
-                desc: str, progress: bool | None = None, noise: NoiseMix | None = None) -> None:
+                desc: str, progress: bool | None = None, noise: NoiseMix | None = None,
+                executor=None) -> None:
     """Render every clip of ``plan`` (``frames[i]`` for ``plan[i]``) whose row file is missing."""
     todo = [(f, job) for f, job in zip(frames, plan) if not row_done(clips, job)]
     bar = tqdm(total=len(plan), initial=len(plan) - len(todo), unit="clip", desc=desc,
                disable=progress_disabled(progress))
     with bar:
-        if workers == 1 or len(todo) <= 1:
+        if executor is not None:
+            executor.render(todo, clips, bar.update, noise)
+        elif workers == 1 or len(todo) <= 1:
             for frame, job in todo:
                 _make_clip(frame, job, str(clips), noise)
                 bar.update()

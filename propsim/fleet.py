@@ -31,7 +31,7 @@ from propsim.seeds import clip_seeds
 def generate_fleet(family: Family, out: str | Path, airframes: int | None = None,
                    clips_per_cell: int = 2, duration_s: float = 6.0, seed: int = 0,
                    workers: int = 1, progress: bool | None = None,
-                   noise: NoiseMix | None = None) -> Path:
+                   noise: NoiseMix | None = None, executor=None) -> Path:
     """Write (or finish writing) the fleet's dataset folder ``out`` and return it.
 
     ``clips_per_cell`` healthy clips per thrust level and member, and about as many faulty
@@ -53,7 +53,7 @@ def generate_fleet(family: Family, out: str | Path, airframes: int | None = None
         clips = prepare_folder(out, settings)
         plan_frames, plan = _member_plans(out, frames, counts, duration_s, seed)
         render_plan(plan_frames, plan, clips, workers, f"propsim {family.name}", progress,
-                    noise)
+                    noise, executor)
     return out
 
 

@@ -1,8 +1,9 @@
 """A whole recording through the streaming detector, fast and in bounded memory.
 
 The frames are made hop by hop by the detector's own ring, exactly as online; only the model
-runs on batches of windows, and each batch is dropped once the rule has seen it, so memory
-stays a batch whatever the file's length, and a long file runs far faster than real time.
+(torch or ONNX Runtime, whichever the detector holds) runs on batches of windows, and each
+batch is dropped once the rule has seen it, so memory stays a batch whatever the file's
+length, and a long file runs far faster than real time.
 """
 
 from __future__ import annotations
@@ -10,11 +11,10 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-import torch
 from tqdm import tqdm
 
-from diag.core.features import check_rate
-from diag.core.model_file import p_faulty
+from diag.core.feature_settings import check_rate
+from diag.core.verdict import p_faulty
 from propsim.io.audio import check_level, read_audio, resample
 from propsim.io.console import progress_disabled
 from propsim.io.errors import UserError
@@ -30,7 +30,6 @@ def recording_samples(path: str | Path, detector) -> np.ndarray:
     return resample(samples, rate, detector.features.sample_rate)
 
 
-@torch.inference_mode()
 def first_alarm_in(detector, samples: np.ndarray, hop: int, progress=None) -> int | None:
     """The sample index at the end of the first alarming hop, or None; the detector is reset
     before and after."""
@@ -55,7 +54,7 @@ def first_alarm_in(detector, samples: np.ndarray, hop: int, progress=None) -> in
 
 
 def _judge(detector, windows, ends) -> int | None:
-    probs = detector.model(torch.stack(windows)).softmax(dim=1)
+    probs = detector.loaded.window_probabilities(windows)
     for p, end in zip(p_faulty(probs, detector.loaded.classes).tolist(), ends):
         if detector.rule.update(float(p))[1]:
             return end
