@@ -15,6 +15,12 @@ that audio:
 - ``max_steps`` decisions without an end are ``truncated`` with the outcome still ``pending``
   and no reward (a time budget is not a fault in the flight).
 
+What ``info`` holds. During an episode only what has happened: ``t_s``, ``alarm_s``,
+``delay_s``, ``outcome`` (``pending``) and ``airframe``. What the flight still holds, whether and
+when a blade breaks (``fault_onset_s``, ``condition``, ``faulty_rotor``), joins ``info`` only once
+the episode has ended (terminated or truncated), so a policy that reads ``info`` cannot peek at
+the answer; ``reveal_future=True`` shows it from ``reset`` on, for debugging.
+
 Reward, paid once at the end: ``reward_true_alarm * exp(-delay_s / delay_tau_s)`` for a true
 alarm, ``-penalty_false_alarm`` for a false alarm, ``-penalty_missed`` for a miss,
 ``reward_correct_rejection`` for a healthy flight left alone; 0 on every other step.
@@ -47,8 +53,9 @@ RENDER_FFT = 512
 ONSET_RGB, ALARM_RGB = (0, 255, 255), (255, 40, 40)
 
 OUTCOMES = ("pending", "true_alarm", "false_alarm", "missed", "correct_rejection")
-INFO_KEYS = ("t_s", "fault_onset_s", "condition", "faulty_rotor", "alarm_s", "delay_s", "outcome",
-             "airframe")
+PAST_KEYS = ("t_s", "alarm_s", "delay_s", "outcome", "airframe")  # in info on every step
+FUTURE_KEYS = ("fault_onset_s", "condition", "faulty_rotor")  # only once the episode has ended
+INFO_KEYS = PAST_KEYS + FUTURE_KEYS
 
 
 class PropFaultEnv(gymnasium.Env):
@@ -61,7 +68,8 @@ class PropFaultEnv(gymnasium.Env):
                  onset_window=(0.2, 0.8), conditions=FAULT_CONDITIONS, hold_s=(2.0, 6.0),
                  ramp_s=(0.5, 2.0), reward_true_alarm: float = 1.0, delay_tau_s: float = 1.0,
                  penalty_false_alarm: float = 1.0, penalty_missed: float = 1.0,
-                 reward_correct_rejection: float = 0.0, max_steps: int | None = None):
+                 reward_correct_rejection: float = 0.0, max_steps: int | None = None,
+                 reveal_future: bool = False):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise UserError(f"render_mode: use one of {self.metadata['render_modes']} or None, "
                             f"got {render_mode!r}")
@@ -82,6 +90,7 @@ class PropFaultEnv(gymnasium.Env):
                         "missed": -float(penalty_missed),
                         "correct_rejection": float(reward_correct_rejection)}
         self.max_steps = max_steps
+        self.reveal_future = bool(reveal_future)
         self.metadata = {**self.metadata, "render_fps": 1.0 / self.hop_s}  # real-time playback
         self.observation_space = spaces.Box(-1.0, 1.0, (self.hop_samples,), np.float32)
         self.action_space = spaces.Discrete(2)
@@ -97,7 +106,7 @@ class PropFaultEnv(gymnasium.Env):
         super().reset(seed=seed)
         self.flight = draw_flight(self.settings, self.np_random, self._frames)
         self._hop, self._steps, self._alarm_s, self._outcome = 1, 0, None, "pending"
-        return self._observation(), self._info()
+        return self._observation(), self._info(ended=False)
 
     def step(self, action):
         if self.flight is None or self._outcome != "pending":
@@ -122,7 +131,8 @@ class PropFaultEnv(gymnasium.Env):
             reward = self._final_reward()
         truncated = (not terminated and self.max_steps is not None
                      and self._steps >= self.max_steps)
-        return self._observation(), reward, terminated, truncated, self._info()
+        return (self._observation(), reward, terminated, truncated,
+                self._info(ended=terminated or truncated))
 
     def render(self):
         if self.render_mode != "rgb_array" or self.flight is None:
@@ -158,11 +168,14 @@ class PropFaultEnv(gymnasium.Env):
                 -self._delay_s() / self.rewards["delay_tau_s"])
         return self.rewards[self._outcome]
 
-    def _info(self) -> dict:
+    def _info(self, ended: bool) -> dict:
         f = self.flight
-        return {"t_s": self.t_s, "fault_onset_s": f.onset_s, "condition": f.condition,
-                "faulty_rotor": f.faulty_rotor, "alarm_s": self._alarm_s,
-                "delay_s": self._delay_s(), "outcome": self._outcome, "airframe": f.airframe}
+        info = {"t_s": self.t_s, "alarm_s": self._alarm_s, "delay_s": self._delay_s(),
+                "outcome": self._outcome, "airframe": f.airframe}
+        if ended or self.reveal_future:
+            info.update(fault_onset_s=f.onset_s, condition=f.condition,
+                        faulty_rotor=f.faulty_rotor)
+        return info
 
 
 def _common_sample_rate(frames) -> int:

@@ -12,7 +12,7 @@ import torch
 from gymnasium.utils.env_checker import check_env
 
 import diag  # noqa: F401  (registers diag/PropFault-v0)
-from diag.online.env import INFO_KEYS, PropFaultEnv
+from diag.online.env import INFO_KEYS, PAST_KEYS, PropFaultEnv
 from diag.online.flight import FlightSettings, draw_flight
 from diag.online.wrappers import SpectrogramObservation
 from propsim.io.errors import UserError
@@ -124,12 +124,21 @@ def test_time_budget_truncates_with_outcome_pending():
     assert ended == (False, True) and info["outcome"] == "pending" and rewards == [0.0] * 3
 
 
-def test_info_keys_identical_from_reset_and_step():
+def test_info_holds_no_future_until_the_episode_ends():
     env = known_onset()
     _, info = env.reset(seed=0)
-    assert tuple(info) == INFO_KEYS
-    assert tuple(env.step(0)[4]) == INFO_KEYS
-    assert tuple(env.step(1)[4]) == INFO_KEYS
+    during = [info] + [env.step(0)[4] for _ in range(25)]  # 2.6 s: past the break at 2.0 s
+    assert all(tuple(i) == PAST_KEYS for i in during)  # no onset, condition or rotor to peek at
+    assert tuple(env.step(1)[4]) == INFO_KEYS  # the alarm ends it: now the answer is shown
+    truncated = make(max_steps=2)
+    truncated.reset(seed=0)
+    truncated.step(0)
+    assert tuple(truncated.step(0)[4]) == INFO_KEYS  # truncation ends it too
+
+
+def test_reveal_future_shows_the_answer_from_reset():
+    _, info = known_onset(reveal_future=True).reset(seed=0)
+    assert tuple(info) == INFO_KEYS and info["fault_onset_s"] == 2.0
 
 
 def test_observations_are_copies_inside_the_box():
