@@ -171,18 +171,21 @@ def _run(args) -> int:
     return 0
 
 
-def _rule_args(p) -> None:
-    p.add_argument("--rule", default="cusum", choices=("cusum", "k_of_n"),
-                   help="decision rule (default cusum on the log-odds)")
-    p.add_argument("--drift", type=float, default=None, help="cusum: log-odds drift (default 0)")
-    p.add_argument("--k", type=int, default=None, help="k_of_n: high hops needed (default 3)")
-    p.add_argument("--n", type=int, default=None, help="k_of_n: out of the last n (default 5)")
+def _rule_args(p, defaults: str) -> None:
+    p.add_argument("--rule", default=None, choices=("cusum", "k_of_n"),
+                   help=f"decision rule (default: {defaults}, else cusum on the log-odds)")
+    p.add_argument("--drift", type=float, default=None,
+                   help=f"cusum: log-odds subtracted per hop (default: {defaults}, else 0)")
+    p.add_argument("--k", type=int, default=None,
+                   help=f"k_of_n: high hops needed (default: {defaults}, else 3)")
+    p.add_argument("--n", type=int, default=None,
+                   help=f"k_of_n: out of the last n (default: {defaults}, else 5)")
     p.add_argument("--window-s", type=float, default=None,
                    help="seconds of audio the model judges (default: the model's own)")
 
 
-def _rule_settings(args) -> dict:
-    names = ("drift",) if args.rule == "cusum" else ("k", "n")
+def _rule_settings(args, rule: str) -> dict:
+    names = ("drift",) if rule == "cusum" else ("k", "n")
     return {n: getattr(args, n) for n in names if getattr(args, n) is not None}
 
 
@@ -195,21 +198,25 @@ def _latency_args(p) -> None:
                    help="flights (other seeds) that choose the threshold (default: as --episodes)")
     p.add_argument("--seed", type=int, default=0, help="root seed: flights use seed, seed+1, ...")
     p.add_argument("--flight-s", type=float, default=30.0, help="flight length (default 30)")
-    p.add_argument("--every-n-hops", type=int, default=1, help="run the model every n-th hop")
-    _rule_args(p)
+    p.add_argument("--every-n-hops", type=int, default=1,
+                   help="run the model every n-th hop (default 1)")
+    _rule_args(p, "chosen on the calibration flights" )
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--plots", metavar="DIR", help="write operating_curve.png into DIR")
 
 
 def _latency(args) -> int:
+    from diag.online.detector_file import write_detector_file
     from diag.online.latency import measure_latency
 
+    rule = args.rule or "cusum"
     result = measure_latency(args.model, args.airframe, args.episodes, seed=args.seed,
-                             flight_s=args.flight_s, rule=args.rule,
-                             rule_settings=_rule_settings(args),
+                             flight_s=args.flight_s, rule=rule,
+                             rule_settings=_rule_settings(args, rule),
                              calibration_episodes=args.calibration_episodes,
                              window_s=args.window_s, every_n_hops=args.every_n_hops,
                              plots=args.plots)
+    result["detector_file"] = str(write_detector_file(args.model, result))
     print(json.dumps(result) if args.json else _latency_table(result))
     return 0
 
@@ -231,6 +238,8 @@ def _latency_table(r: dict) -> str:
                      f"{cell(r['baseline'].get(key), fmt):>12}")
     if r.get("plot"):
         lines.append(f"wrote {r['plot']}")
+    lines.append(f"wrote {r['detector_file']}: diag watch and StreamingDetector use these "
+                 f"settings for this model from now on")
     return "\n".join(lines)
 
 
@@ -238,26 +247,54 @@ def _watch_args(p) -> None:
     p.add_argument("--model", required=True, metavar="MODEL.pt")
     p.add_argument("file", metavar="FILE.wav", help="a recording of a flight")
     p.add_argument("--threshold", type=float, default=None,
-                   help="the rule's threshold (default: the rule's; diag latency picks one)")
+                   help="the rule's threshold (default: the one diag latency calibrated for this "
+                        "model, else the rule's own: cusum 10, k_of_n 0.5)")
     p.add_argument("--hop-s", type=float, default=0.1, help="audio per update (default 0.1 s)")
-    _rule_args(p)
+    _rule_args(p, "the one diag latency calibrated for this model")
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--plots", metavar="DIR", help="write watch.png (P(faulty), the alarm) into DIR")
 
 
 def _watch(args) -> int:
-    from diag.online.detect import StreamingDetector
-    from diag.online.rules import make_rule
+    from pathlib import Path
 
-    rule = make_rule(args.rule, args.threshold, **_rule_settings(args))
+    from diag.online.detect import StreamingDetector
+    from diag.online.detector_file import calibrated_rule, describe_settings, read_detector_file
+    from diag.online.rules import make_rule
+    from diag.online.watch import plot_trace, watch_trace
+
+    record = read_detector_file(args.model)
+    rule = None
+    if record is None or (args.rule or record["rule"]) != record["rule"]:
+        rule = make_rule(args.rule or "cusum", args.threshold,
+                         **_rule_settings(args, args.rule or "cusum"))
+    elif args.threshold is not None or _rule_settings(args, record["rule"]):
+        settings = {**calibrated_rule(record).describe(), **_rule_settings(args, record["rule"])}
+        if args.threshold is not None:
+            settings["threshold"] = args.threshold
+        rule = make_rule(settings.pop("rule"), **settings)
     detector = StreamingDetector(args.model, args.window_s, rule)
-    alarm_s = detector.run_file(args.file, args.hop_s)
+    used = detector.calibration if rule is None else None
+    trace = watch_trace(detector, args.file, args.hop_s)
+    settings_line = describe_settings(detector.rule, used)
+    plot = None
+    if args.plots:
+        plot = plot_trace(trace, Path(args.plots) / "watch.png",
+                          f"{detector.loaded.name} ({Path(args.model).name}) on "
+                          f"{Path(args.file).name}", detector.threshold,
+                          detector.rule.describe()["rule"])
     if args.json:
-        print(json.dumps({"path": args.file, "alarm_s": alarm_s, **rule.describe()}))
-    elif alarm_s is None:
-        print(f"no alarm: {args.file} sounds healthy throughout ({args.rule}, threshold "
-              f"{rule.threshold:g})")
+        print(json.dumps({"path": args.file, "alarm_s": trace.alarm_s,
+                          **detector.rule.describe(), "calibrated": used is not None,
+                          "window_s": detector.window_s, "every_n_hops": detector.every_n_hops,
+                          **({"plot": str(plot)} if plot else {})}))
+        return 0
+    if trace.alarm_s is None:
+        print(f"no alarm: {args.file} sounds healthy throughout ({settings_line})")
     else:
-        print(f"alarm at {alarm_s:.2f} s: {args.file} ({args.rule}, threshold {rule.threshold:g})")
+        print(f"alarm at {trace.alarm_s:.2f} s: {args.file} ({settings_line})")
+    if plot:
+        print(f"wrote {plot}")
     return 0
 
 

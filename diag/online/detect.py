@@ -22,6 +22,7 @@ import torch
 
 from diag.core.features import FeatureSettings, band_bins, filterbank
 from diag.core.model_file import as_loaded, p_faulty
+from diag.online.detector_file import calibrated_rule, read_detector_file
 from diag.online.rules import Cusum, KOfN
 from propsim.io.audio import load_audio
 from propsim.io.errors import UserError
@@ -91,21 +92,34 @@ class FrameRing:
 class StreamingDetector:
     """P(faulty) over a sliding window, updated every hop, and a decision rule on it.
 
-    ``model_file``: a path or a LoadedModel. ``window_s``: the window the model judges (default:
-    the model's own training window, which paper_cnn requires). ``rule``: a KOfN or Cusum
-    (default Cusum()); ``threshold`` overrides the rule's. ``every_n_hops``: run the model on
-    every n-th hop only (the rule sees only those), trading delay for compute.
+    ``model_file``: a path or a LoadedModel. By default the detector uses the settings that
+    ``diag latency`` calibrated for this model file (``MODEL.detector.json``, see
+    diag/online/detector_file.py): its rule, window and every_n_hops; ``calibration`` holds them
+    (None when there are none, and then the bare defaults below apply). ``window_s``: the window
+    the model judges (default: the calibrated one, else the model's own training window, which
+    paper_cnn requires). ``rule``: a KOfN or Cusum (default: the calibrated one, else Cusum());
+    ``threshold`` overrides the rule's. ``every_n_hops``: run the model on every n-th hop only
+    (the rule sees only those), trading delay for compute (default: the calibrated one, else 1).
+    ``calibrated=False`` ignores the detector file (``diag latency`` itself, which makes it).
     """
 
     def __init__(self, model_file, window_s: float | None = None, rule=None,
-                 threshold: float | None = None, every_n_hops: int = 1):
+                 threshold: float | None = None, every_n_hops: int | None = None,
+                 calibrated: bool = True):
         self.loaded = as_loaded(model_file)
         self.model = self.loaded.model.eval()
         self.features = self.loaded.features
-        self.n_frames = self._window_frames(window_s)
+        self.calibration = read_detector_file(self.loaded.path) if calibrated else None
+        cal = self.calibration or {}
+        self.n_frames = self._window_frames(window_s if window_s is not None
+                                            else cal.get("window_s"))
         self.window_samples = self.features.n_fft + (self.n_frames - 1) * self.features.hop
         self.window_s = self.window_samples / self.features.sample_rate
-        self.rule = rule if rule is not None else Cusum()
+        if rule is None:
+            rule = calibrated_rule(cal) if cal else Cusum()
+        if every_n_hops is None:
+            every_n_hops = cal.get("every_n_hops", 1)
+        self.rule = rule
         if not isinstance(self.rule, (KOfN, Cusum)):
             raise UserError(f"rule: expected a KOfN or Cusum rule, got {type(self.rule).__name__}")
         if threshold is not None:

@@ -64,7 +64,8 @@ def measure_latency(model_file, airframe_paths: Sequence, episodes: int, seed: i
         raise UserError(f"calibration_episodes: at least 1, got {calibration_episodes}")
     loaded = as_loaded(model_file)
     base_rule = make_rule(rule, **(rule_settings or {}))
-    detector = StreamingDetector(loaded, window_s, base_rule, every_n_hops=every_n_hops)
+    detector = StreamingDetector(loaded, window_s, base_rule, every_n_hops=every_n_hops,
+                                 calibrated=False)
     env = PropFaultEnv(airframes=tuple(str(a) for a in airframe_paths), flight_s=flight_s,
                        hop_s=hop_s, fault_probability=fault_probability)
     grid = np.asarray(default_thresholds(base_rule) if thresholds is None else thresholds, float)

@@ -12,6 +12,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from diag.experiments.common import tuned_model_name
+from diag.online.detector_file import write_detector_file
 from diag.online.latency import TARGETS, measure_latency, meets_targets, plot_operating_curve
 from propsim.io.errors import UserError
 
@@ -52,6 +53,7 @@ def latency_stage(exp, data, run_dir: Path, progress=None) -> dict:
                              flight_s=exp.latency.flight_s, progress=progress,
                              every_n_hops=exp.latency.every_n_hops)
     result["model"] = str(model)
+    result["detector_file"] = str(write_detector_file(model, result))  # watch reads it
     result["plot"] = str(plot_operating_curve(result, run_dir / PLOT))
     result.pop("flights")  # per-flight detail: too long for metrics.json
     return result

@@ -1,6 +1,8 @@
 """diag latency: tiny seeded runs on the session's small quad_a model, and the accounting."""
 
 import json
+import shutil
+from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
@@ -140,6 +142,7 @@ def test_latency_section_has_the_table_the_targets_and_the_plot(result, tmp_path
 # ---- command line ----
 
 def test_latency_json_prints_exactly_one_object(model, capsys, tmp_path):
+    model = Path(shutil.copy(model, tmp_path / "mine.pt"))  # latency writes beside it
     argv = ["latency", "--model", str(model), "--airframe", "quad_a", "--episodes", "2",
             "--calibration-episodes", "1", "--flight-s", "3", "--json", "--plots", str(tmp_path)]
     assert main(argv) == 0
@@ -151,6 +154,28 @@ def test_latency_json_prints_exactly_one_object(model, capsys, tmp_path):
         assert key in result
     assert result["episodes"] == 2 and isinstance(result["baseline"], dict)
     assert (tmp_path / "operating_curve.png").stat().st_size > 1000
+    assert result["detector_file"] == str(tmp_path / "mine.detector.json")
+
+
+def test_watch_uses_what_latency_calibrated_and_says_so(model, capsys, tmp_path):
+    model = Path(shutil.copy(model, tmp_path / "mine.pt"))
+    wav = tmp_path / "flight.wav"
+    env = PropFaultEnv(airframes=("quad_a",), flight_s=3.0, fault_probability=1.0)
+    env.reset(seed=0)
+    sf.write(wav, env.unwrapped.flight.samples, env.sample_rate, subtype="FLOAT")
+    assert main(["watch", "--model", str(model), str(wav)]) == 0
+    assert "uncalibrated defaults" in capsys.readouterr().out
+    assert main(["latency", "--model", str(model), "--airframe", "quad_a", "--episodes", "2",
+                 "--calibration-episodes", "2", "--flight-s", "3", "--json"]) == 0
+    chosen = json.loads(capsys.readouterr().out)
+    assert main(["watch", "--model", str(model), str(wav), "--json", "--plots", str(tmp_path)]) == 0
+    watched = json.loads(capsys.readouterr().out)
+    assert watched["calibrated"] is True
+    assert (watched["threshold"], watched["drift"]) == (chosen["threshold"], chosen["drift"])
+    assert StreamingDetector(model).threshold == chosen["threshold"]  # the library default too
+    assert (tmp_path / "watch.png").stat().st_size > 1000
+    main(["watch", "--model", str(model), str(wav)])
+    assert "calibrated by diag latency on 2 calibration flights" in capsys.readouterr().out
 
 
 def test_watch_says_when_or_that_it_never_would(model, capsys, tmp_path):
