@@ -130,7 +130,9 @@ def _evaluate(args) -> int:
 
 def _predict_args(p) -> None:
     p.add_argument("--model", required=True, metavar="MODEL.pt")
-    p.add_argument("files", nargs="+", metavar="FILE", help="audio files")
+    p.add_argument("files", nargs="+", metavar="FILE",
+                   help="audio files; each is judged on its own, an unreadable one is reported "
+                        "and the exit status is then 2")
     p.add_argument("--json", action="store_true", help="print one JSON list")
 
 
@@ -138,12 +140,23 @@ def _predict(args) -> int:
     from diag.core.evaluate import predict
 
     rows = predict(args.model, args.files)
+    failed = [row for row in rows if "error" in row]
     if args.json:
         print(json.dumps(rows))
     else:
         for row in rows:
-            print(f"{row['predicted']:<8} p_faulty {row['p_faulty']:.4f}  {row['path']}")
-    return 0
+            if "error" in row:
+                continue
+            if row["predicted"] is None:
+                print(f"{'-':<8} {'':<16}{row['path']}  ({row['note']})")
+            else:
+                print(f"{row['predicted']:<8} p_faulty {row['p_faulty']:.4f}  {row['path']}")
+    for row in failed:
+        print(f"diag: error: {row['error']}", file=sys.stderr)
+    if failed and len(rows) > 1:
+        print(f"diag: error: {len(failed)} of {len(rows)} files could not be judged",
+              file=sys.stderr)
+    return 2 if failed else 0
 
 
 def _run_args(p) -> None:
@@ -348,6 +361,7 @@ def _rpm_args(p) -> None:
 
 
 def _rpm(args) -> int:
+    from propsim.heard import rotor_heard
     from propsim.io.audio import read_audio
     from propsim.rpm import track_rpm
 
@@ -357,6 +371,9 @@ def _rpm(args) -> int:
     samples, rate = read_audio(args.file)
     if len(samples) < rate // 10:
         raise UserError(f"{args.file}: {len(samples) / rate:.3f} s of audio; the rpm needs 0.1 s")
+    heard = rotor_heard(samples, rate)
+    if not heard.heard:
+        raise UserError(f"{args.file}: no rotor heard, so no rpm: {heard.reason}")
     track = track_rpm(samples, rate, args.blades, fmin=args.fmin, fmax=args.fmax)
     if args.json:
         print(json.dumps({"file": str(args.file), **track.to_dict()}))

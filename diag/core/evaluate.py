@@ -14,9 +14,12 @@ import numpy as np
 from sklearn import metrics as skm
 
 from diag.core.data import CLASS_SETS, Dataset, class_index, load_datasets
-from diag.core.features import clip_spectrogram
+from diag.core.features import samples_spectrogram
 from diag.core.model_file import LoadedModel, as_loaded, p_faulty
 from diag.core.models import clip_probabilities
+from propsim.airframe import CONDITIONS, THRUST_LEVELS
+from propsim.heard import rotor_heard
+from propsim.io.audio import read_audio
 from propsim.io.errors import UserError
 from propsim.io.files import atomic_path
 
@@ -26,21 +29,60 @@ def evaluate(model_file: str | Path | LoadedModel, dataset,
     """Metrics of the model on every clip of ``dataset`` (a folder or a Dataset)."""
     loaded = as_loaded(model_file)
     data = load_datasets([dataset])
-    specs = [clip_spectrogram(c.path, loaded.features) for c in data.clips]
+    specs, unheard = [], []
+    for clip in data.clips:
+        samples, rate = read_audio(clip.path)
+        specs.append(samples_spectrogram(samples, rate, loaded.features, clip.path))
+        check_long_enough(loaded, specs[-1], clip.path)
+        if not rotor_heard(samples, rate).heard:
+            unheard.append(str(clip.path))
     result = score(clip_probabilities(loaded.model, specs), data, loaded.classes)
-    result = {"model": loaded.path, "dataset": data.name, **result}
+    # Scored all the same (a dataset's truth is the user's), but said: no rotor was heard in them.
+    result = {"model": loaded.path, "dataset": data.name, **result, "no_rotor_heard": unheard}
     if plots is not None:
         result["plots"] = [str(plot_confusion(result, Path(plots) / "confusion.png"))]
     return result
 
 
 def predict(model_file: str | Path | LoadedModel, files: Sequence) -> list[dict]:
-    """One ``{path, p_faulty, predicted}`` per file, in the order given."""
+    """One row per file, in the order given, each judged on its own: ``{path, p_faulty,
+    predicted, tone_db}``; for a file with no rotor in it (silence, toneless noise) ``predicted``
+    is None and ``note`` says why; for one that cannot be judged (unreadable, too short, wrong
+    rate) ``error`` holds the reason and the other files are judged all the same."""
     loaded = as_loaded(model_file)
-    specs = [clip_spectrogram(f, loaded.features) for f in files]
-    probs = clip_probabilities(loaded.model, specs).numpy()
-    return [{"path": str(f), "p_faulty": round(float(p_faulty(p, loaded.classes)), 6),
-             "predicted": loaded.classes[int(p.argmax())]} for f, p in zip(files, probs)]
+    rows, specs = [], []
+    for f in files:
+        try:
+            samples, rate = read_audio(f)
+            heard = rotor_heard(samples, rate)
+            spec = samples_spectrogram(samples, rate, loaded.features, f)
+            check_long_enough(loaded, spec, f)
+        except UserError as exc:
+            rows.append({"path": str(f), "error": str(exc)})
+            continue
+        row = {"path": str(f), "tone_db": round(heard.tone_db, 2)}
+        if not heard.heard:
+            row.update(p_faulty=None, predicted=None, note=f"no rotor heard: {heard.reason}")
+        rows.append(row)
+        specs.append((row, spec))
+    if specs:
+        probs = clip_probabilities(loaded.model, [s for _, s in specs]).double().numpy()
+        for (row, _), p in zip(specs, probs):
+            if "note" not in row:
+                row.update(p_faulty=round(float(p_faulty(p, loaded.classes)), 6),
+                           predicted=loaded.classes[int(p.argmax())])
+    return rows
+
+
+def check_long_enough(loaded: LoadedModel, spec, path) -> None:
+    """A model with a fixed window (paper_cnn) cannot judge a shorter clip: say so in seconds."""
+    need = getattr(loaded.model, "fixed_frames", None)
+    if need and spec.shape[-1] < need:
+        s = loaded.features
+        seconds = (s.n_fft + (need - 1) * s.hop) / s.sample_rate
+        have = (s.n_fft + (spec.shape[-1] - 1) * s.hop) / s.sample_rate
+        raise UserError(f"{path}: {have:.2f} s of audio, shorter than the {seconds:.2f} s window "
+                        f"{loaded.name} judges")
 
 
 def score(probs, dataset: Dataset, classes: Sequence[str]) -> dict:
@@ -59,8 +101,10 @@ def score(probs, dataset: Dataset, classes: Sequence[str]) -> dict:
         "n": len(truth),
         "accuracy": float(skm.accuracy_score(truth, pred)),
         "balanced_accuracy": _balanced(truth, pred),
-        "f1": float(skm.f1_score(truth, pred, labels=labels,
-                                 average="binary" if binary else "macro", zero_division=0)),
+        # F1 needs both sides of the truth; on a one-class set it is undefined, like ROC AUC.
+        "f1": (float(skm.f1_score(truth, pred, labels=labels,
+                                  average="binary" if binary else "macro", zero_division=0))
+               if len(np.unique(truth)) > 1 else None),
         "roc_auc": (float(skm.roc_auc_score(faulty, faulty_p))
                     if 0 < faulty.sum() < len(faulty) else None),
         "classes": names,
@@ -94,10 +138,16 @@ def _balanced(truth, pred) -> float:
 def _breakdown(dataset: Dataset, column: str, correct: np.ndarray) -> dict:
     values = [getattr(c, column) or "" for c in dataset.clips]
     out = {}
-    for value in sorted(set(values)):
+    for value in sorted(set(values), key=_natural_order):
         mask = np.array([v == value for v in values])
         out[value] = {"n": int(mask.sum()), "accuracy": float(correct[mask].mean())}
     return out
+
+
+def _natural_order(value: str) -> tuple:
+    """low, medium, high and healthy, prop_a, prop_b in that order; anything else after, a-z."""
+    known = (*THRUST_LEVELS, *CONDITIONS)
+    return (known.index(value), "") if value in known else (len(known), value)
 
 
 def format_table(result: dict) -> str:
@@ -107,6 +157,9 @@ def format_table(result: dict) -> str:
     for key in ("accuracy", "balanced_accuracy", "f1", "roc_auc"):
         value = result[key]
         lines.append(f"{key:<18} {'n/a' if value is None else f'{value:.4f}'}")
+    if result.get("no_rotor_heard"):
+        lines.append(f"no rotor heard in {len(result['no_rotor_heard'])} of {result['n']} clips "
+                     f"(silence or toneless noise), first {result['no_rotor_heard'][0]}")
     names = result["classes"]
     width = max(8, *(len(n) for n in names)) + 2
     lines += ["", "confusion (rows: truth, columns: predicted)",

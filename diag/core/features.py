@@ -128,6 +128,12 @@ def spectrogram(samples, settings: FeatureSettings) -> torch.Tensor:
 def clip_spectrogram(path: str | Path, settings: FeatureSettings) -> torch.Tensor:
     """Read, mix down, resample and transform one file; errors name the file."""
     samples, rate = read_audio(path)
+    return samples_spectrogram(samples, rate, settings, path)
+
+
+def samples_spectrogram(samples: np.ndarray, rate: int, settings: FeatureSettings,
+                        path: str | Path) -> torch.Tensor:
+    """``clip_spectrogram`` of audio already read from ``path`` (named in errors)."""
     if rate / 2 < settings.fmax_hz:
         raise UserError(f"{path}: sampled at {rate} Hz, so it holds nothing above {rate / 2:g} Hz, "
                         f"but the model's features reach {settings.fmax_hz:g} Hz")

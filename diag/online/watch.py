@@ -12,6 +12,7 @@ from typing import NamedTuple
 import numpy as np
 
 from diag.online.detect import DEFAULT_HOP_S, StreamingDetector
+from propsim.heard import rotor_heard
 from propsim.io.audio import load_audio
 from propsim.io.errors import UserError
 
@@ -28,6 +29,9 @@ def watch_trace(detector: StreamingDetector, path: str | Path,
     """Stream the file through a fresh detector; every hop's decision, the first alarm."""
     samples = load_audio(path, detector.features.sample_rate)
     rate = detector.features.sample_rate
+    heard = rotor_heard(samples, rate)
+    if not heard.heard:
+        raise UserError(f"{path}: no rotor heard, so nothing to watch: {heard.reason}")
     if len(samples) < detector.window_samples:
         raise UserError(f"{path}: {len(samples) / rate:.2f} s of audio, shorter than the "
                         f"detector's window of {detector.window_s:.2f} s, so it is never judged")

@@ -103,3 +103,35 @@ def test_pretrain_and_finetune_commands(quad_a, quad_b, tmp_path, capsys):
     assert main(["finetune", "--model", str(out), "--data", str(quad_b), "--shots", "2",
                  "--out", str(tmp_path / "b.pt"), "--head-only", "--epochs", "1"]) == 0
     assert "accuracy on the other 32 clips" in capsys.readouterr().out
+
+
+def _write(path, samples, rate=16000):
+    sf.write(path, np.asarray(samples, np.float32), rate, subtype="FLOAT")
+    return str(path)
+
+
+def test_predict_judges_every_readable_file_and_names_the_rest(untrained, quad_a_heldout,
+                                                               tmp_path, capsys):
+    good = str(sorted((quad_a_heldout / "clips").glob("*.wav"))[0])
+    missing = str(tmp_path / "missing.wav")
+    silent = _write(tmp_path / "silent.wav", np.zeros(32000))
+    hiss = _write(tmp_path / "hiss.wav", 0.1 * np.random.default_rng(0).standard_normal(32000))
+    assert main(["predict", "--model", str(untrained), good, missing, silent, hiss]) == 2
+    captured = capsys.readouterr()
+    out = captured.out.splitlines()
+    assert len(out) == 3 and out[0].endswith(good) and "p_faulty" in out[0]
+    assert "no rotor heard: silent" in out[1] and "no rotor heard: no tone" in out[2]
+    errors = captured.err.splitlines()
+    assert errors[0].startswith("diag: error: ") and "missing.wav" in errors[0]
+    assert errors[-1] == "diag: error: 1 of 4 files could not be judged"
+    assert main(["predict", "--model", str(untrained), good, silent, "--json"]) == 0
+    rows = json.loads(capsys.readouterr().out)
+    assert rows[0]["predicted"] in ("healthy", "faulty") and rows[1]["predicted"] is None
+
+
+def test_rpm_refuses_silence_and_toneless_noise(tmp_path, capsys):
+    silent = _write(tmp_path / "silent.wav", np.zeros(16000))
+    hiss = _write(tmp_path / "hiss.wav", 0.1 * np.random.default_rng(0).standard_normal(16000))
+    for path, reason in ((silent, "silent"), (hiss, "no tone stands out")):
+        _one_error_line(capsys, ["rpm", path, "--blades", "2"],
+                        f"no rotor heard, so no rpm: {reason}")

@@ -49,3 +49,12 @@ def test_predict_gives_one_row_per_file(pretrained, quad_a_heldout):
     assert [r["path"] for r in rows] == [str(f) for f in files]
     assert all(0 <= r["p_faulty"] <= 1 and r["predicted"] in ("healthy", "faulty") for r in rows)
     assert all((r["p_faulty"] >= 0.5) == (r["predicted"] == "faulty") for r in rows)
+
+
+def test_one_class_sets_give_no_f1_and_breakdowns_read_low_to_high(untrained, quad_a_heldout):
+    data = load_dataset(quad_a_heldout)
+    healthy = data.subset(c for c in data.clips if c.label == "healthy")
+    result = score(np.tile([0.9, 0.1], (len(healthy.clips), 1)), healthy, ["healthy", "faulty"])
+    assert result["accuracy"] == 1.0 and result["f1"] is None and result["roc_auc"] is None
+    assert "f1                 n/a" in format_table(result)
+    assert list(result["by_thrust"]) == ["low", "medium", "high"]
