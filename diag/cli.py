@@ -27,10 +27,12 @@ class Command(NamedTuple):
 def _pretrain_args(p) -> None:
     p.add_argument("--data", nargs="+", required=True, metavar="DIR", help="dataset folder(s)")
     p.add_argument("--out", required=True, metavar="MODEL.pt", help="model file to write")
-    p.add_argument("--model", default="propnet", choices=("propnet", "paper_cnn"))
+    p.add_argument("--model", default="propnet", choices=("propnet", "paper_cnn"),
+                   help="architecture: our propnet or the paper's paper_cnn (default propnet)")
     p.add_argument("--epochs", type=int, default=40, help="most epochs (default 40)")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--classes", default="binary", choices=("binary", "three"))
+    p.add_argument("--seed", type=int, default=0, help="seed of splits and training (default 0)")
+    p.add_argument("--classes", default="binary", choices=("binary", "three"),
+                   help="healthy/faulty, or healthy/prop_a/prop_b (default binary)")
 
 
 def _pretrain(args) -> int:
@@ -56,7 +58,7 @@ def _finetune_args(p) -> None:
     p.add_argument("--out", required=True, metavar="MODEL.pt", help="model file to write")
     p.add_argument("--head-only", action="store_true", help="train the new head alone")
     p.add_argument("--epochs", type=int, default=None, help="epochs (default 20)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=0, help="seed of splits and training (default 0)")
 
 
 def _finetune(args) -> int:
@@ -94,11 +96,12 @@ def _inject_args(p) -> None:
     p.add_argument("--airframe", required=True, metavar="AIRFRAME.yaml",
                    help="the drone's twin (propsim fit) or an airframe with its propellers")
     p.add_argument("--out", required=True, metavar="DIR", help="dataset folder to write")
-    p.add_argument("--per-clip", type=int, default=2, help="faulty clips per healthy clip (2)")
+    p.add_argument("--per-clip", type=int, default=2,
+                   help="faulty clips per healthy clip (default 2)")
     p.add_argument("--min-signature-db", type=float, default=None, metavar="DB",
                    help="leave out faults quieter than this against the clip's noise (0 is a "
                         "3 dB rise at the broken rotor's shaft orders; default: keep all)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=0, help="seed of the injection draws (default 0)")
 
 
 def _inject(args) -> int:
@@ -114,8 +117,8 @@ def _inject(args) -> int:
 
 
 def _evaluate_args(p) -> None:
-    p.add_argument("--model", required=True, metavar="MODEL.pt")
-    p.add_argument("--data", required=True, metavar="DIR")
+    p.add_argument("--model", required=True, metavar="MODEL.pt", help="model file to score")
+    p.add_argument("--data", required=True, metavar="DIR", help="dataset folder with labels")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--plots", metavar="DIR", help="write confusion.png into DIR")
 
@@ -129,7 +132,7 @@ def _evaluate(args) -> int:
 
 
 def _predict_args(p) -> None:
-    p.add_argument("--model", required=True, metavar="MODEL.pt")
+    p.add_argument("--model", required=True, metavar="MODEL.pt", help="model file that judges")
     p.add_argument("files", nargs="+", metavar="FILE",
                    help="audio files; each is judged on its own, an unreadable one is reported "
                         "and the exit status is then 2")
@@ -184,17 +187,20 @@ def _run(args) -> int:
     return 0
 
 
-def _rule_args(p, defaults: str) -> None:
+def _rule_args(p, watching: bool) -> None:
+    mine = "the one diag latency calibrated for this model, else " if watching else ""
     p.add_argument("--rule", default=None, choices=("cusum", "k_of_n"),
-                   help=f"decision rule (default: {defaults}, else cusum on the log-odds)")
+                   help=f"decision rule (default: {mine}cusum on the log-odds)")
+    drift = (f"{mine}0" if watching else
+             "chosen with the threshold on the calibration flights")
     p.add_argument("--drift", type=float, default=None,
-                   help=f"cusum: log-odds subtracted per hop (default: {defaults}, else 0)")
+                   help=f"cusum: log-odds subtracted per hop (default: {drift})")
     p.add_argument("--k", type=int, default=None,
-                   help=f"k_of_n: high hops needed (default: {defaults}, else 3)")
+                   help=f"k_of_n: high hops needed (default: {mine}3)")
     p.add_argument("--n", type=int, default=None,
-                   help=f"k_of_n: out of the last n (default: {defaults}, else 5)")
+                   help=f"k_of_n: out of the last n (default: {mine}5)")
     p.add_argument("--window-s", type=float, default=None,
-                   help="seconds of audio the model judges (default: the model's own)")
+                   help=f"seconds of audio the model judges (default: {mine}the model's own)")
 
 
 def _rule_settings(args, rule: str) -> dict:
@@ -203,17 +209,19 @@ def _rule_settings(args, rule: str) -> dict:
 
 
 def _latency_args(p) -> None:
-    p.add_argument("--model", required=True, metavar="MODEL.pt")
+    p.add_argument("--model", required=True, metavar="MODEL.pt",
+                   help="model file; its calibrated alarm settings are written beside it")
     p.add_argument("--airframe", nargs="+", required=True, metavar="AIRFRAME.yaml",
                    help="airframe file(s) the flights draw from")
     p.add_argument("--episodes", type=int, required=True, metavar="N", help="reported flights")
     p.add_argument("--calibration-episodes", type=int, default=None, metavar="N",
                    help="flights (other seeds) that choose the threshold (default: as --episodes)")
-    p.add_argument("--seed", type=int, default=0, help="root seed: flights use seed, seed+1, ...")
+    p.add_argument("--seed", type=int, default=0,
+                   help="root seed: flights use seed, seed+1, ... (default 0)")
     p.add_argument("--flight-s", type=float, default=30.0, help="flight length (default 30)")
     p.add_argument("--every-n-hops", type=int, default=1,
                    help="run the model every n-th hop (default 1)")
-    _rule_args(p, "chosen on the calibration flights" )
+    _rule_args(p, watching=False)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--plots", metavar="DIR", help="write operating_curve.png into DIR")
 
@@ -257,13 +265,13 @@ def _latency_table(r: dict) -> str:
 
 
 def _watch_args(p) -> None:
-    p.add_argument("--model", required=True, metavar="MODEL.pt")
+    p.add_argument("--model", required=True, metavar="MODEL.pt", help="model file that listens")
     p.add_argument("file", metavar="FILE.wav", help="a recording of a flight")
     p.add_argument("--threshold", type=float, default=None,
                    help="the rule's threshold (default: the one diag latency calibrated for this "
                         "model, else the rule's own: cusum 10, k_of_n 0.5)")
     p.add_argument("--hop-s", type=float, default=0.1, help="audio per update (default 0.1 s)")
-    _rule_args(p, "the one diag latency calibrated for this model")
+    _rule_args(p, watching=True)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--plots", metavar="DIR", help="write watch.png (P(faulty), the alarm) into DIR")
 
@@ -319,7 +327,8 @@ def _import_args(p) -> None:
     how.add_argument("--labels", metavar="CSV", help="CSV of path,label (paths relative to it)")
     how.add_argument("--layout", choices=("kaist",), help="labels from KAIST file names")
     p.add_argument("--clip-seconds", type=float, default=6.0, help="clip length (default 6)")
-    p.add_argument("--overlap", type=float, default=0.0, help="fraction shared by clips (0)")
+    p.add_argument("--overlap", type=float, default=0.0,
+                   help="fraction shared by neighbouring clips (default 0)")
     p.add_argument("--include-motor-faults", action="store_true",
                    help="keep KAIST motor faults (condition motor_fault)")
     p.add_argument("--airframe", help="airframe column (default: each source folder's name)")
@@ -339,8 +348,8 @@ def _import(args) -> int:
 def _distract_args(p) -> None:
     p.add_argument("--data", required=True, metavar="DIR", help="dataset folder")
     p.add_argument("--out", required=True, metavar="DIR", help="dataset folder to write")
-    p.add_argument("--per-clip", type=int, default=4, help="copies per clip (4)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--per-clip", type=int, default=4, help="copies per clip (default 4)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the sounds added (default 0)")
 
 
 def _distract(args) -> int:
@@ -356,8 +365,10 @@ def _rpm_args(p) -> None:
     p.add_argument("file", metavar="FILE", help="audio file")
     p.add_argument("--blades", type=int, required=True, metavar="B", help="blades per propeller")
     p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.add_argument("--fmin", type=float, default=60.0, help="lowest BPF searched, Hz (60)")
-    p.add_argument("--fmax", type=float, default=2500.0, help="highest BPF searched, Hz (2500)")
+    p.add_argument("--fmin", type=float, default=60.0,
+                   help="lowest blade-pass frequency searched, Hz (default 60)")
+    p.add_argument("--fmax", type=float, default=2500.0,
+                   help="highest blade-pass frequency searched, Hz (default 2500)")
 
 
 def _rpm(args) -> int:

@@ -1,4 +1,7 @@
-"""`propsim` command line: generate a dataset, render one clip."""
+"""propsim command line: generate a dataset, render one clip, fit a twin to recordings.
+
+Only argparse and the airframe names load before a command runs, so --help answers at once;
+each command imports the simulator when it needs it."""
 
 from __future__ import annotations
 
@@ -7,19 +10,20 @@ import sys
 from pathlib import Path
 
 from propsim.airframe import CONDITIONS, THRUST_LEVELS, load_airframe
-from propsim.dataset import generate, render_clip
-from propsim.io.audio import write_wav
 from propsim.io.console import OneLineParser, run_reporting_errors
 from propsim.io.errors import UserError
-from propsim.io.files import write_json
+
+DESCRIPTION = ("Synthesise multirotor noise from physics: labelled dataset folders, single clips, "
+               "and synthetic twins of real drones.")
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = OneLineParser(prog="propsim", description=__doc__)
+    parser = OneLineParser(prog="propsim", description=DESCRIPTION)
     commands = parser.add_subparsers(dest="command", required=True, parser_class=OneLineParser)
 
-    gen = commands.add_parser("generate", help="write a labelled dataset folder for one airframe")
-    gen.add_argument("airframe", help="airframe YAML file")
+    about = "write a labelled dataset folder for one airframe"
+    gen = commands.add_parser("generate", help=about, description=about)
+    gen.add_argument("airframe", help="airframe YAML file, or a built-in name such as quad_b")
     gen.add_argument("--out", required=True, help="dataset folder (resumed if it exists)")
     gen.add_argument("--clips-per-cell", type=_cell_counts, default=20,
                      help="clips per condition and thrust level (default 20), or per condition: "
@@ -28,20 +32,22 @@ def build_parser() -> argparse.ArgumentParser:
     gen.add_argument("--seed", type=int, default=0, help="root seed (default 0)")
     gen.add_argument("--workers", type=int, default=1, help="processes (default 1)")
 
-    one = commands.add_parser("render", help="render one clip and its JSON recipe")
-    one.add_argument("airframe", help="airframe YAML file")
+    about = "render one clip and its JSON recipe"
+    one = commands.add_parser("render", help=about, description=about)
+    one.add_argument("airframe", help="airframe YAML file, or a built-in name such as quad_b")
     one.add_argument("--condition", required=True, help=f"one of {', '.join(CONDITIONS)}")
     one.add_argument("--thrust", required=True, help=f"one of {', '.join(THRUST_LEVELS)}")
     one.add_argument("--out", required=True, help="output WAV; the recipe goes beside it as .json")
-    one.add_argument("--seed", type=int, default=0)
+    one.add_argument("--seed", type=int, default=0, help="seed of the clip's draws (default 0)")
     one.add_argument("--duration", type=float, default=6.0, help="clip length, s (default 6)")
     one.add_argument("--fault-onset", type=float, default=None,
                      help="time, s, at which the propeller breaks (default: broken throughout)")
     one.add_argument("--damaged-length-in", type=float, default=None,
-                     help="tip-to-tip length of the broken propeller, overriding the condition's")
+                     help="tip-to-tip length of the broken propeller, inches (default: the "
+                          "airframe's length for the condition)")
 
-    fit = commands.add_parser("fit", help="fit an airframe (a synthetic twin) to real healthy "
-                                          "recordings of one drone")
+    about = "fit an airframe (a synthetic twin) to real healthy recordings of one drone"
+    fit = commands.add_parser("fit", help=about, description=about)
     fit.add_argument("recordings", nargs="+", metavar="RECORDING", help="audio files or folders")
     fit.add_argument("--base", required=True, metavar="AIRFRAME.yaml",
                      help="airframe to start from: same blade count and rotor count")
@@ -69,12 +75,18 @@ def main(argv=None) -> int:
 
 
 def _generate(args) -> None:
+    from propsim.dataset import generate
+
     out = generate(load_airframe(args.airframe), args.out, args.clips_per_cell, args.duration,
                    args.seed, args.workers)
     print(f"wrote {out / 'manifest.csv'}")
 
 
 def _render(args) -> None:
+    from propsim.dataset import render_clip
+    from propsim.io.audio import write_wav
+    from propsim.io.files import write_json
+
     frame = load_airframe(args.airframe)
     out = Path(args.out)
     if out.suffix.lower() != ".wav":

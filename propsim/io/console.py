@@ -38,3 +38,25 @@ def progress_disabled(progress: bool | None) -> bool | None:
     if os.environ.get("PROPDIAG_QUIET"):
         return True
     return not progress if progress is not None else None  # tqdm: None means off a TTY
+
+
+def options_lacking_help(parser: argparse.ArgumentParser) -> list[str]:
+    """What a command line's --help leaves unexplained: a subcommand without a description, an
+    option without help, an optional default the help does not state, raw backticks."""
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    bad = []
+    for name, command in sub.choices.items():
+        if not command.description or "`" in command.description:
+            bad.append(f"{name}: no description, or raw backticks in it")
+        for action in command._actions:
+            if isinstance(action, argparse._HelpAction):
+                continue
+            label = f"{name} {'/'.join(action.option_strings) or action.dest}"
+            text = action.help or ""
+            if not text or "`" in text:
+                bad.append(f"{label}: no help, or raw backticks in it")
+            elif (action.default is not None and action.default is not False
+                  and not action.required
+                  and "default" not in text):
+                bad.append(f"{label}: its default {action.default!r} is not in its help")
+    return bad

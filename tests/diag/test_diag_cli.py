@@ -7,6 +7,7 @@ import pytest
 import soundfile as sf
 
 from diag.cli import COMMANDS, main
+from propsim.io.console import options_lacking_help
 
 
 def _one_error_line(capsys, argv, match):
@@ -135,3 +136,10 @@ def test_rpm_refuses_silence_and_toneless_noise(tmp_path, capsys):
     for path, reason in ((silent, "silent"), (hiss, "no tone stands out")):
         _one_error_line(capsys, ["rpm", path, "--blades", "2"],
                         f"no rotor heard, so no rpm: {reason}")
+
+
+
+def test_every_subcommand_and_option_explains_itself():
+    from diag.cli import build_parser
+
+    assert options_lacking_help(build_parser()) == []

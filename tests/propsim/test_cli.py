@@ -82,3 +82,12 @@ def test_bad_input_is_one_line_on_stderr_and_exit_status_2(tmp_path, capsys, arg
     assert expected in err and len(err.strip().splitlines()) == 1, err
     assert "Traceback" not in err and out == ""
     assert not (tmp_path / "x.wav").exists()
+
+
+def test_every_subcommand_and_option_explains_itself():
+    from propsim.cli import build_parser
+    from propsim.io.console import options_lacking_help
+
+    parser = build_parser()
+    assert "`" not in parser.description and "fit" in parser.format_help()
+    assert options_lacking_help(parser) == []
