@@ -395,6 +395,26 @@ def _rpm(args) -> int:
     return 0
 
 
+def _stream_windows_args(p) -> None:
+    p.add_argument("airframe", help="the target airframe's YAML (its twin), or a built-in name")
+    p.add_argument("--out", required=True, metavar="DIR", help="dataset folder to write")
+    p.add_argument("--clips-per-class", type=int, default=300,
+                   help="windows per class (default 300)")
+    p.add_argument("--clip-s", type=float, default=1.0,
+                   help="window length, s (default 1; with --finetune: the model's training "
+                        "window)")
+    p.add_argument("--seed", type=int, default=11, help="seed of the renders (default 11)")
+    p.add_argument("--finetune", metavar="MODEL.pt", help="then fine-tune this model on it")
+    p.add_argument("--model-out", metavar="OUT.pt",
+                   help="where the fine-tuned model goes (needed with --finetune)")
+
+
+def _stream_windows(args) -> int:
+    from diag.online.stream_windows import run
+
+    return run(args)
+
+
 COMMANDS: dict[str, Command] = {
     "run": Command("the whole job of an experiment: generate, pretrain, fine-tune, evaluate, "
                    "report", _run_args, _run),
@@ -414,6 +434,10 @@ COMMANDS: dict[str, Command] = {
     "distract": Command("copies of clips with voices, birds, engines or wind added, labels "
                         "kept", _distract_args, _distract),
     "rpm": Command("hear the shaft rpm and blade-pass frequency of a recording", _rpm_args, _rpm),
+    "stream-windows": Command("render windows of the target's twin as the streaming detector "
+                              "hears them (thrust ramps, a break inside the window), and "
+                              "optionally fine-tune a model on them", _stream_windows_args,
+                              _stream_windows),
 }
 
 

@@ -25,14 +25,13 @@ The folder has the dataset-folder shape of docs/ARCHITECTURE.md (``manifest.csv`
 ``dataset.yaml``); each row keeps its recipe plus ``excerpt_start_s``, so a clip re-renders bit
 for bit: ``render(recipe)[start:start + clip samples]``.
 
-    python -m diag.online.stream_windows quad_b --out DIR [--clips-per-class N]
+    diag stream-windows quad_b --out DIR [--clips-per-class N]
         [--finetune propnet_B_10shots.pt --model-out propnet_B_10shots_stream.pt]
 """
 
 from __future__ import annotations
 
 import json
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -41,7 +40,6 @@ import yaml
 from diag.online.flight import BASE_THRUST, FAULT_CONDITIONS, draw_thrust_profile
 from propsim.airframe import Airframe, load_airframe
 from propsim.io.audio import write_wav
-from propsim.io.console import OneLineParser, run_reporting_errors
 from propsim.io.dataset_folder import generated_row, write_manifest
 from propsim.io.errors import UserError
 from propsim.io.files import write_text
@@ -141,22 +139,8 @@ def finetune_stream(model_file, airframe, out, data_dir, clips_per_class: int = 
     return finetune(model_file, data_dir, clips_per_class - val_per_class, out, cfg)
 
 
-def main(argv=None) -> int:
-    p = OneLineParser(prog="python -m diag.online.stream_windows",
-                      description=__doc__.split("\n")[0])
-    p.add_argument("airframe", help="the target airframe's YAML (its twin)")
-    p.add_argument("--out", required=True, metavar="DIR", help="dataset folder to write")
-    p.add_argument("--clips-per-class", type=int, default=300)
-    p.add_argument("--clip-s", type=float, default=1.0, help="window length (with --finetune: "
-                   "the model's training window)")
-    p.add_argument("--seed", type=int, default=11)
-    p.add_argument("--finetune", metavar="MODEL.pt", help="then fine-tune this model on it")
-    p.add_argument("--model-out", metavar="OUT.pt", help="where the fine-tuned model goes")
-    args = p.parse_args(argv)
-    return run_reporting_errors(p.prog, lambda: _main(args), "nothing was written")
-
-
-def _main(args) -> None:
+def run(args) -> int:
+    """``diag stream-windows``: the dataset, and with ``args.finetune`` the tuned model too."""
     if args.finetune:
         if not args.model_out:
             raise UserError("--finetune needs --model-out")
@@ -165,11 +149,9 @@ def _main(args) -> None:
                             seed=args.seed, progress=False)
         metrics = {k: v for k, v in r["metrics"].items() if k != "history"}
         print(json.dumps({"dataset": args.out, "model": r["model"], "metrics": metrics}))
-    else:
-        out = make_stream_dataset(args.airframe, args.out, args.clips_per_class, args.clip_s,
-                                  args.seed)
-        print(json.dumps({"dataset": str(out)}))
+        return 0
+    out = make_stream_dataset(args.airframe, args.out, args.clips_per_class, args.clip_s,
+                              args.seed)
+    print(json.dumps({"dataset": str(out)}))
+    return 0
 
-
-if __name__ == "__main__":
-    sys.exit(main())

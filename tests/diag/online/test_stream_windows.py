@@ -6,8 +6,9 @@ import json
 import numpy as np
 import pytest
 
+from diag.cli import main
 from diag.core.data import load_dataset
-from diag.online.stream_windows import main, make_stream_dataset
+from diag.online.stream_windows import make_stream_dataset
 from propsim.io.audio import read_audio
 from propsim.io.errors import UserError
 from propsim.synth import render
@@ -56,7 +57,7 @@ def test_bad_input(tmp_path, windows, capsys):
         make_stream_dataset("quad_b", tmp_path / "x", clips_per_class=0)
     with pytest.raises(UserError, match="already holds"):
         make_stream_dataset("quad_b", windows, clips_per_class=1)
-    assert main(["no_such_airframe", "--out", str(tmp_path / "y")]) == 2
+    assert main(["stream-windows", "no_such_airframe", "--out", str(tmp_path / "y")]) == 2
     assert "no such file" in capsys.readouterr().err
 
 
