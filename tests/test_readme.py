@@ -1,0 +1,62 @@
+"""The README stays true: CI runs its set-up and test blocks, and its example sequence and
+Python snippet run top to bottom (at tiny sizes) exactly as written there."""
+
+import importlib.util
+import re
+import shlex
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+_spec = importlib.util.spec_from_file_location("readme_blocks", ROOT / "scripts/readme_blocks.py")
+readme_blocks = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(readme_blocks)
+
+CPU_TORCH = "pip install torch --index-url https://download.pytorch.org/whl/cpu"
+
+# Sizes only: the same commands, small enough for a test (regex -> replacement).
+TINY = [(r"--clips-per-cell \d+", "--clips-per-cell 2"), (r"--duration 3\b", "--duration 1.2"),
+        (r"--shots \d+", "--shots 2"),
+        (r"--episodes \d+", "--episodes 2 --calibration-episodes 2 --flight-s 4"),
+        (r"^(diag (pretrain|finetune) .*)$", r"\1 --epochs 1")]
+
+
+def test_setup_installs_cpu_torch_before_propdiag_and_ci_runs_both_blocks():
+    setup = readme_blocks.readme_block("setup")
+    steps = [s.strip() for s in setup.split("&&")]
+    assert steps[0] == "python3 -m venv .venv" and steps[-1] == "diag run"
+    assert steps.index(CPU_TORCH) < steps.index("pip install -e .")
+    ci = (ROOT / ".ci" / "run").read_text()
+    assert "readme_blocks.py setup" in ci and "readme_blocks.py test" in ci
+    # The one change CI makes (this machine cannot reach the CPU index) replaces that step.
+    assert f'"{CPU_TORCH}"' in ci
+    assert readme_blocks.readme_block("test") == 'pip install -e ".[dev]" && ruff check . && pytest'
+
+
+def tiny(command: str) -> str:
+    for pattern, replacement in TINY:
+        command = re.sub(pattern, replacement, command)
+    return command
+
+
+@pytest.mark.slow
+def test_the_readme_sequence_and_snippet_run_top_to_bottom(tmp_path, monkeypatch, capsys):
+    from diag.cli import main as diag_main
+    from propsim.cli import main as propsim_main
+
+    monkeypatch.chdir(tmp_path)  # a fresh clone: nothing made yet
+    programs = {"diag": diag_main, "propsim": propsim_main}
+    for command in readme_blocks.commands(readme_blocks.readme_block("sequence")):
+        argv = shlex.split(tiny(command))
+        assert programs[argv[0]](argv[1:]) == 0, command
+    out = capsys.readouterr().out
+    assert "calibrated by diag latency" in out  # watch used what latency chose
+    assert {p.name for p in (tmp_path / "work" / "figures").iterdir()} == {
+        "confusion.png", "operating_curve.png", "watch.png"}
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["work"]  # nothing else left behind
+
+    snippet = readme_blocks.readme_block("snippet").replace("flight_s=30.0", "flight_s=4.0")
+    exec(compile(snippet, "README snippet", "exec"), {})
+    assert capsys.readouterr().out.split()[0] in ("true_alarm", "false_alarm", "missed",
+                                                  "correct_rejection")
