@@ -62,7 +62,9 @@ def _finetune_args(p) -> None:
 
 
 def _finetune(args) -> int:
+    from diag.core.cautions import training_cautions
     from diag.core.data import load_datasets
+    from diag.core.model_file import load_model
     from diag.core.train import finetune, finetune_all, finetune_config
 
     extra = {} if args.epochs is None else {"epochs": _positive(args.epochs, "epochs")}
@@ -74,12 +76,15 @@ def _finetune(args) -> int:
                 f"{m['val_accuracy']:.4f})" if m["n_val"] else "")
         print(f"wrote {args.out}: fine-tuned on {m['n_train']} clips{held}; evidence, all "
               f"{m['n_train'] + m['n_val']}: {_evidence_line(result['train'], result['val'])}")
-        return 0
-    result = finetune(args.model, load_datasets(args.data), _positive(args.shots, "shots"),
-                      args.out, cfg)
-    test = result["metrics"].get("test")
-    tail = f"; accuracy on the other {test['n']} clips {test['accuracy']:.4f}" if test else ""
-    print(f"wrote {args.out}: fine-tuned on {args.shots} clips per class{tail}")
+    else:
+        result = finetune(args.model, load_datasets(args.data), _positive(args.shots, "shots"),
+                          args.out, cfg)
+        test = result["metrics"].get("test")
+        tail = f"; accuracy on the other {test['n']} clips {test['accuracy']:.4f}" if test else ""
+        print(f"wrote {args.out}: fine-tuned on {args.shots} clips per class{tail}")
+    classes = load_model(args.out).classes
+    for line in training_cautions(result["train"], result["val"], classes):
+        print(line)
     return 0
 
 
