@@ -110,14 +110,26 @@ def _inject_args(p) -> None:
 
 
 def _inject(args) -> int:
+    from pathlib import Path
+
+    import yaml
+
     from diag.recordings.inject import inject_dataset
     from propsim.airframe import load_airframe
 
     made = inject_dataset(args.data, load_airframe(args.airframe), args.out,
                           _positive(args.per_clip, "per-clip"), args.seed,
                           min_signature_db=args.min_signature_db)
-    print(f"wrote {args.out}/manifest.csv: {len(made)} injected faulty clips "
-          f"(evidence: injected, not recorded breaks)")
+    drops = yaml.safe_load((Path(args.out) / "dataset.yaml").read_text())["drops"]
+    print(f"wrote {args.out}/manifest.csv: {len(made)} injected faulty clips of "
+          f"{drops['faults_drawn']} drawn (evidence: injected, not recorded breaks)")
+    left_out = {f"below --min-signature-db {args.min_signature_db:g}":
+                drops["faults_below_min_signature_db"],
+                "on clips with no blade-pass tone heard": drops["faults_on_clips_skipped"]}
+    if any(left_out.values()):
+        reasons = ", ".join(f"{n} {why}" for why, n in left_out.items() if n)
+        print(f"left out {drops['faults_drawn'] - len(made)} of {drops['faults_drawn']} faults: "
+              f"{reasons} (each clip in {Path(args.out) / 'dataset.yaml'})")
     return 0
 
 
@@ -341,12 +353,21 @@ def _import_args(p) -> None:
 
 def _import(args) -> int:
     from diag.recordings.importer import Settings, import_recordings
+    from propsim.io.drops import drops_line
 
     settings = Settings(args.clip_seconds, args.overlap, args.label, args.labels, args.layout,
                         args.include_motor_faults, args.airframe)
     result = import_recordings(args.sources, args.out, settings)
-    print(f"wrote {result.out / 'manifest.csv'}: {len(result.rows)} clips from "
-          f"{result.files_used} files; {len(result.skipped)} files skipped")
+    total = result.files_used + len(result.skipped)
+    if result.reused:
+        print(f"{result.out} already holds this import ({len(result.rows)} clips from "
+              f"{result.files_used} files); nothing written (remove it to import again)")
+    else:
+        print(f"wrote {result.out / 'manifest.csv'}: {len(result.rows)} clips from "
+              f"{result.files_used} of {total} files")
+    drops = drops_line(result.skipped, total, "files", f"{result.out / 'dataset.yaml'}")
+    if drops:
+        print(drops)
     return 0
 
 

@@ -68,12 +68,15 @@ def inject(samples: np.ndarray, fs: int, injection: dict) -> tuple[np.ndarray, d
     blade-pass tone stands above the noise: there is no rate to put the fault at.
     """
     x = np.asarray(samples, dtype=np.float64)
+    if not np.any(x):
+        raise UserError("silent: no blade-pass tone to put a fault at")
     blades = injection["blades"]
     heard = track_rpm(x, fs, blades, TRACK_FRAME_S, TRACK_HOP_S, *injection["bpf_range_hz"])
     tone_power, tone_db = _tone_power(x, fs, heard.median_bpf_hz)
     if tone_db < MIN_TONE_DB:
         raise UserError(f"no blade-pass tones heard above the noise near "
-                        f"{heard.median_bpf_hz:.0f} Hz ({tone_db:.1f} dB): nowhere to put a fault")
+                        f"{heard.median_bpf_hz:.0f} Hz ({max(tone_db, -99.0):.1f} dB): nowhere "
+                        f"to put a fault")
     times = np.arange(len(x)) / fs
     shaft_hz = np.interp(times, heard.times_s, heard.rpm / 60) * injection["rpm_factor"]
     rotor, rotor_power = _broken_rotor(shaft_hz, fs, injection)

@@ -21,7 +21,6 @@ from __future__ import annotations
 import os
 import platform
 import re
-import sys
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -34,7 +33,14 @@ from diag.core.data import LABELS
 from diag.core.features import FeatureSettings
 from diag.recordings.kaist import kaist_fields
 from propsim.io.audio import read_audio, resample, write_wav
-from propsim.io.dataset_folder import new_dataset_folder, read_table, write_manifest
+from propsim.io.dataset_folder import (
+    manifest_path,
+    new_dataset_folder,
+    read_manifest,
+    read_table,
+    write_manifest,
+)
+from propsim.io.drops import drops_line
 from propsim.io.errors import UserError
 from propsim.io.files import write_text
 
@@ -76,31 +82,36 @@ class Result:
     rows: list = field(default_factory=list)
     files_used: int = 0
     skipped: list = field(default_factory=list)  # (file, reason)
+    reused: bool = False  # the same import was already there, so nothing was written
 
 
 def import_recordings(sources: Sequence[str], out: str | Path, settings: Settings = Settings(),
                       log=None) -> Result:
     """Write the dataset folder ``out`` from ``sources`` (files or folders); return a summary.
-    Skipped files are listed on ``log`` (default stderr) as they are met."""
-    log = log or sys.stderr
+    Skipped files are counted in the summary and listed in ``dataset.yaml``; ``log``, if given,
+    also gets one line per skipped file as it is met. An ``out`` that already holds this very
+    import (same sources and settings) is kept as it is (``reused``)."""
     settings.check()
     out = Path(out)
     labeller = _labeller(settings)
     files = _find_files(sources)
     result = Result(out)
+    previous = _previous_import(out, sources, settings)
+    if previous is not None:
+        return previous
     with new_dataset_folder(out) as staging:
         for index, (source, path) in enumerate(files):
             rows, reason = _import_file(index, source, path, labeller, settings, staging)
             if reason:
                 result.skipped.append((str(path), reason))
-                print(f"diag import: skipped {path}: {reason}", file=log)
+                if log is not None:
+                    print(f"diag import: skipped {path}: {reason}", file=log)
             else:
                 result.rows.extend(rows)
                 result.files_used += 1
         if not result.rows:
-            why = f"; {len(result.skipped)} skipped" if result.skipped else ""
-            raise UserError(f"{', '.join(map(str, sources))}: no usable audio found "
-                            f"({len(files)} audio files{why})")
+            raise UserError(f"{', '.join(map(str, sources))}: no usable audio found; "
+                            f"{drops_line(result.skipped, len(files), 'audio files')}")
         write_manifest(staging, result.rows, "imported")
         write_text(staging / "dataset.yaml", _description(sources, settings, result))
     return result
@@ -222,6 +233,30 @@ def _key(path: Path) -> str:
 
 # --- output -------------------------------------------------------------------------------
 
+def _previous_import(out: Path, sources, settings: Settings) -> Result | None:
+    """The Result of ``out`` when it already holds this import; refuses another import there."""
+    if not out.is_dir() or not any(out.iterdir()):
+        return None
+    try:
+        made = yaml.safe_load((out / "dataset.yaml").read_text())
+    except (OSError, yaml.YAMLError):
+        made = None
+    if not (isinstance(made, dict) and made.get("made_by") == "diag import"
+            and (out / "manifest.csv").is_file()):
+        raise UserError(f"{out}: already exists and is not empty; use another --out folder")
+    if made.get("settings") != _settings_record(sources, settings):
+        raise UserError(f"{out}: holds an import of other sources or settings; remove it "
+                        f"(rm -r {out}) to import again, or use another --out folder")
+    rows = read_manifest(manifest_path(out))[0]
+    skipped = [(d["file"], d["reason"]) for d in made.get("skipped", [])]
+    return Result(out, rows, made.get("files_used", 0), skipped, reused=True)
+
+
+def _settings_record(sources, settings: Settings) -> dict:
+    return {"sources": [str(s) for s in sources], "sample_rate": SAMPLE_RATE,
+            "min_samples": MIN_SAMPLES, "silence_dbfs": SILENCE_DBFS, **settings.__dict__}
+
+
 def _description(sources, settings: Settings, result: Result) -> str:
     """dataset.yaml: how the folder was made, with no timestamps (same input, same bytes)."""
     counts = {}
@@ -229,9 +264,7 @@ def _description(sources, settings: Settings, result: Result) -> str:
         counts[row["condition"]] = counts.get(row["condition"], 0) + 1
     data = {
         "made_by": "diag import",
-        "settings": {"sources": [str(s) for s in sources], "sample_rate": SAMPLE_RATE,
-                     "min_samples": MIN_SAMPLES, "silence_dbfs": SILENCE_DBFS,
-                     **settings.__dict__},
+        "settings": _settings_record(sources, settings),
         "clips": len(result.rows), "clips_by_condition": dict(sorted(counts.items())),
         "files_used": result.files_used,
         "skipped": [{"file": f, "reason": r} for f, r in result.skipped],

@@ -11,7 +11,6 @@ temporary name and renamed into place, like ``diag import``.
 from __future__ import annotations
 
 import json
-import sys
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -40,9 +39,9 @@ def inject_dataset(data: Dataset | str | Path, frame: Airframe, out: str | Path,
 
     With ``min_signature_db``, a fault quieter than that against the clip's own noise
     (``propsim.inject.signature_db``) is left out: a training label on a fault nobody could
-    hear teaches the model noise.
+    hear teaches the model noise. What was left out, and why, is counted in ``dataset.yaml``
+    (``drops``); ``log``, if given, also gets a line per skipped clip.
     """
-    log = log or sys.stderr
     data = data if isinstance(data, Dataset) else load_dataset(data)
     healthy = [c for c in data.clips if c.label == "healthy"]
     if not healthy:
@@ -50,7 +49,7 @@ def inject_dataset(data: Dataset | str | Path, frame: Airframe, out: str | Path,
     if per_clip < 1:
         raise UserError(f"per-clip: must be at least 1, got {per_clip}")
     seeds = clip_seeds(seed, len(healthy) * per_clip)
-    rows, skipped = [], []
+    rows, skipped, quiet = [], [], 0
     with new_dataset_folder(Path(out)) as staging:
         for i, clip in enumerate(tqdm(healthy, desc="inject", unit="clip",
                                       disable=progress_disabled(progress))):
@@ -60,8 +59,10 @@ def inject_dataset(data: Dataset | str | Path, frame: Airframe, out: str | Path,
                 made = _faulty_copies(clip, drawn, frame.sample_rate, min_signature_db)
             except UserError as exc:
                 skipped.append((str(clip.path), str(exc)))
-                print(f"diag inject: skipped {clip.path}: {exc}", file=log)
+                if log is not None:
+                    print(f"diag inject: skipped {clip.path}: {exc}", file=log)
                 continue
+            quiet += per_clip - len(made)
             for k, (injection, faulty, heard) in made:
                 name = (f"clips/{i * per_clip + k:05d}_{injection['condition']}_"
                         f"{clip.path.stem[:60]}.wav")
@@ -74,7 +75,7 @@ def inject_dataset(data: Dataset | str | Path, frame: Airframe, out: str | Path,
         write_manifest(staging, rows, "injected")
         write_text(staging / "dataset.yaml", _description(
             data, frame, {"per_clip": per_clip, "seed": seed,
-                          "min_signature_db": min_signature_db}, rows, skipped))
+                          "min_signature_db": min_signature_db}, rows, skipped, quiet))
     return load_dataset(out)
 
 
@@ -96,7 +97,8 @@ def _row(name: str, clip, injection: dict, heard: dict, n: int, fs: int) -> dict
 
 
 def _description(data: Dataset, frame: Airframe, settings: dict, rows: list,
-                 skipped: list) -> str:
+                 skipped: list, quiet: int) -> str:
+    drawn = len(rows) + quiet + len(skipped) * settings["per_clip"]
     """dataset.yaml: how the folder was made (no timestamps: same input, same bytes)."""
     counts = {}
     for row in rows:
@@ -107,4 +109,7 @@ def _description(data: Dataset, frame: Airframe, settings: dict, rows: list,
         "settings": {"source": data.name, **settings, "airframe": frame.to_dict()},
         "clips": len(rows), "clips_by_condition": dict(sorted(counts.items())),
         "skipped": [{"file": f, "reason": r} for f, r in skipped],
+        "drops": {"faults_drawn": drawn, "faults_made": len(rows),
+                  "faults_on_clips_skipped": len(skipped) * settings["per_clip"],
+                  "faults_below_min_signature_db": quiet},
     }, sort_keys=False)

@@ -2,6 +2,7 @@
 from files synthesised here, and the files it must skip."""
 
 import csv
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -59,11 +60,13 @@ def test_folders_formats_rates_channels(mixed, tmp_path, capsys):
         info = sf.info(out / row["path"])
         assert (info.samplerate, info.channels, info.subtype) == (16000, 1, "FLOAT")
         assert float(row["duration_s"]) == pytest.approx(info.frames / 16000)
-    assert "4 files skipped" in captured.out
-    for name in ("c_broken.wav", "f_empty.wav", "g_silent.flac", "h_short.wav"):
-        assert name in captured.err
+    summary = captured.out.splitlines()[-1]  # the skips in one line, each in dataset.yaml
+    assert summary.startswith("left out 4 of 8 files: ") and "dataset.yaml" in summary
+    assert captured.err == ""
     described = yaml.safe_load((out / "dataset.yaml").read_text())
     assert described["clips"] == 5 and len(described["skipped"]) == 4
+    assert sorted(Path(d["file"]).name for d in described["skipped"]) == [
+        "c_broken.wav", "f_empty.wav", "g_silent.flac", "h_short.wav"]
     assert len(load_dataset(out)) == 5  # diag reads it back
     assert not [p for p in tmp_path.iterdir() if p.name.endswith(".part")]
 
@@ -116,8 +119,9 @@ def test_kaist_names(tmp_path, capsys):
     rows = _manifest(out)
     assert [(r["airframe"], r["label"], r["condition"], r["faulty_rotor"]) for r in rows] == [
         ("A", "faulty", "prop_cut", "3"), ("A", "healthy", "healthy", "")]
-    err = capsys.readouterr().err
-    assert "B_left_MF2" in err and "nonsense.wav" in err
+    assert "left out 2 of 4 files" in capsys.readouterr().out
+    skipped = yaml.safe_load((out / "dataset.yaml").read_text())["skipped"]
+    assert [Path(d["file"]).name for d in skipped] == names[2:]
     out = tmp_path / "with"
     assert main(["import", str(src), "--out", str(out), "--layout", "kaist",
                  "--include-motor-faults"]) == 0
@@ -129,6 +133,7 @@ def _one_error_line(capsys, argv, match):
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "error:" in err and match in err, err
+    return err
 
 
 def test_errors(tmp_path, capsys):
@@ -140,7 +145,8 @@ def test_errors(tmp_path, capsys):
     capsys.readouterr()
     assert main(["import", str(bad), "--out", str(tmp_path / "o"), "--label", "healthy"]) == 2
     err = capsys.readouterr().err.splitlines()
-    assert "skipped" in err[0] and "no usable audio" in err[-1] and len(err) == 2
+    assert err == [f"diag: error: {bad}: no usable audio found; left out 1 of 1 audio files: "
+                   f"1 cannot read audio"]
     assert not (tmp_path / "o").exists()
     _one_error_line(capsys, ["import", str(bad), "--out", str(tmp_path / "o"), "--label",
                              "broken"], "invalid choice")
@@ -149,3 +155,25 @@ def test_errors(tmp_path, capsys):
     _one_error_line(capsys, ["import", str(bad), "--out", str(tmp_path / "o"), "--overlap", "1"],
                     "overlap")
     _one_error_line(capsys, ["import", str(bad), "--out", str(bad)], "not empty")
+
+
+def test_a_rerun_keeps_the_same_import_and_refuses_another(mixed, tmp_path, capsys):
+    out = tmp_path / "ds"
+    assert main(["import", str(mixed), "--out", str(out)]) == 0
+    before = (out / "manifest.csv").read_bytes()
+    capsys.readouterr()
+    assert main(["import", str(mixed), "--out", str(out)]) == 0
+    assert "already holds this import (5 clips" in capsys.readouterr().out
+    assert (out / "manifest.csv").read_bytes() == before
+    _one_error_line(capsys, ["import", str(mixed), "--out", str(out), "--clip-seconds", "2"],
+                    f"remove it (rm -r {out}) to import again")
+
+
+def test_files_without_a_label_are_one_error_line(tmp_path, capsys):
+    src = tmp_path / "unlabelled"
+    src.mkdir()
+    for i in range(5):
+        sf.write(src / f"flight{i}.wav", _tone(1.0, 16000), 16000)
+    err = _one_error_line(capsys, ["import", str(src), "--out", str(tmp_path / "o")],
+                          "no usable audio found; left out 5 of 5 audio files: 5 ")
+    assert "flight0" not in err

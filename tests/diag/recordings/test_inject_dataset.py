@@ -106,3 +106,19 @@ def test_distracted_copies_keep_label_condition_and_evidence(quad_a, tmp_path):
     assert main(["distract", "--data", str(tmp_path / "d"), "--out", str(tmp_path / "e"),
                  "--per-clip", "1"]) == 0
     assert len(load_dataset(tmp_path / "e")) == 8
+
+
+def test_the_command_says_how_many_faults_it_left_out_and_why(healthy, tmp_path, capsys):
+    few = healthy.subset(healthy.clips[:4])
+    folder = tmp_path / "few"
+    folder.mkdir()
+    with open(folder / "manifest.csv", "w") as f:
+        f.write("path,label\n" + "".join(f"{c.path},healthy\n" for c in few.clips))
+    out = tmp_path / "loud"
+    assert main(["inject", "--data", str(folder), "--airframe", str(AIRFRAMES / "quad_a.yaml"),
+                 "--out", str(out), "--min-signature-db", "15"]) == 0
+    wrote, left_out = capsys.readouterr().out.splitlines()
+    made = len(_rows(out))
+    assert f"{made} injected faulty clips of 8 drawn" in wrote
+    assert left_out.startswith(f"left out {8 - made} of 8 faults: {8 - made} below "
+                               f"--min-signature-db 15")
