@@ -59,7 +59,9 @@ class Fit:
 
     def summary(self) -> str:
         return (f"rpm median {self.rpm['median']:.0f} (10% {self.rpm['p10']:.0f}, 90% "
-                f"{self.rpm['p90']:.0f}, from {self.rpm['used']} recordings); harmonic decay "
+                f"{self.rpm['p90']:.0f}, from {self.rpm['used']} of {self.rpm['heard']} "
+                f"recordings; {self.rpm['heard'] - self.rpm['used']} left out as more than "
+                f"{RPM_OUTLIER:.0%} from the median, octave slips); harmonic decay "
                 f"{self.twin.propeller.harmonic_decay:.2f} (measured {self.decay_measured:.2f}); "
                 f"broadband {_centre(self.twin.variation.broadband_db):+.0f} dB, background "
                 f"{self.twin.background.colour} at SNR {_centre(self.twin.background.snr_db):.0f}"
@@ -159,7 +161,8 @@ def fit_rpm(clips: Sequence[np.ndarray], fs: int, blades: int) -> dict:
     median = float(np.median(heard))
     near = heard[np.abs(heard / median - 1) < RPM_OUTLIER]
     return {"median": float(np.median(near)), "p10": float(np.percentile(near, 10)),
-            "p90": float(np.percentile(near, 90)), "used": int(len(near))}
+            "p90": float(np.percentile(near, 90)), "used": int(len(near)),
+            "heard": int(len(heard))}
 
 
 def write_twin(fit: Fit, out: str | Path) -> None:
