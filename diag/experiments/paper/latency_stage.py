@@ -67,37 +67,90 @@ def latency_section(latency: dict, run_dir: Path) -> list[str]:
             if latency["rule"] == "cusum" else
             f"{latency['k']} of the last {latency['n']} hops with P(faulty) >= "
             f"{latency['threshold']:.3g}")
+    measured = _rate_measured(latency)
     lines = ["## Online detection", "",
              f"{latency['episodes']} seeded flights of {latency['flight_s']:g} s on "
              f"{', '.join(Path(a).stem for a in latency['airframes'])} "
-             f"(seeds {latency['seed']} on), "
-             f"half with a propeller breaking; {latency['faulty_flights']} broke. Our detector: "
-             f"{latency['model_name']} on a sliding {latency['window_s']:.2f} s window every "
-             f"{latency['hop_s']:g} s, {rule}. {_sentence(latency['calibration']['note'])} "
+             f"(seeds {latency['seed']} on), each with an even chance of a propeller breaking "
+             f"at a random moment; in {latency['faulty_flights']} of them one broke. Our "
+             f"detector: {latency['model_name']} on a sliding {_window(latency['window_s'])} "
+             f"every {latency['hop_s']:g} s, {rule}. "
+             f"{_sentence(latency['calibration']['note'])} {_cliff(latency)}"
              f"False alarms are counted over {latency['healthy_hours']:.2f} h of healthy flight "
-             f"(healthy flights and faulty ones before the break), so "
-             f"{latency['false_alarms']} false alarm(s) there allow "
-             f"up to {_fmt(latency['false_alarms_per_hour_upper95'], '{:.1f}')} per hour at 95% "
-             f"confidence.", "",
+             f"(healthy flights and faulty ones before the break)" + (
+                 f", so {latency['false_alarms']} false alarm(s) there allow up to "
+                 f"{_fmt(latency['false_alarms_per_hour_upper95'], '{:.1f}')} per hour at 95% "
+                 f"confidence." if measured else
+                 f": too little to support a rate per hour (at least {MIN_HEALTHY_HOURS:g} h "
+                 f"is needed), so the false-alarm rate is not measured here; "
+                 f"{latency['false_alarms']} false alarm(s) happened."), "",
              "| | streaming detector (ours) | paper-style 6 s clips | target |",
              "|---|---:|---:|---:|"]
     limits = {**TARGETS, "max_delay_s": None, "false_alarms_per_hour_upper95": None}
     for key, name, fmt in ROWS:
         target = limits[key]
-        lines.append(f"| {name} | {_fmt(latency.get(key), fmt)} | {_fmt(base.get(key), fmt)} | "
+        if key.startswith("false_alarms_per_hour") and not measured:
+            ours = theirs = "not measured"
+        else:
+            ours, theirs = _fmt(latency.get(key), fmt), _fmt(base.get(key), fmt)
+        lines.append(f"| {name} | {ours} | {theirs} | "
                      f"{'' if target is None else fmt.format(target)} |")
-    lines += ["", "Targets (streaming detector):", ""]
-    for key, met in meets_targets(latency).items():
-        verdict = "no data" if met is None else "met" if met else "missed"
-        lines.append(f"- {TARGET_TEXT[key]}: {verdict}{_by(latency, key, met)}")
     return lines + ["", f"![operating curve]({Path(latency.get('plot', PLOT)).name})", ""]
+
+
+MIN_HEALTHY_HOURS = 1.0  # below this, a rate per hour rests on too little flight to be judged
+
+
+def latency_target_lines(latency: dict) -> list[str]:
+    """The online targets (our own goals) and their verdicts, for the report's Targets list."""
+    lines = []
+    for key, met in meets_targets(latency).items():
+        if key == "false_alarms_per_hour" and not _rate_measured(latency):
+            verdict = (f"not measured ({latency['healthy_hours']:.2f} h of healthy flight, "
+                       f"under {MIN_HEALTHY_HOURS:g} h)")
+        else:
+            verdict = ("no data" if met is None else "met" if met else "missed"
+                       ) + _by(latency, key, met)
+        lines.append(f"- online detection, {TARGET_TEXT[key]}: {verdict}")
+    return lines
+
+
+def _rate_measured(latency: dict) -> bool:
+    return latency["healthy_hours"] >= MIN_HEALTHY_HOURS
+
+
+def _window(window_s: float) -> str:
+    nominal = round(window_s, 1)
+    if abs(window_s - nominal) < 0.005:
+        return f"{window_s:.2f} s window"
+    return (f"{window_s:.2f} s window (the whole STFT frames that fit in {nominal:g} s, a "
+            f"little {'under' if window_s < nominal else 'over'} it)")
+
+
+def _cliff(latency: dict) -> str:
+    """A sentence when the next more sensitive threshold of the sweep false-alarms far more."""
+    sweep = sorted(latency.get("sweep", []), key=lambda r: r["threshold"])
+    chosen = [i for i, r in enumerate(sweep) if r["threshold"] == latency["threshold"]]
+    if not chosen or chosen[0] == 0 or not latency["calibration"]["target_reached"]:
+        return ""
+    here, before = sweep[chosen[0]], sweep[chosen[0] - 1]
+    rate, target = (before["calibration_false_alarms_per_hour"] or 0.0,
+                    latency["calibration"]["target_false_alarms_per_hour"])
+    if rate < 3 * max(target, here["calibration_false_alarms_per_hour"] or 0.0):
+        return ""
+    return (f"The chosen threshold sits at a cliff of the calibration curve: the next more "
+            f"sensitive one of the sweep ({before['threshold']:.3g}) gives {rate:.1f} false "
+            f"alarms per hour on the calibration flights, so a slightly different flight mix "
+            f"could move the rate a lot. ")
 
 
 def _by(latency: dict, key: str, met) -> str:
     if met is None or met:
         return ""
     value, limit = latency[key], TARGETS[key]
-    return f" ({value:.3g} against {limit:g}, {value / limit:.1f}x the limit)"
+    over = value / limit - 1
+    amount = f"{over:.0%} over" if over < 1 else f"{value / limit:.1f} times"
+    return f" ({value:.3g} against {limit:g}, {amount} the limit)"
 
 
 def _sentence(text: str) -> str:

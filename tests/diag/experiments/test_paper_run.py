@@ -48,8 +48,9 @@ def finished(tiny):
 @pytest.mark.slow
 def test_the_whole_job_writes_a_report_metrics_and_figures(finished):
     report = (finished / "report.md").read_text()
-    assert "| (i) trained and tested on A | 96.67 |" in report
-    assert "shaft-order features + logistic regression" in report
+    assert "| (i) trained and tested on A | held-out clips of A, n = 4 (small) | 96.67 |" in report
+    assert "shaft-order logistic regression" in report and "one seed" in report
+    assert "+/- 0.00" not in report
     assert (finished / "learning_curve.png").stat().st_size > 1000
     metrics = json.loads((finished / "metrics.json").read_text())
     rows = metrics["rows"]["propnet"]

@@ -10,7 +10,11 @@ import pytest
 import soundfile as sf
 
 from diag.cli import main
-from diag.experiments.paper.latency_stage import latency_section, latency_stage
+from diag.experiments.paper.latency_stage import (
+    latency_section,
+    latency_stage,
+    latency_target_lines,
+)
 from diag.online.detect import StreamingDetector
 from diag.online.env import PropFaultEnv
 from diag.online.latency import (
@@ -134,9 +138,14 @@ def test_latency_section_has_the_table_the_targets_and_the_plot(result, tmp_path
     lines = latency_section(result, tmp_path)
     text = "\n".join(lines)
     assert "| median delay, s |" in text and "paper-style 6 s clips" in text
-    assert sum(line.startswith("- ") for line in lines) == 4  # one line per target
     assert "![operating curve](operating_curve.png)" in text
     assert "calibration flights" in text
+    # 25 s of flight cannot support a rate per hour: said, never a number like 74.7 per hour
+    assert "the false-alarm rate is not measured here" in text
+    assert "| false alarms per hour | not measured | not measured | 1.00 |" in text
+    targets = latency_target_lines(result)
+    assert len(targets) == 4 and all(t.startswith("- online detection, ") for t in targets)
+    assert "not measured (0.01 h of healthy flight" in targets[-1]
 
 
 # ---- command line ----
