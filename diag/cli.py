@@ -189,6 +189,7 @@ def _run_args(p) -> None:
 
 
 def _run(args) -> int:
+    from diag.experiments.common import report_headline
     from diag.experiments.paper.run import run_experiment
     from diag.experiments.real.config import is_real_experiment
 
@@ -200,6 +201,9 @@ def _run(args) -> int:
             return 0  # skipped, and said why
     else:
         run_dir = run_experiment(args.experiment)
+    headline = report_headline((run_dir / "report.md").read_text())
+    if headline:
+        print(headline + "\n")
     print(f"wrote {run_dir / 'report.md'} and {run_dir / 'metrics.json'}")
     return 0
 

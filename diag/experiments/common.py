@@ -82,3 +82,24 @@ def seed_stats(values) -> dict | None:
 def tuned_model_name(pipeline: str, shots: int) -> str:
     """The file a pipeline fine-tuned on ``shots`` target clips per class is saved as."""
     return f"{pipeline}_B_{shots}shots.pt"
+
+
+def report_headline(report_text: str) -> str:
+    """What ``diag run`` prints at the end: the report's first table and its Targets list, so
+    a console or log shows the figures and verdicts, not only where the report went."""
+    lines = report_text.splitlines()
+    table_start = next((i for i, line in enumerate(lines) if line.startswith("|")), None)
+    table = []
+    if table_start is not None:
+        for line in lines[table_start:]:
+            if not line.startswith("|"):
+                break
+            if not set(line) <= set("|-: "):  # the markdown rule under the header
+                table.append(line)
+    targets, inside = [], False
+    for line in lines:
+        if line.startswith("## "):
+            inside = line.startswith("## Targets")
+        elif inside and line.startswith("- "):
+            targets.append(line)
+    return "\n".join(table + ([""] if table and targets else []) + targets)

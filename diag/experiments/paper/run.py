@@ -55,6 +55,8 @@ def run_experiment(path: str | Path | None = None, progress: bool | None = None)
     latency = None
     if exp.latency.episodes:
         from diag.experiments.paper.latency_stage import latency_stage
+        say(f"{exp.name}: online detection, {exp.latency.episodes} flights and as many "
+            f"calibration flights")
         latency = latency_stage(exp, data, run_dir, progress)
     summary = summarise(exp, seeds, latency, time.perf_counter() - started)
     write_json(run_dir / "metrics.json", summary)

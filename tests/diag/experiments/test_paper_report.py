@@ -44,3 +44,4 @@ def test_targets_name_rows_and_the_baseline_that_beats_us_in_words():
     assert not any("B_10_clips" in line for line in lines)
     assert "- fine-tuned on 10 clips of B: target 97%, got 94.44%" in lines[-2]
     assert "the shaft-order logistic regression (classical baseline) is ahead at K=0" in lines[-1]
+
