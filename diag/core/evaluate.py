@@ -175,6 +175,14 @@ def format_table(result: dict) -> str:
     return "\n".join(lines)
 
 
+def _confusion_title(result: dict) -> str:
+    """Which model on which data: ``title`` if the caller gave one, else the file names."""
+    if result.get("title"):
+        return result["title"]
+    model, data = Path(result.get("model") or "model").name, result.get("dataset") or "data"
+    return f"{model} on {Path(str(data)).name}"
+
+
 def plot_confusion(result: dict, path: str | Path) -> Path:
     """Confusion-matrix PNG, written to a temporary name and renamed into place."""
     import matplotlib
@@ -194,8 +202,9 @@ def plot_confusion(result: dict, path: str | Path) -> Path:
         ax.text(j, i, str(v), ha="center", va="center",
                 color="white" if v > matrix.max() / 2 else "black")
     ax.set(xticks=range(len(names)), yticks=range(len(names)), xticklabels=names,
-           yticklabels=names, xlabel="predicted", ylabel="truth",
-           title=f"accuracy {result['accuracy']:.3f}, n = {result['n']}")
+           yticklabels=names, xlabel="predicted", ylabel="truth")
+    ax.set_title(f"{_confusion_title(result)}\naccuracy {100 * result['accuracy']:.1f}%, "
+                 f"n = {result['n']} clips", fontsize=9, wrap=True)
     fig.tight_layout()
     try:
         with atomic_path(path) as tmp:

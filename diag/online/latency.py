@@ -286,7 +286,7 @@ def plot_operating_curve(result: dict, path: Path) -> Path:
     curve.set_xlabel(f"false alarms per hour of healthy flight ({result['healthy_hours']:.2f} h)")
     curve.set_title(f"operating curve: {result['model_name']}, {result['rule']}, "
                     f"{result['episodes']} flights", fontsize=10)
-    curve.legend(fontsize=8)
+    curve.legend(fontsize=8, loc="best", framealpha=0.8)
     sweep.set_xscale("log")
     sweep.set_xlabel(f"{result['rule']} threshold")
     alarms = sweep.twinx()
@@ -295,10 +295,16 @@ def plot_operating_curve(result: dict, path: Path) -> Path:
                 label="false alarms / h (calibration)")
     alarms.set_ylabel("false alarms per hour", color="tab:red")
     alarms.set_ylim(bottom=0, top=max([1.0, *fa]) * 1.1)
-    sweep.legend(fontsize=8, loc="upper left")
-    alarms.legend(fontsize=8, loc="upper right")
+    # One legend for both axes of the sweep, below it, so the two never overlap each other or
+    # the curves.
+    handles = [h for a in (sweep, alarms) for h in a.get_legend_handles_labels()[0]]
+    labels = [t for a in (sweep, alarms) for t in a.get_legend_handles_labels()[1]]
+    sweep.legend(handles, labels, fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.18),
+                 ncol=2)
     sweep.set_title("the sweep against the threshold", fontsize=10)
-    fig.tight_layout()
+    fig.text(0.01, 0.01, "Delays count detected flights only: a threshold that misses more "
+             "flights can show a shorter median delay.", fontsize=8, style="italic")
+    fig.tight_layout(rect=(0, 0.04, 1, 1))
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path

@@ -160,7 +160,9 @@ def _confusion_figures(seed: dict, run_dir: Path) -> list[str]:
 
     lines = []
     for pipeline, result in seed.get("confusion", {}).items():
-        path = plot_confusion(result, run_dir / f"confusion_{pipeline}.png")
+        title = (f"{pipeline} fine-tuned on {result['shots']} clips per class of B, tested on "
+                 f"the rest of B (seed {seed['seed']})")
+        path = plot_confusion({**result, "title": title}, run_dir / f"confusion_{pipeline}.png")
         lines.append(f"![{pipeline} on B after {result['shots']} shots per class, seed "
                      f"{seed['seed']}]({path.name})")
     return [f"Confusion on B after the most shots (seed {seed['seed']}):", "",
@@ -172,20 +174,31 @@ def plot_learning_curve(summary: dict, path: Path) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(6.4, 4.0), constrained_layout=True)
+    fig, ax = plt.subplots(figsize=(6.4, 4.6), constrained_layout=True)
     styles = {"propnet": dict(lw=3, marker="o", zorder=5), "baseline": dict(ls="--", marker="s"),
               "paper_cnn_from_A": dict(marker="^"), "paper_cnn_scratch": dict(marker="v")}
-    for name, points in summary["learning_curve"].items():
+    curves = summary["learning_curve"]
+    # Methods often tie (100% at every K): a small sideways offset per method and hollow
+    # markers keep every line and point visible where they overlap.
+    offsets = {name: 0.12 * (i - (len(curves) - 1) / 2) for i, name in enumerate(curves)}
+    for name, points in curves.items():
         ks = [int(k) for k, v in points.items() if v]
         means = [100 * points[str(k)]["mean"] for k in ks]
         stds = [100 * points[str(k)]["std"] for k in ks]
-        ax.errorbar(ks, means, yerr=stds, capsize=3, label=CURVE_NAMES.get(name, name),
+        ax.errorbar([k + offsets[name] for k in ks], means, yerr=stds, capsize=3, mfc="none",
+                    ms=7, alpha=0.9, label=CURVE_NAMES.get(name, name),
                     **styles.get(name, dict(marker="o")))
-    ax.set_xlabel("target clips per class (K)")
+    ax.set_xlabel("target clips per class (K; methods drawn slightly apart)")
     ax.set_ylabel("test accuracy on the target (%)")
     ax.set_ylim(40, 101)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, loc="lower right")
+    config = summary.get("config", {})
+    target = Path(str(config.get("target", "the target"))).stem
+    n_seeds = len(summary.get("seeds", []))
+    ax.set_title(f"Learning curve on {target}: {n_seeds} seed{'s' if n_seeds != 1 else ''}, "
+                 f"fixed held-out test set", fontsize=10)
+    # Below the axes, so the legend never hides a point.
+    fig.legend(*ax.get_legend_handles_labels(), fontsize=8, loc="outside lower center", ncol=2)
     fig.savefig(path, dpi=90)
     plt.close(fig)
     return path
