@@ -27,6 +27,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import yaml
 
 from diag.core.data import Dataset, load_dataset
 from diag.core.model_file import LoadedModel, load_model
@@ -42,6 +43,7 @@ from propsim.airframe import load_airframe
 from propsim.fit import fit_twin, write_twin
 from propsim.inject import recipe_signature_db
 from propsim.io.dataset_folder import manifest_column
+from propsim.io.drops import drops_line
 from propsim.io.files import write_json
 
 PIPELINES = ("naive", "twin", "real", "full")
@@ -199,14 +201,31 @@ def _seed_result(exp, drone, others, pretrained, seed, run_dir, key, progress) -
 
 
 def _imported(files: list[Path], out: Path) -> Dataset:
-    return _reused(out, lambda: import_recordings(
+    data = _reused(out, lambda: import_recordings(
         [str(f) for f in files], out, Settings(clip_seconds=60.0, label="healthy")))
+    _say_drops(out, "recordings")
+    return data
 
 
 def _injected(data: Dataset, twin, out: Path, per_clip: int, seed: int,
               min_signature_db: float | None = None) -> Dataset:
-    return _reused(out, lambda: inject_dataset(data, twin, out, per_clip, seed,
+    made = _reused(out, lambda: inject_dataset(data, twin, out, per_clip, seed,
                                                min_signature_db=min_signature_db))
+    _say_drops(out, "healthy clips to inject into")
+    return made
+
+
+def _say_drops(folder: Path, what: str) -> None:
+    """One stage line for what a made folder left out (each file is in its dataset.yaml)."""
+    made = yaml.safe_load((folder / "dataset.yaml").read_text()) or {}
+    skipped = [(d["file"], d["reason"]) for d in made.get("skipped", [])]
+    if "drops" in made:  # diag inject: faults are drawn per healthy clip
+        total = made["drops"]["faults_drawn"] // max(made["settings"]["per_clip"], 1)
+    else:  # diag import: files
+        total = made.get("files_used", 0) + len(skipped)
+    line = drops_line(skipped, total, what, str(folder / "dataset.yaml"))
+    if line:
+        say(f"{folder.name}: {line}")
 
 
 def _distracted(data: Dataset, out: Path, per_clip: int, seed: int) -> Dataset:
