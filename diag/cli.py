@@ -27,16 +27,18 @@ class Command(NamedTuple):
 def _pretrain_args(p) -> None:
     p.add_argument("--data", nargs="+", required=True, metavar="DIR", help="dataset folder(s)")
     p.add_argument("--out", required=True, metavar="MODEL.pt", help="model file to write")
-    p.add_argument("--model", default="propnet", choices=("propnet", "paper_cnn"))
+    p.add_argument("--model", default="propnet", choices=("propnet", "paper_cnn"),
+                   help="architecture: our propnet or the paper's paper_cnn (default propnet)")
     p.add_argument("--epochs", type=int, default=40, help="most epochs (default 40)")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--classes", default="binary", choices=("binary", "three"))
+    p.add_argument("--seed", type=int, default=0, help="seed of splits and training (default 0)")
+    p.add_argument("--classes", default="binary", choices=("binary", "three"),
+                   help="healthy/faulty, or healthy/prop_a/prop_b (default binary)")
     _force_arg(p)
 
 
 def _force_arg(p) -> None:
     p.add_argument("--force", action="store_true",
-                   help="replace an existing --out file that is not a model file")
+                   help="replace an existing --out file that is not a model file (default: refuse)")
 
 
 def _pretrain(args) -> int:
@@ -64,13 +66,14 @@ def _finetune_args(p) -> None:
     p.add_argument("--out", required=True, metavar="MODEL.pt", help="model file to write")
     p.add_argument("--head-only", action="store_true", help="train the new head alone")
     p.add_argument("--epochs", type=int, default=None, help="epochs (default 20)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=0, help="seed of splits and training (default 0)")
     _force_arg(p)
 
 
 def _finetune(args) -> int:
+    from diag.core.cautions import training_cautions
     from diag.core.data import load_datasets
-    from diag.core.model_file import check_model_output
+    from diag.core.model_file import check_model_output, load_model
     from diag.core.train import finetune, finetune_all, finetune_config
 
     check_model_output(args.out, [args.model, *args.data], args.force)
@@ -83,12 +86,15 @@ def _finetune(args) -> int:
                 f"{m['val_accuracy']:.4f})" if m["n_val"] else "")
         print(f"wrote {args.out}: fine-tuned on {m['n_train']} clips{held}; evidence, all "
               f"{m['n_train'] + m['n_val']}: {_evidence_line(result['train'], result['val'])}")
-        return 0
-    result = finetune(args.model, load_datasets(args.data), _positive(args.shots, "shots"),
-                      args.out, cfg)
-    test = result["metrics"].get("test")
-    tail = f"; accuracy on the other {test['n']} clips {test['accuracy']:.4f}" if test else ""
-    print(f"wrote {args.out}: fine-tuned on {args.shots} clips per class{tail}")
+    else:
+        result = finetune(args.model, load_datasets(args.data), _positive(args.shots, "shots"),
+                          args.out, cfg)
+        test = result["metrics"].get("test")
+        tail = f"; accuracy on the other {test['n']} clips {test['accuracy']:.4f}" if test else ""
+        print(f"wrote {args.out}: fine-tuned on {args.shots} clips per class{tail}")
+    classes = load_model(args.out).classes
+    for line in training_cautions(result["train"], result["val"], classes):
+        print(line)
     return 0
 
 
@@ -105,28 +111,41 @@ def _inject_args(p) -> None:
     p.add_argument("--airframe", required=True, metavar="AIRFRAME.yaml",
                    help="the drone's twin (propsim fit) or an airframe with its propellers")
     p.add_argument("--out", required=True, metavar="DIR", help="dataset folder to write")
-    p.add_argument("--per-clip", type=int, default=2, help="faulty clips per healthy clip (2)")
+    p.add_argument("--per-clip", type=int, default=2,
+                   help="faulty clips per healthy clip (default 2)")
     p.add_argument("--min-signature-db", type=float, default=None, metavar="DB",
                    help="leave out faults quieter than this against the clip's noise (0 is a "
                         "3 dB rise at the broken rotor's shaft orders; default: keep all)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=0, help="seed of the injection draws (default 0)")
 
 
 def _inject(args) -> int:
+    from pathlib import Path
+
+    import yaml
+
     from diag.recordings.inject import inject_dataset
     from propsim.airframe import load_airframe
 
     made = inject_dataset(args.data, load_airframe(args.airframe), args.out,
                           _positive(args.per_clip, "per-clip"), args.seed,
                           min_signature_db=args.min_signature_db)
-    print(f"wrote {args.out}/manifest.csv: {len(made)} injected faulty clips "
-          f"(evidence: injected, not recorded breaks)")
+    drops = yaml.safe_load((Path(args.out) / "dataset.yaml").read_text())["drops"]
+    print(f"wrote {args.out}/manifest.csv: {len(made)} injected faulty clips of "
+          f"{drops['faults_drawn']} drawn (evidence: injected, not recorded breaks)")
+    left_out = {f"below --min-signature-db {args.min_signature_db:g}":
+                drops["faults_below_min_signature_db"],
+                "on clips with no blade-pass tone heard": drops["faults_on_clips_skipped"]}
+    if any(left_out.values()):
+        reasons = ", ".join(f"{n} {why}" for why, n in left_out.items() if n)
+        print(f"left out {drops['faults_drawn'] - len(made)} of {drops['faults_drawn']} faults: "
+              f"{reasons} (each clip in {Path(args.out) / 'dataset.yaml'})")
     return 0
 
 
 def _evaluate_args(p) -> None:
-    p.add_argument("--model", required=True, metavar="MODEL.pt")
-    p.add_argument("--data", required=True, metavar="DIR")
+    p.add_argument("--model", required=True, metavar="MODEL.pt", help="model file to score")
+    p.add_argument("--data", required=True, metavar="DIR", help="dataset folder with labels")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--plots", metavar="DIR", help="write confusion.png into DIR")
 
@@ -141,8 +160,11 @@ def _evaluate(args) -> int:
 
 def _predict_args(p) -> None:
     p.add_argument("--model", required=True, metavar="MODEL.pt",
-                   help="model file, or an .onnx from diag export (ONNX Runtime, no torch)")
-    p.add_argument("files", nargs="+", metavar="FILE", help="audio files")
+                   help="model file that judges, or an .onnx from diag export (ONNX Runtime, "
+                        "no torch)")
+    p.add_argument("files", nargs="+", metavar="FILE",
+                   help="audio files; each is judged on its own, an unreadable one is reported "
+                        "and the exit status is then 2")
     p.add_argument("--json", action="store_true", help="print one JSON list")
 
 
@@ -155,12 +177,23 @@ def _predict(args) -> int:
         from diag.core.evaluate import predict
 
     rows = predict(args.model, args.files)
+    failed = [row for row in rows if "error" in row]
     if args.json:
         print(json.dumps(rows))
     else:
         for row in rows:
-            print(f"{row['predicted']:<8} p_faulty {row['p_faulty']:.4f}  {row['path']}")
-    return 0
+            if "error" in row:
+                continue
+            if row["predicted"] is None:
+                print(f"{'-':<8} {'':<16}{row['path']}  ({row['note']})")
+            else:
+                print(f"{row['predicted']:<8} p_faulty {row['p_faulty']:.4f}  {row['path']}")
+    for row in failed:
+        print(f"diag: error: {row['error']}", file=sys.stderr)
+    if failed and len(rows) > 1:
+        print(f"diag: error: {len(failed)} of {len(rows)} files could not be judged",
+              file=sys.stderr)
+    return 2 if failed else 0
 
 
 def _export_args(p) -> None:
@@ -192,6 +225,7 @@ def _run_args(p) -> None:
 
 
 def _run(args) -> int:
+    from diag.experiments.common import report_headline
     from diag.experiments.paper.run import run_experiment
     from diag.experiments.real.config import is_real_experiment
     from diag.experiments.transfer.config import is_transfer_experiment
@@ -208,49 +242,64 @@ def _run(args) -> int:
             return 0  # skipped, and said why
     else:
         run_dir = run_experiment(args.experiment)
+    headline = report_headline((run_dir / "report.md").read_text())
+    if headline:
+        print(headline + "\n")
     print(f"wrote {run_dir / 'report.md'} and {run_dir / 'metrics.json'}")
     return 0
 
 
-def _rule_args(p) -> None:
-    p.add_argument("--rule", default="cusum", choices=("cusum", "k_of_n"),
-                   help="decision rule (default cusum on the log-odds)")
-    p.add_argument("--drift", type=float, default=None, help="cusum: log-odds drift (default 0)")
-    p.add_argument("--k", type=int, default=None, help="k_of_n: high hops needed (default 3)")
-    p.add_argument("--n", type=int, default=None, help="k_of_n: out of the last n (default 5)")
+def _rule_args(p, watching: bool) -> None:
+    mine = "the one diag latency calibrated for this model, else " if watching else ""
+    p.add_argument("--rule", default=None, choices=("cusum", "k_of_n"),
+                   help=f"decision rule (default: {mine}cusum on the log-odds)")
+    drift = (f"{mine}0" if watching else
+             "chosen with the threshold on the calibration flights")
+    p.add_argument("--drift", type=float, default=None,
+                   help=f"cusum: log-odds subtracted per hop (default: {drift})")
+    p.add_argument("--k", type=int, default=None,
+                   help=f"k_of_n: high hops needed (default: {mine}3)")
+    p.add_argument("--n", type=int, default=None,
+                   help=f"k_of_n: out of the last n (default: {mine}5)")
     p.add_argument("--window-s", type=float, default=None,
-                   help="seconds of audio the model judges (default: the model's own)")
+                   help=f"seconds of audio the model judges (default: {mine}the model's own)")
 
 
-def _rule_settings(args) -> dict:
-    names = ("drift",) if args.rule == "cusum" else ("k", "n")
+def _rule_settings(args, rule: str) -> dict:
+    names = ("drift",) if rule == "cusum" else ("k", "n")
     return {n: getattr(args, n) for n in names if getattr(args, n) is not None}
 
 
 def _latency_args(p) -> None:
-    p.add_argument("--model", required=True, metavar="MODEL.pt")
+    p.add_argument("--model", required=True, metavar="MODEL.pt",
+                   help="model file; its calibrated alarm settings are written beside it")
     p.add_argument("--airframe", nargs="+", required=True, metavar="AIRFRAME.yaml",
                    help="airframe file(s) the flights draw from")
     p.add_argument("--episodes", type=int, required=True, metavar="N", help="reported flights")
     p.add_argument("--calibration-episodes", type=int, default=None, metavar="N",
                    help="flights (other seeds) that choose the threshold (default: as --episodes)")
-    p.add_argument("--seed", type=int, default=0, help="root seed: flights use seed, seed+1, ...")
+    p.add_argument("--seed", type=int, default=0,
+                   help="root seed: flights use seed, seed+1, ... (default 0)")
     p.add_argument("--flight-s", type=float, default=30.0, help="flight length (default 30)")
-    p.add_argument("--every-n-hops", type=int, default=1, help="run the model every n-th hop")
-    _rule_args(p)
+    p.add_argument("--every-n-hops", type=int, default=1,
+                   help="run the model every n-th hop (default 1)")
+    _rule_args(p, watching=False)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--plots", metavar="DIR", help="write operating_curve.png into DIR")
 
 
 def _latency(args) -> int:
+    from diag.online.detector_file import write_detector_file
     from diag.online.latency import measure_latency
 
+    rule = args.rule or "cusum"
     result = measure_latency(args.model, args.airframe, args.episodes, seed=args.seed,
-                             flight_s=args.flight_s, rule=args.rule,
-                             rule_settings=_rule_settings(args),
+                             flight_s=args.flight_s, rule=rule,
+                             rule_settings=_rule_settings(args, rule),
                              calibration_episodes=args.calibration_episodes,
                              window_s=args.window_s, every_n_hops=args.every_n_hops,
                              plots=args.plots)
+    result["detector_file"] = str(write_detector_file(args.model, result))
     print(json.dumps(result) if args.json else _latency_table(result))
     return 0
 
@@ -272,34 +321,65 @@ def _latency_table(r: dict) -> str:
                      f"{cell(r['baseline'].get(key), fmt):>12}")
     if r.get("plot"):
         lines.append(f"wrote {r['plot']}")
+    lines.append(f"wrote {r['detector_file']}: diag watch and StreamingDetector use these "
+                 f"settings for this model from now on")
     return "\n".join(lines)
 
 
 def _watch_args(p) -> None:
     p.add_argument("--model", required=True, metavar="MODEL.pt",
-                   help="model file, or an .onnx from diag export (ONNX Runtime, no torch)")
+                   help="model file that listens, or an .onnx from diag export (ONNX Runtime, "
+                        "no torch)")
     p.add_argument("file", metavar="FILE.wav", help="a recording of a flight")
     p.add_argument("--threshold", type=float, default=None,
-                   help="the rule's threshold (default: the rule's; diag latency picks one)")
+                   help="the rule's threshold (default: the one diag latency calibrated for this "
+                        "model, else the rule's own: cusum 10, k_of_n 0.5)")
     p.add_argument("--hop-s", type=float, default=0.1, help="audio per update (default 0.1 s)")
-    _rule_args(p)
+    _rule_args(p, watching=True)
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--plots", metavar="DIR", help="write watch.png (P(faulty), the alarm) into DIR")
 
 
 def _watch(args) -> int:
-    from diag.online.detect import StreamingDetector
-    from diag.online.rules import make_rule
+    from pathlib import Path
 
-    rule = make_rule(args.rule, args.threshold, **_rule_settings(args))
+    from diag.online.detect import StreamingDetector
+    from diag.online.detector_file import calibrated_rule, describe_settings, read_detector_file
+    from diag.online.rules import make_rule
+    from diag.online.watch import plot_trace, watch_trace
+
+    record = read_detector_file(args.model)
+    rule = None
+    if record is None or (args.rule or record["rule"]) != record["rule"]:
+        rule = make_rule(args.rule or "cusum", args.threshold,
+                         **_rule_settings(args, args.rule or "cusum"))
+    elif args.threshold is not None or _rule_settings(args, record["rule"]):
+        settings = {**calibrated_rule(record).describe(), **_rule_settings(args, record["rule"])}
+        if args.threshold is not None:
+            settings["threshold"] = args.threshold
+        rule = make_rule(settings.pop("rule"), **settings)
     detector = StreamingDetector(args.model, args.window_s, rule)
-    alarm_s = detector.run_file(args.file, args.hop_s)
+    used = detector.calibration if rule is None else None
+    trace = watch_trace(detector, args.file, args.hop_s)
+    settings_line = describe_settings(detector.rule, used)
+    plot = None
+    if args.plots:
+        plot = plot_trace(trace, Path(args.plots) / "watch.png",
+                          f"{detector.loaded.name} ({Path(args.model).name}) on "
+                          f"{Path(args.file).name}", detector.threshold,
+                          detector.rule.describe()["rule"])
     if args.json:
-        print(json.dumps({"path": args.file, "alarm_s": alarm_s, **rule.describe()}))
-    elif alarm_s is None:
-        print(f"no alarm: {args.file} sounds healthy throughout ({args.rule}, threshold "
-              f"{rule.threshold:g})")
+        print(json.dumps({"path": args.file, "alarm_s": trace.alarm_s,
+                          **detector.rule.describe(), "calibrated": used is not None,
+                          "window_s": detector.window_s, "every_n_hops": detector.every_n_hops,
+                          **({"plot": str(plot)} if plot else {})}))
+        return 0
+    if trace.alarm_s is None:
+        print(f"no alarm: {args.file} sounds healthy throughout ({settings_line})")
     else:
-        print(f"alarm at {alarm_s:.2f} s: {args.file} ({args.rule}, threshold {rule.threshold:g})")
+        print(f"alarm at {trace.alarm_s:.2f} s: {args.file} ({settings_line})")
+    if plot:
+        print(f"wrote {plot}")
     return 0
 
 
@@ -311,7 +391,8 @@ def _import_args(p) -> None:
     how.add_argument("--labels", metavar="CSV", help="CSV of path,label (paths relative to it)")
     how.add_argument("--layout", choices=("kaist",), help="labels from KAIST file names")
     p.add_argument("--clip-seconds", type=float, default=6.0, help="clip length (default 6)")
-    p.add_argument("--overlap", type=float, default=0.0, help="fraction shared by clips (0)")
+    p.add_argument("--overlap", type=float, default=0.0,
+                   help="fraction shared by neighbouring clips (default 0)")
     p.add_argument("--include-motor-faults", action="store_true",
                    help="keep KAIST motor faults (condition motor_fault)")
     p.add_argument("--airframe", help="airframe column (default: each source folder's name)")
@@ -319,23 +400,33 @@ def _import_args(p) -> None:
 
 def _import(args) -> int:
     from diag.recordings.importer import Settings, import_recordings
+    from propsim.io.drops import drops_line
 
     settings = Settings(args.clip_seconds, args.overlap, args.label, args.labels, args.layout,
                         args.include_motor_faults, args.airframe)
     result = import_recordings(args.sources, args.out, settings)
-    print(f"wrote {result.out / 'manifest.csv'}: {len(result.rows)} clips from "
-          f"{result.files_used} files; {len(result.skipped)} files skipped")
+    total = result.files_used + len(result.skipped)
+    if result.reused:
+        print(f"{result.out} already holds this import ({len(result.rows)} clips from "
+              f"{result.files_used} files); nothing written (remove it to import again)")
+    else:
+        print(f"wrote {result.out / 'manifest.csv'}: {len(result.rows)} clips from "
+              f"{result.files_used} of {total} files")
+    drops = drops_line(result.skipped, total, "files", f"{result.out / 'dataset.yaml'}")
+    if drops:
+        print(drops)
     return 0
 
 
 def _distract_args(p) -> None:
     p.add_argument("--data", required=True, metavar="DIR", help="dataset folder")
     p.add_argument("--out", required=True, metavar="DIR", help="dataset folder to write")
-    p.add_argument("--per-clip", type=int, default=4, help="copies per clip (4)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--per-clip", type=int, default=4, help="copies per clip (default 4)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the sounds added (default 0)")
     p.add_argument("--noise", metavar="DIR|BANK", default=None,
                    help="add real noise instead of synthetic sounds: a folder of your own, or "
-                        "esc50-train, soundscape, real (../shared/realdata)")
+                        "esc50-train, soundscape, real (../shared/realdata) (default: synthetic "
+                        "sounds)")
     p.add_argument("--noise-snr", metavar="LO,HI", default="-5,20",
                    help="clip-to-noise ratio range, dB (default -5,20)")
 
@@ -360,11 +451,14 @@ def _rpm_args(p) -> None:
     p.add_argument("file", metavar="FILE", help="audio file")
     p.add_argument("--blades", type=int, required=True, metavar="B", help="blades per propeller")
     p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.add_argument("--fmin", type=float, default=60.0, help="lowest BPF searched, Hz (60)")
-    p.add_argument("--fmax", type=float, default=2500.0, help="highest BPF searched, Hz (2500)")
+    p.add_argument("--fmin", type=float, default=60.0,
+                   help="lowest blade-pass frequency searched, Hz (default 60)")
+    p.add_argument("--fmax", type=float, default=2500.0,
+                   help="highest blade-pass frequency searched, Hz (default 2500)")
 
 
 def _rpm(args) -> int:
+    from propsim.heard import rotor_heard
     from propsim.io.audio import read_audio
     from propsim.rpm import track_rpm
 
@@ -374,6 +468,9 @@ def _rpm(args) -> int:
     samples, rate = read_audio(args.file)
     if len(samples) < rate // 10:
         raise UserError(f"{args.file}: {len(samples) / rate:.3f} s of audio; the rpm needs 0.1 s")
+    heard = rotor_heard(samples, rate)
+    if not heard.heard:
+        raise UserError(f"{args.file}: no rotor heard, so no rpm: {heard.reason}")
     track = track_rpm(samples, rate, args.blades, fmin=args.fmin, fmax=args.fmax)
     if args.json:
         print(json.dumps({"file": str(args.file), **track.to_dict()}))
@@ -382,6 +479,26 @@ def _rpm(args) -> int:
               f"{args.blades} blades; {len(track.rpm)} frames from {track.rpm.min():.0f} to "
               f"{track.rpm.max():.0f} rpm)  {args.file}")
     return 0
+
+
+def _stream_windows_args(p) -> None:
+    p.add_argument("airframe", help="the target airframe's YAML (its twin), or a built-in name")
+    p.add_argument("--out", required=True, metavar="DIR", help="dataset folder to write")
+    p.add_argument("--clips-per-class", type=int, default=300,
+                   help="windows per class (default 300)")
+    p.add_argument("--clip-s", type=float, default=1.0,
+                   help="window length, s (default 1; with --finetune: the model's training "
+                        "window)")
+    p.add_argument("--seed", type=int, default=11, help="seed of the renders (default 11)")
+    p.add_argument("--finetune", metavar="MODEL.pt", help="then fine-tune this model on it")
+    p.add_argument("--model-out", metavar="OUT.pt",
+                   help="where the fine-tuned model goes (needed with --finetune)")
+
+
+def _stream_windows(args) -> int:
+    from diag.online.stream_windows import run
+
+    return run(args)
 
 
 COMMANDS: dict[str, Command] = {
@@ -405,6 +522,10 @@ COMMANDS: dict[str, Command] = {
     "distract": Command("copies of clips with voices, birds, engines or wind added, labels "
                         "kept", _distract_args, _distract),
     "rpm": Command("hear the shaft rpm and blade-pass frequency of a recording", _rpm_args, _rpm),
+    "stream-windows": Command("render windows of the target's twin as the streaming detector "
+                              "hears them (thrust ramps, a break inside the window), and "
+                              "optionally fine-tune a model on them", _stream_windows_args,
+                              _stream_windows),
 }
 
 

@@ -66,6 +66,12 @@ def spectrogram(samples, settings: FeatureSettings) -> torch.Tensor:
 def clip_spectrogram(path: str | Path, settings: FeatureSettings) -> torch.Tensor:
     """Read, mix down, resample and transform one file; errors name the file."""
     samples, rate = read_audio(path)
+    return samples_spectrogram(samples, rate, settings, path)
+
+
+def samples_spectrogram(samples: np.ndarray, rate: int, settings: FeatureSettings,
+                        path: str | Path) -> torch.Tensor:
+    """``clip_spectrogram`` of audio already read from ``path`` (named in errors)."""
     check_level(samples, path)
     check_rate(rate, settings, path)
     try:

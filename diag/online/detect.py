@@ -25,7 +25,8 @@ import numpy as np
 from diag.core.feature_settings import FeatureSettings
 from diag.core.open_model import open_model
 from diag.core.verdict import p_faulty
-from diag.online.recording import first_alarm_in, hop_samples, recording_samples
+from diag.online.detector_file import calibrated_rule, read_detector_file
+from diag.online.recording import first_alarm_in, watchable
 from diag.online.rules import Cusum, KOfN
 from propsim.io.errors import UserError
 
@@ -97,24 +98,37 @@ def frame_maths(settings: FeatureSettings, backend: str):
 class StreamingDetector:
     """P(faulty) over a sliding window, updated every hop, and a decision rule on it.
 
-    ``model_file``: a path (``.pt``, or ``.onnx`` for ONNX Runtime) or a LoadedModel.
-    ``window_s``: the window the model judges (default: the model's own training window, which
-    paper_cnn requires). ``rule``: a KOfN or Cusum
-    (default Cusum()); ``threshold`` overrides the rule's. ``every_n_hops``: run the model on
-    every n-th hop only (the rule sees only those), trading delay for compute.
+    ``model_file``: a path (``.pt``, or ``.onnx`` for ONNX Runtime) or a loaded model. By
+    default the detector uses the settings that ``diag latency`` calibrated for this model file
+    (``MODEL.detector.json``, see diag/online/detector_file.py): its rule, window and
+    every_n_hops; ``calibration`` holds them (None when there are none, and then the bare
+    defaults below apply). ``window_s``: the window the model judges (default: the calibrated
+    one, else the model's own training window, which paper_cnn requires). ``rule``: a KOfN or
+    Cusum (default: the calibrated one, else Cusum()); ``threshold`` overrides the rule's.
+    ``every_n_hops``: run the model on every n-th hop only (the rule sees only those), trading
+    delay for compute (default: the calibrated one, else 1). ``calibrated=False`` ignores the
+    detector file (``diag latency`` itself, which makes it).
     """
 
     def __init__(self, model_file, window_s: float | None = None, rule=None,
-                 threshold: float | None = None, every_n_hops: int = 1):
+                 threshold: float | None = None, every_n_hops: int | None = None,
+                 calibrated: bool = True):
         self.loaded = open_model(model_file)
         self.model = self.loaded.model  # the torch module; None on ONNX Runtime
         if self.model is not None:
             self.model.eval()
         self.features = self.loaded.features
-        self.n_frames = self._window_frames(window_s)
+        self.calibration = read_detector_file(self.loaded.path) if calibrated else None
+        cal = self.calibration or {}
+        self.n_frames = self._window_frames(window_s if window_s is not None
+                                            else cal.get("window_s"))
         self.window_samples = self.features.n_fft + (self.n_frames - 1) * self.features.hop
         self.window_s = self.window_samples / self.features.sample_rate
-        self.rule = rule if rule is not None else Cusum()
+        if rule is None:
+            rule = calibrated_rule(cal) if cal else Cusum()
+        if every_n_hops is None:
+            every_n_hops = cal.get("every_n_hops", 1)
+        self.rule = rule
         if not isinstance(self.rule, (KOfN, Cusum)):
             raise UserError(f"rule: expected a KOfN or Cusum rule, got {type(self.rule).__name__}")
         if threshold is not None:
@@ -190,18 +204,9 @@ class StreamingDetector:
 
     def run_file(self, path: str | Path, hop_s: float = DEFAULT_HOP_S) -> float | None:
         """Seconds into the file at which the alarm would have sounded, or None."""
-        samples = recording_samples(path, self)
-        rate = self.features.sample_rate
-        if len(samples) < self.window_samples:
-            raise UserError(f"{path}: {len(samples) / rate:.3f} s of audio, "
-                            f"shorter than the detector's window of {self.window_s:.3f} s, so "
-                            f"it is never judged")
-        hop = hop_samples(hop_s, len(samples), rate, path)
-        if hop > self.window_samples:
-            raise UserError(f"hop_s: {hop_s} s is longer than the detector's window of "
-                            f"{self.window_s:.3f} s: audio would be dropped unseen")
+        samples, hop = watchable(path, self, hop_s)
         end = first_alarm_in(self, samples, hop)
-        return None if end is None else end / rate
+        return None if end is None else end / self.features.sample_rate
 
 
 def first_alarm_s(detector: StreamingDetector, samples: np.ndarray,

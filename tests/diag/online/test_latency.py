@@ -1,6 +1,8 @@
 """diag latency: tiny seeded runs on the session's small quad_a model, and the accounting."""
 
 import json
+import shutil
+from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
@@ -8,7 +10,11 @@ import pytest
 import soundfile as sf
 
 from diag.cli import main
-from diag.experiments.paper.latency_stage import latency_section, latency_stage
+from diag.experiments.paper.latency_stage import (
+    latency_section,
+    latency_stage,
+    latency_target_lines,
+)
 from diag.online.detect import StreamingDetector
 from diag.online.env import PropFaultEnv
 from diag.online.latency import (
@@ -132,14 +138,20 @@ def test_latency_section_has_the_table_the_targets_and_the_plot(result, tmp_path
     lines = latency_section(result, tmp_path)
     text = "\n".join(lines)
     assert "| median delay, s |" in text and "paper-style 6 s clips" in text
-    assert sum(line.startswith("- ") for line in lines) == 4  # one line per target
     assert "![operating curve](operating_curve.png)" in text
     assert "calibration flights" in text
+    # 25 s of flight cannot support a rate per hour: said, never a number like 74.7 per hour
+    assert "the false-alarm rate is not measured here" in text
+    assert "| false alarms per hour | not measured | not measured | 1.00 |" in text
+    targets = latency_target_lines(result)
+    assert len(targets) == 4 and all(t.startswith("- online detection, ") for t in targets)
+    assert "not measured (0.01 h of healthy flight" in targets[-1]
 
 
 # ---- command line ----
 
 def test_latency_json_prints_exactly_one_object(model, capsys, tmp_path):
+    model = Path(shutil.copy(model, tmp_path / "mine.pt"))  # latency writes beside it
     argv = ["latency", "--model", str(model), "--airframe", "quad_a", "--episodes", "2",
             "--calibration-episodes", "1", "--flight-s", "3", "--json", "--plots", str(tmp_path)]
     assert main(argv) == 0
@@ -151,6 +163,28 @@ def test_latency_json_prints_exactly_one_object(model, capsys, tmp_path):
         assert key in result
     assert result["episodes"] == 2 and isinstance(result["baseline"], dict)
     assert (tmp_path / "operating_curve.png").stat().st_size > 1000
+    assert result["detector_file"] == str(tmp_path / "mine.detector.json")
+
+
+def test_watch_uses_what_latency_calibrated_and_says_so(model, capsys, tmp_path):
+    model = Path(shutil.copy(model, tmp_path / "mine.pt"))
+    wav = tmp_path / "flight.wav"
+    env = PropFaultEnv(airframes=("quad_a",), flight_s=3.0, fault_probability=1.0)
+    env.reset(seed=0)
+    sf.write(wav, env.unwrapped.flight.samples, env.sample_rate, subtype="FLOAT")
+    assert main(["watch", "--model", str(model), str(wav)]) == 0
+    assert "uncalibrated defaults" in capsys.readouterr().out
+    assert main(["latency", "--model", str(model), "--airframe", "quad_a", "--episodes", "2",
+                 "--calibration-episodes", "2", "--flight-s", "3", "--json"]) == 0
+    chosen = json.loads(capsys.readouterr().out)
+    assert main(["watch", "--model", str(model), str(wav), "--json", "--plots", str(tmp_path)]) == 0
+    watched = json.loads(capsys.readouterr().out)
+    assert watched["calibrated"] is True
+    assert (watched["threshold"], watched["drift"]) == (chosen["threshold"], chosen["drift"])
+    assert StreamingDetector(model).threshold == chosen["threshold"]  # the library default too
+    assert (tmp_path / "watch.png").stat().st_size > 1000
+    main(["watch", "--model", str(model), str(wav)])
+    assert "calibrated by diag latency on 2 calibration flights" in capsys.readouterr().out
 
 
 def test_watch_says_when_or_that_it_never_would(model, capsys, tmp_path):
