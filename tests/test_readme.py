@@ -13,7 +13,7 @@ _spec = importlib.util.spec_from_file_location("readme_blocks", ROOT / "scripts/
 readme_blocks = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(readme_blocks)
 
-CPU_TORCH = "pip install torch --index-url https://download.pytorch.org/whl/cpu"
+CPU_TORCH = "pip install torch==2.13.0 --index-url https://download.pytorch.org/whl/cpu"
 
 # Sizes only: the same commands, small enough for a test (regex -> replacement).
 TINY = [(r"--clips-per-cell \d+", "--clips-per-cell 2"), (r"--duration 3\b", "--duration 1.2"),
@@ -29,8 +29,7 @@ def test_setup_installs_cpu_torch_before_propdiag_and_ci_runs_both_blocks():
     assert steps.index(CPU_TORCH) < steps.index("pip install -e .")
     ci = (ROOT / ".ci" / "run").read_text()
     assert "readme_blocks.py setup" in ci and "readme_blocks.py test" in ci
-    # The one change CI makes (this machine cannot reach the CPU index) replaces that step.
-    assert f'"{CPU_TORCH}"' in ci
+    assert "setup=${" not in ci  # run as written: no substitution
     assert readme_blocks.readme_block("test") == 'pip install -e ".[dev]" && ruff check . && pytest'
 
 
