@@ -87,9 +87,10 @@ def load_airframes(paths) -> tuple[Airframe, ...]:
 
 
 def draw_flight(settings: FlightSettings, rng: np.random.Generator,
-                frames: tuple | None = None) -> Flight:
+                frames: tuple | None = None, render_recipe=render) -> Flight:
     """Draw and render one flight. ``frames`` are the loaded ``settings.airframes`` (pass them to
-    skip re-reading the YAML files on every flight)."""
+    skip re-reading the YAML files on every flight). ``render_recipe``: ``synth.render`` or
+    anything that returns the same samples for a recipe (a cache of rendered flights)."""
     frames = frames if frames is not None else load_airframes(settings.airframes)
     # Fixed draw order, the same for healthy and faulty flights: the thrust profile, whose
     # number of draws depends on flight_s, comes last so it cannot shift the other choices.
@@ -105,7 +106,7 @@ def draw_flight(settings: FlightSettings, rng: np.random.Generator,
         condition, onset_s = "healthy", None
     recipe = sample_recipe(frame, condition, BASE_THRUST, seed, settings.flight_s,
                            fault_onset_s=onset_s, thrust_profile=[list(p) for p in profile])
-    return Flight(samples=render(recipe), sample_rate=recipe["sample_rate"], onset_s=onset_s,
+    return Flight(samples=render_recipe(recipe), sample_rate=recipe["sample_rate"], onset_s=onset_s,
                   condition=condition, faulty_rotor=recipe["faulty_rotor"], airframe=frame.name,
                   thrust_profile=profile, recipe=recipe)
 

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import replace
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -33,8 +34,9 @@ from tqdm import tqdm
 from diag.core.features import spectrogram
 from diag.core.model_file import as_loaded
 from diag.core.models import clip_probabilities
-from diag.online.detect import StreamingDetector, hop_probabilities
+from diag.online.detect import StreamingDetector
 from diag.online.env import PropFaultEnv
+from diag.online.replay import ReplayJob, replay_flights
 from diag.online.rules import default_thresholds, make_rule, replay
 from propsim.io.console import progress_disabled
 from propsim.io.errors import UserError
@@ -55,7 +57,8 @@ def measure_latency(model_file, airframe_paths: Sequence, episodes: int, seed: i
                     calibration_episodes: int | None = None, fault_probability: float = 0.5,
                     hop_s: float = 0.1, window_s: float | None = None, every_n_hops: int = 1,
                     baseline_clip_s: float = 6.0, plots: str | Path | None = None,
-                    progress: bool | None = None) -> dict:
+                    progress: bool | None = None, workers: int = 1,
+                    cache_dir: str | Path | None = None) -> dict:
     """Run the flights, sweep the thresholds, pick one on calibration flights; a JSON-able dict."""
     if int(episodes) != episodes or episodes < 1:
         raise UserError(f"episodes: a whole number >= 1, got {episodes}")
@@ -72,8 +75,10 @@ def measure_latency(model_file, airframe_paths: Sequence, episodes: int, seed: i
     bar = tqdm(total=episodes + n_cal, desc="latency", unit="flight",
                disable=progress_disabled(progress))
     calibration = run_flights(env, detector, range(seed + CALIBRATION_OFFSET,
-                                                   seed + CALIBRATION_OFFSET + n_cal), None, bar)
-    reported = run_flights(env, detector, range(seed, seed + episodes), baseline_clip_s, bar)
+                                                   seed + CALIBRATION_OFFSET + n_cal), None, bar,
+                              workers, cache_dir)
+    reported = run_flights(env, detector, range(seed, seed + episodes), baseline_clip_s, bar,
+                           workers, cache_dir)
     bar.close()
     drift_rows = None
     if rule == "cusum" and "drift" not in (rule_settings or {}):
@@ -118,23 +123,23 @@ def measure_latency(model_file, airframe_paths: Sequence, episodes: int, seed: i
 
 
 def run_flights(env: PropFaultEnv, detector: StreamingDetector, seeds, baseline_clip_s=None,
-                bar=None) -> list[dict]:
-    """Render each seeded flight once; keep what scoring needs: onset, per-hop P(faulty), and
-    (with ``baseline_clip_s``) the paper-style alarm time."""
-    records = []
-    for seed in seeds:
-        env.reset(seed=seed)
-        flight = env.unwrapped.flight
-        samples = np.clip(flight.samples, -1.0, 1.0).astype(np.float32)  # as the observations
-        record = {"seed": seed, "onset_s": flight.onset_s, "hop_samples": env.hop_samples,
-                  "sample_rate": env.sample_rate,
-                  "p": hop_probabilities(detector, samples, env.hop_samples)}
-        if baseline_clip_s is not None:
-            record["baseline_alarm_s"] = _baseline_alarm(detector, samples, baseline_clip_s)
-        records.append(record)
-        if bar is not None:
-            bar.update()
-    return records
+                bar=None, workers: int = 1, cache_dir=None) -> list[dict]:
+    """Replay each seeded flight of ``env``'s settings (``replay.replay_flights``); keep what
+    scoring needs: onset, condition, per-hop P(faulty), and (with ``baseline_clip_s``) the
+    paper-style alarm time."""
+    job = ReplayJob(env.settings, env.hop_samples, detector.loaded, _asked_window(detector),
+                    detector.every_n_hops, None if cache_dir is None else str(cache_dir))
+    measures = () if baseline_clip_s is None else (partial(_baseline_measure, baseline_clip_s),)
+    return replay_flights(job, seeds, measures, workers, bar)
+
+
+def _asked_window(detector: StreamingDetector) -> float | None:
+    # The window in seconds that gives the detector's frames again (None: the model's own).
+    return None if detector.model.fixed_frames else detector.window_s
+
+
+def _baseline_measure(clip_s: float, detector, flight, samples, hop) -> dict:
+    return {"baseline_alarm_s": _baseline_alarm(detector, samples, clip_s)}
 
 
 @torch.inference_mode()

@@ -1,0 +1,55 @@
+"""Rendered flights kept on disk by recipe, so a second replay of the same flights skips propsim.
+
+A flight is a pure function of its recipe (``synth.render``), and the recipe holds the package
+versions, so the SHA-256 of the recipe's canonical JSON names its samples safely: another
+version, seed or setting gives another name. Files are written under a temporary name and
+renamed, so parallel workers and an interrupted run never leave a half-written flight.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from propsim.io.errors import UserError
+from propsim.synth import render
+
+
+def recipe_key(recipe: dict) -> str:
+    return hashlib.sha256(json.dumps(recipe, sort_keys=True).encode()).hexdigest()
+
+
+class FlightCache:
+    """``cache(recipe)``: the rendered samples, from disk when this recipe was rendered before."""
+
+    def __init__(self, folder: str | Path):
+        self.folder = Path(folder)
+        try:
+            self.folder.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise UserError(f"{folder}: cannot use as the flight cache ({exc.strerror})") from None
+
+    def path(self, recipe: dict) -> Path:
+        return self.folder / f"{recipe_key(recipe)}.npy"
+
+    def __call__(self, recipe: dict) -> np.ndarray:
+        path = self.path(recipe)
+        if path.exists():
+            try:
+                return np.load(path, allow_pickle=False)
+            except (OSError, ValueError):
+                pass  # unreadable (another tool's file, a full disk earlier): render it again
+        samples = render(recipe)
+        fd, tmp = tempfile.mkstemp(dir=self.folder, suffix=".tmp")
+        try:
+            with os.fdopen(fd, "wb") as f:
+                np.save(f, samples, allow_pickle=False)
+            os.replace(tmp, path)
+        except OSError:
+            Path(tmp).unlink(missing_ok=True)  # a cache that cannot be written is no error
+        return samples

@@ -1,0 +1,148 @@
+"""Fast replay of seeded flights: what ``diag latency`` needs from each flight, in parallel.
+
+The online detector (``detect.StreamingDetector``) computes the new STFT frames of every hop
+and judges its window; replaying hundreds of flights that way spends most of its time in
+per-hop overhead. Here one flight is transformed once: its STFT frames sit on the same
+global grid as the ring's (frame j starts at sample j * hop, counted from take-off), so the
+window after hop i is a slice of columns of the whole-flight spectrogram, normalised exactly
+as ``FrameRing.spectrogram`` does (unit RMS of the samples under the window, from prefix sums
+of squares; mean log power removed). All windows of a flight then go through the model in
+batches. The result is the online detector's P(faulty) per hop up to float rounding
+(``tests/diag/online/test_replay.py`` holds them together).
+
+Flights are rendered as ``env.reset(seed=...)`` renders them (the same generator from the
+seed), optionally through a ``FlightCache``, in worker processes that each hold the model.
+"""
+
+from __future__ import annotations
+
+import os
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from multiprocessing import get_context
+
+import numpy as np
+import torch
+from gymnasium.utils import seeding
+
+from diag.core.model_file import p_faulty
+from diag.online.detect import StreamingDetector
+from diag.online.flight import Flight, FlightSettings, draw_flight, load_airframes
+from diag.online.flight_cache import FlightCache
+from propsim.synth import render
+
+BATCH = 32  # windows per forward pass: on one core, 16 to 32 beat 64 and more (cache size)
+
+
+def window_frames(detector: StreamingDetector, n_samples: int, hop: int) -> tuple:
+    """Per judged hop: its index and the first frame of its window, as the online detector
+    walks them (windows counted from the first full one, every_n_hops apart)."""
+    s = detector.features
+    hops = np.arange(1, n_samples // hop + 1)
+    done = np.array([s.frames(int(e)) for e in hops * hop])  # frames complete after each hop
+    full = np.flatnonzero(done >= detector.n_frames)
+    judged = full[::detector.every_n_hops]
+    return judged, done[judged] - detector.n_frames
+
+
+@torch.inference_mode()
+def flight_probabilities(detector: StreamingDetector, samples: np.ndarray, hop: int,
+                         batch_size: int = BATCH) -> np.ndarray:
+    """P(faulty) after each whole hop, as ``detect.hop_probabilities`` gives it (NaN where the
+    detector does not judge), from one STFT of the whole flight."""
+    s, n = detector.features, detector.n_frames
+    samples = np.asarray(samples, np.float32)
+    p = np.full(len(samples) // hop, np.nan)
+    judged, first = window_frames(detector, len(samples), hop)
+    if not len(judged):
+        return p
+    last = int(first[-1]) + n  # frames needed
+    x = torch.from_numpy(samples[: s.n_fft + (last - 1) * s.hop])
+    stft = torch.stft(x, s.n_fft, s.hop, window=detector.ring._window, center=False,
+                      return_complex=True)
+    power = stft.real.square() + stft.imag.square()
+    power = power[detector.ring._rows] if s.scale == "linear" else detector.ring._rows @ power
+    energy = np.concatenate([[0.0], np.cumsum(samples.astype(np.float64) ** 2)])
+    span = s.n_fft + (n - 1) * s.hop  # samples under one window
+    start = first * s.hop
+    mean_square = np.maximum((energy[start + span] - energy[start]) / span, 1e-24)
+    columns = torch.as_tensor(first)[:, None] + torch.arange(n)
+    for lo in range(0, len(judged), batch_size):
+        cols = columns[lo:lo + batch_size]
+        scale = torch.as_tensor(mean_square[lo:lo + batch_size], dtype=torch.float32)
+        windows = power[:, cols].permute(1, 0, 2) / scale[:, None, None]  # (batch, bins, n)
+        logp = torch.log10(windows + s.eps)
+        logp = logp - logp.mean(dim=(1, 2), keepdim=True)
+        probs = detector.model(logp).softmax(dim=1).double().numpy()
+        p[judged[lo:lo + batch_size]] = p_faulty(probs, detector.loaded.classes)
+    return p
+
+
+def flight_of_seed(settings: FlightSettings, frames: tuple, seed: int,
+                   render_recipe=render) -> Flight:
+    """The flight ``PropFaultEnv(...).reset(seed=seed)`` draws, bit for bit."""
+    rng, _ = seeding.np_random(int(seed))
+    return draw_flight(settings, rng, frames, render_recipe)
+
+
+@dataclass(frozen=True)
+class ReplayJob:
+    """Everything a worker needs, picklable: the flights' settings and the detector's."""
+    settings: FlightSettings
+    hop_samples: int
+    model: object  # a model file path or a LoadedModel
+    window_s: float | None
+    every_n_hops: int
+    cache_dir: str | None = None
+
+
+_WORKER: dict = {}
+
+
+def _start_worker(job: ReplayJob, measures, own_process: bool = True) -> None:
+    if own_process:
+        torch.set_num_threads(1)  # one flight per core: threads inside one would only contend
+    _WORKER.update(job=job, measures=measures, frames=load_airframes(job.settings.airframes),
+                   detector=StreamingDetector(job.model, job.window_s,
+                                              every_n_hops=job.every_n_hops),
+                   render=render if job.cache_dir is None else FlightCache(job.cache_dir))
+
+
+def _replay_one(seed: int) -> dict:
+    job, detector = _WORKER["job"], _WORKER["detector"]
+    flight = flight_of_seed(job.settings, _WORKER["frames"], seed, _WORKER["render"])
+    samples = np.clip(flight.samples, -1.0, 1.0).astype(np.float32)  # as the observations
+    record = {"seed": int(seed), "onset_s": flight.onset_s, "condition": flight.condition,
+              "faulty_rotor": flight.faulty_rotor, "hop_samples": job.hop_samples,
+              "sample_rate": flight.sample_rate,
+              "damaged_length_in": (None if flight.recipe["fault"] is None
+                                    else flight.recipe["fault"]["length_in"]),
+              "p": flight_probabilities(detector, samples, job.hop_samples)}
+    for measure in _WORKER["measures"]:
+        record.update(measure(detector, flight, samples, job.hop_samples))
+    return record
+
+
+def replay_flights(job: ReplayJob, seeds, measures=(), workers: int = 1, bar=None) -> list:
+    """One record per seed, in seed order: onset, condition, per-hop P(faulty), and whatever
+    each ``measure(detector, flight, samples, hop) -> dict`` adds. ``workers`` > 1 spreads the
+    flights over processes; the records do not depend on the count."""
+    seeds = [int(s) for s in seeds]
+    if workers <= 1 or len(seeds) < 2:
+        _start_worker(job, measures, own_process=False)
+        return [_tick(bar, _replay_one(s)) for s in seeds]
+    # forkserver: a fork of a process whose torch threads already ran can hang
+    with ProcessPoolExecutor(min(workers, len(seeds)), get_context("forkserver"),
+                             initializer=_start_worker, initargs=(job, measures)) as pool:
+        return [_tick(bar, r) for r in pool.map(_replay_one, seeds, chunksize=4)]
+
+
+def default_workers() -> int:
+    return max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
+               else os.cpu_count() or 1)
+
+
+def _tick(bar, record):
+    if bar is not None:
+        bar.update()
+    return record
