@@ -190,7 +190,14 @@ def _latency_args(p) -> None:
     p.add_argument("--model", required=True, metavar="MODEL.pt")
     p.add_argument("--airframe", nargs="+", required=True, metavar="AIRFRAME.yaml",
                    help="airframe file(s) the flights draw from")
-    p.add_argument("--episodes", type=int, required=True, metavar="N", help="reported flights")
+    p.add_argument("--episodes", type=int, default=None, metavar="N",
+                   help="reported flights (needed unless --hours is given)")
+    p.add_argument("--hours", type=float, default=None, metavar="H",
+                   help="run reported flights until they hold at least H healthy flight-hours")
+    p.add_argument("--workers", type=int, default=None, metavar="W",
+                   help="processes that replay flights (default: one per CPU core)")
+    p.add_argument("--cache", metavar="DIR",
+                   help="keep rendered flights in DIR by recipe; a rerun skips rendering them")
     p.add_argument("--calibration-episodes", type=int, default=None, metavar="N",
                    help="flights (other seeds) that choose the threshold (default: as --episodes)")
     p.add_argument("--seed", type=int, default=0, help="root seed: flights use seed, seed+1, ...")
@@ -203,8 +210,13 @@ def _latency_args(p) -> None:
 
 def _latency(args) -> int:
     from diag.online.latency import measure_latency
+    from diag.online.replay import default_workers
 
+    if args.episodes is None and args.hours is None:
+        raise UserError("diag latency: give --episodes N or --hours H")
+    workers = default_workers() if args.workers is None else _positive(args.workers, "workers")
     result = measure_latency(args.model, args.airframe, args.episodes, seed=args.seed,
+                             hours=args.hours, workers=workers, cache_dir=args.cache,
                              flight_s=args.flight_s, rule=args.rule,
                              rule_settings=_rule_settings(args),
                              calibration_episodes=args.calibration_episodes,
@@ -222,15 +234,23 @@ def _latency_table(r: dict) -> str:
             ("p95 delay, s", "p95_delay_s", "{:.2f}"),
             ("max delay, s", "max_delay_s", "{:.2f}"), ("missed", "missed_rate", "{:.1%}"),
             ("false alarms / h", "false_alarms_per_hour", "{:.2f}"),
-            ("  95% upper bound", "false_alarms_per_hour_upper95", "{:.2f}")]
+            ("  95% upper bound", "false_alarms_per_hour_upper95", "{:.2f}"),
+            ("ARL0, h", "arl0_hours", "{:.1f}"), ("  95% lower bound", "arl0_hours_lower_95",
+                                                  "{:.1f}")]
     lines = [f"{r['episodes']} flights ({r['faulty_flights']} broke), {r['healthy_hours']:.2f} h "
              f"of healthy flight; {r['rule']} threshold {r['threshold']:.3g}",
              f"({r['calibration']['note']})", f"{'':<20}{'streaming':>12}{'6 s clips':>12}"]
     for name, key, fmt in rows:
         lines.append(f"{name:<20}{cell(r.get(key), fmt):>12}"
                      f"{cell(r['baseline'].get(key), fmt):>12}")
-    if r.get("plot"):
-        lines.append(f"wrote {r['plot']}")
+    for name, m in r.get("by_condition", {}).items():
+        lines.append(f"{name}: {m['true_alarms']} of {m['faulty_flights']} heard, median "
+                     f"{cell(m['median_delay_s'], '{:.2f}')} s, p95 "
+                     f"{cell(m['p95_delay_s'], '{:.2f}')} s, missed "
+                     f"{cell(m['missed_rate'], '{:.1%}')}")
+    for key in ("plot", "severity_plot"):
+        if r.get(key):
+            lines.append(f"wrote {r[key]}")
     return "\n".join(lines)
 
 

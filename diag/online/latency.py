@@ -1,8 +1,9 @@
 """`diag latency`: how soon after a propeller breaks the streaming detector raises the alarm,
 and how often it cries wolf, over seeded flights of ``diag/PropFault-v0``.
 
-Each flight is rendered once (``env.reset``) and the model's P(faulty) after every hop is
-computed once (``detect.hop_probabilities``, the online detector's own frames); every threshold
+Each flight is rendered once (as ``env.reset`` renders it) and the model's P(faulty) after every
+hop is computed once (``replay.flight_probabilities``: one STFT of the flight, the windows the
+online detector judges, in batches; flights spread over worker processes); every threshold
 of the sweep is then replayed offline from those numbers with the rule's ``first_alarm``, which
 is exactly where the online rule would fire. The operating threshold is the most sensitive one
 whose false alarms stay within the target on *calibration* flights (other seeds); the figures
@@ -21,6 +22,7 @@ to the break (each up to its alarm, if that came first).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import replace
 from functools import partial
@@ -50,7 +52,7 @@ TARGETS = {"median_delay_s": 0.5, "p95_delay_s": 1.5, "missed_rate": 0.01,
            "false_alarms_per_hour": 1.0}
 
 
-def measure_latency(model_file, airframe_paths: Sequence, episodes: int, seed: int = 0,
+def measure_latency(model_file, airframe_paths: Sequence, episodes: int | None, seed: int = 0,
                     flight_s: float = 30.0, rule: str = "cusum", rule_settings: dict | None = None,
                     thresholds=None,
                     target_false_alarms_per_hour: float = TARGETS["false_alarms_per_hour"],
@@ -58,9 +60,14 @@ def measure_latency(model_file, airframe_paths: Sequence, episodes: int, seed: i
                     hop_s: float = 0.1, window_s: float | None = None, every_n_hops: int = 1,
                     baseline_clip_s: float = 6.0, plots: str | Path | None = None,
                     progress: bool | None = None, workers: int = 1,
-                    cache_dir: str | Path | None = None) -> dict:
-    """Run the flights, sweep the thresholds, pick one on calibration flights; a JSON-able dict."""
-    if int(episodes) != episodes or episodes < 1:
+                    cache_dir: str | Path | None = None, hours: float | None = None) -> dict:
+    """Run the flights, sweep the thresholds, pick one on calibration flights; a JSON-able dict.
+
+    ``hours``: run enough reported flights for at least that many healthy flight-hours
+    (``episodes``, if given, is then a floor); calibration flights default to as many."""
+    if hours is not None:
+        episodes = max(episodes or 0, episodes_for_hours(hours, flight_s, fault_probability))
+    if episodes is None or int(episodes) != episodes or episodes < 1:
         raise UserError(f"episodes: a whole number >= 1, got {episodes}")
     n_cal = episodes if calibration_episodes is None else int(calibration_episodes)
     if n_cal < 1:
@@ -79,6 +86,13 @@ def measure_latency(model_file, airframe_paths: Sequence, episodes: int, seed: i
                               workers, cache_dir)
     reported = run_flights(env, detector, range(seed, seed + episodes), baseline_clip_s, bar,
                            workers, cache_dir)
+    while hours is not None and healthy_hours_heard(reported) < hours:  # chance fell short
+        more = episodes_for_hours(hours - healthy_hours_heard(reported), flight_s,
+                                  fault_probability)
+        bar.total += more
+        reported += run_flights(env, detector, range(seed + episodes, seed + episodes + more),
+                                baseline_clip_s, bar, workers, cache_dir)
+        episodes += more
     bar.close()
     drift_rows = None
     if rule == "cusum" and "drift" not in (rule_settings or {}):
@@ -109,16 +123,26 @@ def measure_latency(model_file, airframe_paths: Sequence, episodes: int, seed: i
                      f"{seed}..{seed + episodes - 1})" if reached else
                      "no threshold of the sweep met the false-alarm target on the calibration "
                      "flights; the least sensitive one is reported")},
+        "hours_asked": hours,
+        "by_condition": by_condition(reported, alarm_times(reported,
+                                                           base_rule.with_threshold(chosen))),
+        "localisation_accuracy": None,  # needs per-rotor rpm, which this replay does not read
+        "severity_accuracy": None,  # no severity estimate yet
         "baseline": _baseline_score(reported, baseline_clip_s),
         **({} if drift_rows is None else {"drift_calibration": drift_rows}),
         "sweep": sweep,
         "flights": [{"seed": f["seed"], "onset_s": f["onset_s"], "alarm_s": a,
+                     "condition": f["condition"], "severity": f["severity"],
                      "baseline_alarm_s": f["baseline_alarm_s"]}
                     for f, a in zip(reported,
                                     alarm_times(reported, base_rule.with_threshold(chosen)))],
     }
+    result["baselines"] = {f"paper_clips_{baseline_clip_s:g}s": result["baseline"]}
     if plots is not None:
         result["plot"] = str(plot_operating_curve(result, Path(plots) / "operating_curve.png"))
+        result["severity_plot"] = str(plot_delay_by_severity(
+            reported, alarm_times(reported, base_rule.with_threshold(chosen)),
+            Path(plots) / "delay_by_severity.png"))
     return result
 
 
@@ -204,8 +228,57 @@ def outcome_metrics(flights: list, alarms: list) -> dict:
             "healthy_hours": round(hours, 6),
             "false_alarms_per_hour": false_alarms / hours if hours else None,
             # Poisson 95% upper bound: with 0 false alarms, about 3 / healthy_hours.
-            "false_alarms_per_hour_upper95": (chi2.ppf(0.95, 2 * (false_alarms + 1)) / 2 / hours
-                                              if hours else None)}
+            "false_alarms_per_hour_upper95": upper_95(false_alarms, hours),
+            "false_alarms_upper_95": upper_95(false_alarms, hours),
+            # mean healthy flight time between false alarms; none seen: at least 1 / upper bound
+            "arl0_hours": hours / false_alarms if false_alarms else None,
+            "arl0_hours_lower_95": (1.0 / upper_95(false_alarms, hours)) if hours else None}
+
+
+def upper_95(events: int, hours: float) -> float | None:
+    """Exact (Garwood) one-sided 95% upper bound of a Poisson rate per hour: with 0 events,
+    about 3 / hours."""
+    return float(chi2.ppf(0.95, 2 * (events + 1)) / 2 / hours) if hours else None
+
+
+def by_condition(flights: list, alarms: list) -> dict:
+    """Delay, p95 and missed per kind of damage (and severity, where flights differ in it)."""
+    groups: dict = {}
+    for f, a in zip(flights, alarms):
+        if f["onset_s"] is not None:
+            groups.setdefault(f.get("condition", "faulty"), []).append((f, a))
+    out = {}
+    for name, pairs in sorted(groups.items()):
+        m = outcome_metrics([f for f, _ in pairs], [a for _, a in pairs])
+        severities = sorted({f.get("severity") for f, _ in pairs} - {None})
+        out[name] = {k: m[k] for k in ("faulty_flights", "true_alarms", "median_delay_s",
+                                       "p95_delay_s", "max_delay_s", "missed", "missed_rate")}
+        out[name]["severity"] = severities[0] if len(severities) == 1 else severities
+    return out
+
+
+def expected_healthy_s(flight_s: float, fault_probability: float, onset_window) -> float:
+    """Healthy seconds a flight holds on average with no alarm: all of a healthy one, up to the
+    break (uniform in the onset window) of a faulty one."""
+    mean_onset = (onset_window[0] + onset_window[1]) / 2 * flight_s
+    return (1 - fault_probability) * flight_s + fault_probability * mean_onset
+
+
+def episodes_for_hours(hours: float, flight_s: float, fault_probability: float,
+                       onset_window=(0.2, 0.8)) -> int:
+    """Flights that give about ``hours`` healthy hours (run_hours tops up what chance leaves)."""
+    if not (isinstance(hours, (int, float)) and math.isfinite(hours) and hours > 0):
+        raise UserError(f"--hours: healthy flight-hours must be a number > 0, got {hours}")
+    per_flight = expected_healthy_s(flight_s, fault_probability, onset_window)
+    if per_flight <= 0:
+        raise UserError("--hours: these flights hold no healthy time (fault probability 1 and "
+                        "breaks at take-off)")
+    return max(1, math.ceil(hours * 3600 / per_flight))
+
+
+def healthy_hours_heard(flights: list) -> float:
+    """Healthy hours of these flights if no alarm cut them short."""
+    return outcome_metrics(flights, [None] * len(flights))["healthy_hours"]
 
 
 def choose_drift(calibration: list, rule, drifts, grid, target: float):
@@ -302,6 +375,38 @@ def plot_operating_curve(result: dict, path: Path) -> Path:
     sweep.legend(fontsize=8, loc="upper left")
     alarms.legend(fontsize=8, loc="upper right")
     sweep.set_title("the sweep against the threshold", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plot_delay_by_severity(flights: list, alarms: list, path: Path) -> Path:
+    """Each faulty flight's delay against its severity (the share of the diameter the break
+    took off), one colour per kind of damage; misses drawn at the top as crosses."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig, ax = plt.subplots(figsize=(6, 4))
+    faulty = [(f, a) for f, a in zip(flights, alarms) if f["onset_s"] is not None]
+    delays = [a - f["onset_s"] for f, a in faulty if a is not None and a > f["onset_s"]]
+    top = max([1.0, *delays]) * 1.15
+    for name in sorted({f["condition"] for f, _ in faulty}):
+        rows = [(f, a) for f, a in faulty if f["condition"] == name]
+        heard = [(f["severity"], a - f["onset_s"]) for f, a in rows
+                 if a is not None and a > f["onset_s"]]
+        lost = [f["severity"] for f, a in rows if a is None or a <= f["onset_s"]]
+        dots = ax.plot(*zip(*heard), "o", ms=4, alpha=0.6, label=name) if heard else None
+        if lost:
+            ax.plot(lost, [top] * len(lost), "x", color=dots[0].get_color() if dots else None,
+                    label=f"{name}: missed or alarmed early")
+    ax.set_xlabel("severity: share of the diameter broken off")
+    ax.set_ylabel("detection delay, s")
+    ax.set_title(f"delay against severity, {len(faulty)} breaks", fontsize=10)
+    if faulty:
+        ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -78,6 +78,12 @@ def flight_probabilities(detector: StreamingDetector, samples: np.ndarray, hop: 
     return p
 
 
+def severity(recipe: dict) -> float | None:
+    """The fraction of the propeller's diameter the break took off (None when healthy)."""
+    fault = recipe["fault"]
+    return None if fault is None else 1.0 - fault["length_in"] / recipe["diameter_in"]
+
+
 def flight_of_seed(settings: FlightSettings, frames: tuple, seed: int,
                    render_recipe=render) -> Flight:
     """The flight ``PropFaultEnv(...).reset(seed=seed)`` draws, bit for bit."""
@@ -115,8 +121,7 @@ def _replay_one(seed: int) -> dict:
     record = {"seed": int(seed), "onset_s": flight.onset_s, "condition": flight.condition,
               "faulty_rotor": flight.faulty_rotor, "hop_samples": job.hop_samples,
               "sample_rate": flight.sample_rate,
-              "damaged_length_in": (None if flight.recipe["fault"] is None
-                                    else flight.recipe["fault"]["length_in"]),
+              "severity": severity(flight.recipe),
               "p": flight_probabilities(detector, samples, job.hop_samples)}
     for measure in _WORKER["measures"]:
         record.update(measure(detector, flight, samples, job.hop_samples))

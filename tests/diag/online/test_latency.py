@@ -217,3 +217,34 @@ def test_latency_stage_can_finetune_on_stream_windows_first(model, tmp_path):
     result = latency_stage(exp, {}, tmp_path, progress=False)
     assert result["model"].endswith("propnet_B_2shots_stream.pt") and result["every_n_hops"] == 2
     assert (tmp_path / "data" / "stream_quad_a_seed0" / "manifest.csv").is_file()
+
+
+def test_result_carries_the_flight_hour_keys(result):
+    assert result["false_alarms_upper_95"] == result["false_alarms_per_hour_upper95"]
+    if result["false_alarms"]:
+        assert result["arl0_hours"] == pytest.approx(result["healthy_hours"]
+                                                     / result["false_alarms"], rel=1e-4)
+    else:
+        assert result["arl0_hours"] is None
+    assert result["arl0_hours_lower_95"] == pytest.approx(1 / result["false_alarms_upper_95"])
+    faulty = [f for f in result["flights"] if f["onset_s"] is not None]
+    assert sum(m["faulty_flights"] for m in result["by_condition"].values()) == len(faulty)
+    for name, m in result["by_condition"].items():
+        assert {f["severity"] for f in faulty if f["condition"] == name} == {m["severity"]}
+    assert result["baselines"]["paper_clips_2s"] == result["baseline"]
+    assert result["severity_plot"].endswith("delay_by_severity.png")
+
+
+def test_hours_runs_flights_until_the_healthy_time_is_there(model):
+    r = measure_latency(model, ["quad_a"], None, hours=30 / 3600, **SHORT)
+    heard = sum(5.0 if f["onset_s"] is None else f["onset_s"] for f in r["flights"])
+    assert heard >= 30.0 and r["episodes"] == len(r["flights"]) >= 6
+    assert r["hours_asked"] == pytest.approx(30 / 3600)
+
+
+@pytest.mark.parametrize("hours", ["0", "-2", "nan"])
+def test_hours_must_be_positive(model, hours, capsys):
+    assert main(["latency", "--model", str(model), "--airframe", "quad_a",
+                 "--hours", hours]) == 2
+    err = capsys.readouterr().err
+    assert "--hours" in err and len(err.strip().splitlines()) == 1
