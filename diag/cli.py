@@ -57,9 +57,31 @@ def _finetune_args(p) -> None:
     p.add_argument("--head-only", action="store_true", help="train the new head alone")
     p.add_argument("--epochs", type=int, default=None, help="epochs (default 20)")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--stream-windows", metavar="AIRFRAME.yaml",
+                   help="then tune the model further on windows of this airframe (the drone's "
+                        "twin) as the streaming detector hears them: a break inside the window; "
+                        "what makes diag latency's delays short")
+    p.add_argument("--stream-clips", type=int, default=300, metavar="N",
+                   help="stream windows per class (default 300)")
+    p.add_argument("--stream-data", metavar="DIR",
+                   help="where the stream windows go (default: OUT.stream_windows; reused)")
 
 
 def _finetune(args) -> int:
+    code = _finetune_clips(args)
+    if args.stream_windows:
+        from diag.online.stream_windows import finetune_stream
+
+        data = args.stream_data or f"{args.out}.stream_windows"
+        n = _positive(args.stream_clips, "stream-clips")
+        result = finetune_stream(args.out, args.stream_windows, args.out, data, n,
+                                 max(1, n // 10), seed=args.seed + 11)
+        print(f"tuned {args.out} on {n} stream windows per class of {args.stream_windows} "
+              f"({data}); validation accuracy {result['metrics'].get('val_accuracy', 0):.4f}")
+    return code
+
+
+def _finetune_clips(args) -> int:
     from diag.core.data import load_datasets
     from diag.core.train import finetune, finetune_all, finetune_config
 

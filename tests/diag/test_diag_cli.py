@@ -103,3 +103,20 @@ def test_pretrain_and_finetune_commands(quad_a, quad_b, tmp_path, capsys):
     assert main(["finetune", "--model", str(out), "--data", str(quad_b), "--shots", "2",
                  "--out", str(tmp_path / "b.pt"), "--head-only", "--epochs", "1"]) == 0
     assert "accuracy on the other 32 clips" in capsys.readouterr().out
+
+
+@pytest.mark.slow
+def test_finetune_can_tune_on_stream_windows_in_the_same_command(untrained, quad_b, tmp_path,
+                                                                   capsys):
+    from diag.core.model_file import load_model
+
+    out = tmp_path / "b.pt"
+    assert main(["finetune", "--model", str(untrained), "--data", str(quad_b), "--shots", "2",
+                 "--out", str(out), "--epochs", "1", "--stream-windows", "quad_b",
+                 "--stream-clips", "6"]) == 0
+    printed = capsys.readouterr().out
+    assert "tuned" in printed and "6 stream windows per class" in printed
+    rows = (tmp_path / "b.pt.stream_windows" / "manifest.csv").read_text().splitlines()
+    assert len(rows) == 1 + 12  # header, 6 healthy and 6 faulty windows
+    tuned = load_model(out)
+    assert "b.pt.stream_windows" in json.dumps(tuned.train_config)  # the last tuning was on them
