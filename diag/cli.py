@@ -220,6 +220,8 @@ def _latency_args(p) -> None:
                    help="processes that replay flights (default: one per CPU core)")
     p.add_argument("--cache", metavar="DIR",
                    help="keep rendered flights in DIR by recipe; a rerun skips rendering them")
+    p.add_argument("--no-field-baselines", action="store_true",
+                   help="skip PX4-like, CUSUM and Page-Hinkley on the shaft-order metric")
     p.add_argument("--calibration-episodes", type=int, default=None, metavar="N",
                    help="flights (other seeds) that choose the threshold (default: as --episodes)")
     p.add_argument("--seed", type=int, default=0, help="root seed: flights use seed, seed+1, ...")
@@ -239,6 +241,7 @@ def _latency(args) -> int:
     workers = default_workers() if args.workers is None else _positive(args.workers, "workers")
     result = measure_latency(args.model, args.airframe, args.episodes, seed=args.seed,
                              hours=args.hours, workers=workers, cache_dir=args.cache,
+                             field_baselines=not args.no_field_baselines,
                              flight_s=args.flight_s, rule=args.rule,
                              rule_settings=_rule_settings(args),
                              calibration_episodes=args.calibration_episodes,
@@ -270,6 +273,11 @@ def _latency_table(r: dict) -> str:
                      f"{cell(m['median_delay_s'], '{:.2f}')} s, p95 "
                      f"{cell(m['p95_delay_s'], '{:.2f}')} s, missed "
                      f"{cell(m['missed_rate'], '{:.1%}')}")
+    for name, m in r.get("baselines", {}).items():
+        lines.append(f"baseline {name}: median {cell(m['median_delay_s'], '{:.2f}')} s, p95 "
+                     f"{cell(m['p95_delay_s'], '{:.2f}')} s, missed "
+                     f"{cell(m['missed_rate'], '{:.1%}')}, false alarms / h "
+                     f"{cell(m['false_alarms_per_hour'], '{:.2f}')}")
     for key in ("plot", "severity_plot"):
         if r.get(key):
             lines.append(f"wrote {r[key]}")

@@ -36,8 +36,10 @@ from tqdm import tqdm
 from diag.core.features import spectrogram
 from diag.core.model_file import as_loaded
 from diag.core.models import clip_probabilities
+from diag.online import field_baselines as field_rules
 from diag.online.detect import StreamingDetector
 from diag.online.env import PropFaultEnv
+from diag.online.imbalance import imbalance_per_hop
 from diag.online.replay import ReplayJob, replay_flights
 from diag.online.rules import default_thresholds, make_rule, replay
 from propsim.io.console import progress_disabled
@@ -60,7 +62,8 @@ def measure_latency(model_file, airframe_paths: Sequence, episodes: int | None, 
                     hop_s: float = 0.1, window_s: float | None = None, every_n_hops: int = 1,
                     baseline_clip_s: float = 6.0, plots: str | Path | None = None,
                     progress: bool | None = None, workers: int = 1,
-                    cache_dir: str | Path | None = None, hours: float | None = None) -> dict:
+                    cache_dir: str | Path | None = None, hours: float | None = None,
+                    field_baselines: bool = True) -> dict:
     """Run the flights, sweep the thresholds, pick one on calibration flights; a JSON-able dict.
 
     ``hours``: run enough reported flights for at least that many healthy flight-hours
@@ -83,15 +86,15 @@ def measure_latency(model_file, airframe_paths: Sequence, episodes: int | None, 
                disable=progress_disabled(progress))
     calibration = run_flights(env, detector, range(seed + CALIBRATION_OFFSET,
                                                    seed + CALIBRATION_OFFSET + n_cal), None, bar,
-                              workers, cache_dir)
+                              workers, cache_dir, field_baselines)
     reported = run_flights(env, detector, range(seed, seed + episodes), baseline_clip_s, bar,
-                           workers, cache_dir)
+                           workers, cache_dir, field_baselines)
     while hours is not None and healthy_hours_heard(reported) < hours:  # chance fell short
         more = episodes_for_hours(hours - healthy_hours_heard(reported), flight_s,
                                   fault_probability)
         bar.total += more
         reported += run_flights(env, detector, range(seed + episodes, seed + episodes + more),
-                                baseline_clip_s, bar, workers, cache_dir)
+                                baseline_clip_s, bar, workers, cache_dir, field_baselines)
         episodes += more
     bar.close()
     drift_rows = None
@@ -138,6 +141,9 @@ def measure_latency(model_file, airframe_paths: Sequence, episodes: int | None, 
                                     alarm_times(reported, base_rule.with_threshold(chosen)))],
     }
     result["baselines"] = {f"paper_clips_{baseline_clip_s:g}s": result["baseline"]}
+    if field_baselines:
+        result["baselines"].update(field_baseline_scores(calibration, reported,
+                                                         target_false_alarms_per_hour))
     if plots is not None:
         result["plot"] = str(plot_operating_curve(result, Path(plots) / "operating_curve.png"))
         result["severity_plot"] = str(plot_delay_by_severity(
@@ -147,13 +153,16 @@ def measure_latency(model_file, airframe_paths: Sequence, episodes: int | None, 
 
 
 def run_flights(env: PropFaultEnv, detector: StreamingDetector, seeds, baseline_clip_s=None,
-                bar=None, workers: int = 1, cache_dir=None) -> list[dict]:
+                bar=None, workers: int = 1, cache_dir=None,
+                field_baselines: bool = False) -> list[dict]:
     """Replay each seeded flight of ``env``'s settings (``replay.replay_flights``); keep what
     scoring needs: onset, condition, per-hop P(faulty), and (with ``baseline_clip_s``) the
     paper-style alarm time."""
     job = ReplayJob(env.settings, env.hop_samples, detector.loaded, _asked_window(detector),
                     detector.every_n_hops, None if cache_dir is None else str(cache_dir))
     measures = () if baseline_clip_s is None else (partial(_baseline_measure, baseline_clip_s),)
+    if field_baselines:
+        measures += (_imbalance_measure,)
     return replay_flights(job, seeds, measures, workers, bar)
 
 
@@ -164,6 +173,30 @@ def _asked_window(detector: StreamingDetector) -> float | None:
 
 def _baseline_measure(clip_s: float, detector, flight, samples, hop) -> dict:
     return {"baseline_alarm_s": _baseline_alarm(detector, samples, clip_s)}
+
+
+def _imbalance_measure(detector, flight, samples, hop) -> dict:
+    return {"imbalance_db": imbalance_per_hop(samples, flight.sample_rate,
+                                              flight.recipe["blades"], hop)}
+
+
+def field_baseline_scores(calibration: list, reported: list, target: float) -> dict:
+    """Each field baseline (diag/online/field_rules.py) at the most sensitive threshold whose
+    false alarms on the calibration flights stay within ``target``, scored on the reported
+    flights like ours."""
+    scale = field_rules.standardiser(calibration)
+    out = {}
+    for name in field_rules.RULES:
+        cal = [field_rules.statistics(name, f, scale) for f in calibration]
+        rep = [field_rules.statistics(name, f, scale) for f in reported]
+        sweep = [{"threshold": float(t), "calibration_false_alarms_per_hour": outcome_metrics(
+            calibration, field_rules.alarm_times(calibration, cal, t))
+            ["false_alarms_per_hour"]} for t in field_rules.threshold_grid(cal)]
+        threshold, reached = _choose(sweep, target)
+        out[name] = {"threshold": threshold, "calibration_target_reached": reached,
+                     **outcome_metrics(reported,
+                                       field_rules.alarm_times(reported, rep, threshold))}
+    return out
 
 
 @torch.inference_mode()
