@@ -6,7 +6,9 @@ B f1 and its harmonics only. A broken blade brings back the once-per-turn line f
 orders (docs/ARCHITECTURE.md, "A broken blade"). The metric is the energy at the orders that a
 healthy rotor cancels, relative to the energy at the blade-pass harmonics, in dB, over the
 detector's 1 s window after every hop. The shaft rate comes from the audio itself
-(``propsim.rpm.track_rpm``: the blade-pass frequency of each window), as the detector hears it.
+(``propsim.rpm.track_rpm``: the blade-pass frequency of each window, held for a second). One
+leak from the future is left: ``track_rpm`` settles each window's octave with the mean spectrum
+of every window it is given, here the whole flight; the metric itself reads no later audio.
 
 It feeds the field baselines of ``diag/online/field_baselines.py``: PX4's imbalanced-propeller
 check (a low-passed vibration metric against a threshold), CUSUM and Page-Hinkley.
