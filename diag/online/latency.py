@@ -40,6 +40,7 @@ from diag.online import field_baselines as field_rules
 from diag.online.detect import StreamingDetector
 from diag.online.env import PropFaultEnv
 from diag.online.imbalance import imbalance_per_hop
+from diag.online.localise import rpm_per_hop, severity_boundary, severity_kind, speed_rise
 from diag.online.replay import ReplayJob, replay_flights
 from diag.online.rules import default_thresholds, make_rule, replay
 from propsim.io.console import progress_disabled
@@ -86,15 +87,15 @@ def measure_latency(model_file, airframe_paths: Sequence, episodes: int | None, 
                disable=progress_disabled(progress))
     calibration = run_flights(env, detector, range(seed + CALIBRATION_OFFSET,
                                                    seed + CALIBRATION_OFFSET + n_cal), None, bar,
-                              workers, cache_dir, field_baselines)
+                              workers, cache_dir, field_baselines, True)
     reported = run_flights(env, detector, range(seed, seed + episodes), baseline_clip_s, bar,
-                           workers, cache_dir, field_baselines)
+                           workers, cache_dir, field_baselines, True)
     while hours is not None and healthy_hours_heard(reported) < hours:  # chance fell short
         more = episodes_for_hours(hours - healthy_hours_heard(reported), flight_s,
                                   fault_probability)
         bar.total += more
         reported += run_flights(env, detector, range(seed + episodes, seed + episodes + more),
-                                baseline_clip_s, bar, workers, cache_dir, field_baselines)
+                                baseline_clip_s, bar, workers, cache_dir, field_baselines, True)
         episodes += more
     bar.close()
     drift_rows = None
@@ -129,8 +130,6 @@ def measure_latency(model_file, airframe_paths: Sequence, episodes: int | None, 
         "hours_asked": hours,
         "by_condition": by_condition(reported, alarm_times(reported,
                                                            base_rule.with_threshold(chosen))),
-        "localisation_accuracy": None,  # needs per-rotor rpm, which this replay does not read
-        "severity_accuracy": None,  # no severity estimate yet
         "baseline": _baseline_score(reported, baseline_clip_s),
         **({} if drift_rows is None else {"drift_calibration": drift_rows}),
         "sweep": sweep,
@@ -140,6 +139,13 @@ def measure_latency(model_file, airframe_paths: Sequence, episodes: int | None, 
                     for f, a in zip(reported,
                                     alarm_times(reported, base_rule.with_threshold(chosen)))],
     }
+    chosen_rule = base_rule.with_threshold(chosen)
+    where = rotor_and_severity(calibration, alarm_times(calibration, chosen_rule), reported,
+                               alarm_times(reported, chosen_rule))
+    calls = where.pop("calls")
+    result.update(where)
+    for row in result["flights"]:
+        row.update(calls.get(row["seed"], {}))
     result["baselines"] = {f"paper_clips_{baseline_clip_s:g}s": result["baseline"]}
     if field_baselines:
         result["baselines"].update(field_baseline_scores(calibration, reported,
@@ -154,7 +160,7 @@ def measure_latency(model_file, airframe_paths: Sequence, episodes: int | None, 
 
 def run_flights(env: PropFaultEnv, detector: StreamingDetector, seeds, baseline_clip_s=None,
                 bar=None, workers: int = 1, cache_dir=None,
-                field_baselines: bool = False) -> list[dict]:
+                field_baselines: bool = False, rpm_logs: bool = False) -> list[dict]:
     """Replay each seeded flight of ``env``'s settings (``replay.replay_flights``); keep what
     scoring needs: onset, condition, per-hop P(faulty), and (with ``baseline_clip_s``) the
     paper-style alarm time."""
@@ -163,6 +169,8 @@ def run_flights(env: PropFaultEnv, detector: StreamingDetector, seeds, baseline_
     measures = () if baseline_clip_s is None else (partial(_baseline_measure, baseline_clip_s),)
     if field_baselines:
         measures += (_imbalance_measure,)
+    if rpm_logs:
+        measures += (_rpm_measure,)
     return replay_flights(job, seeds, measures, workers, bar)
 
 
@@ -173,6 +181,43 @@ def _asked_window(detector: StreamingDetector) -> float | None:
 
 def _baseline_measure(clip_s: float, detector, flight, samples, hop) -> dict:
     return {"baseline_alarm_s": _baseline_alarm(detector, samples, clip_s)}
+
+
+def _rpm_measure(detector, flight, samples, hop) -> dict:
+    # The ESC log of a flight with a break (what localisation reads); none for healthy ones.
+    return {"rotor_rpm": None if flight.onset_s is None else rpm_per_hop(flight.recipe, hop)}
+
+
+def rotor_and_severity(calibration: list, cal_alarms: list, reported: list,
+                       alarms: list) -> dict:
+    """Name the broken rotor at each true alarm from the rpm log and the damage kind from its
+    speed rise (the boundary set on the calibration flights' true alarms); accuracies over
+    the reported flights whose break was heard."""
+    def heard(flights, times):
+        return [(f, int(round(a * f["sample_rate"] / f["hop_samples"])) - 1)
+                for f, a in zip(flights, times)
+                if a is not None and f["onset_s"] is not None and a > f["onset_s"]
+                and f.get("rotor_rpm") is not None]
+
+    rises: dict = {}
+    for f, hop in heard(calibration, cal_alarms):
+        rises.setdefault(f["condition"], []).append(float(
+            speed_rise(f["rotor_rpm"], hop)[f["faulty_rotor"]]))
+    boundary = severity_boundary(rises)
+    kinds = tuple(k for _, k in sorted((np.median(v), k) for k, v in rises.items()))
+    named, kind_right, calls = 0, 0, {}
+    pairs = heard(reported, alarms)
+    for f, hop in pairs:
+        rise = speed_rise(f["rotor_rpm"], hop)
+        rotor = int(np.argmax(rise))
+        named += rotor == f["faulty_rotor"]
+        kind = None if boundary is None else severity_kind(float(rise[rotor]), boundary, kinds)
+        kind_right += kind == f["condition"]
+        calls[f["seed"]] = {"named_rotor": rotor, "severity_estimate": kind}
+    return {"localisation_accuracy": named / len(pairs) if pairs else None,
+            "severity_accuracy": kind_right / len(pairs) if pairs and boundary else None,
+            "severity_boundary_log_speed_rise": boundary, "localised_flights": len(pairs),
+            "calls": calls}
 
 
 def _imbalance_measure(detector, flight, samples, hop) -> dict:

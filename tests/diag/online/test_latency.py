@@ -248,3 +248,13 @@ def test_hours_must_be_positive(model, hours, capsys):
                  "--hours", hours]) == 2
     err = capsys.readouterr().err
     assert "--hours" in err and len(err.strip().splitlines()) == 1
+
+
+def test_result_names_the_broken_rotor_at_true_alarms(result):
+    heard = [f for f in result["flights"] if f["alarm_s"] is not None
+             and f["onset_s"] is not None and f["alarm_s"] > f["onset_s"]]
+    assert result["localised_flights"] == len(heard)
+    for f in heard:
+        assert 0 <= f["named_rotor"] < 4
+    if heard:
+        assert 0.0 <= result["localisation_accuracy"] <= 1.0
