@@ -292,6 +292,11 @@ def _watch_args(p) -> None:
     p.add_argument("--hop-s", type=float, default=0.1, help="audio per update (default 0.1 s)")
     _rule_args(p)
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--rpm-log", metavar="CSV", help="ESC rpm log (time_s, one rpm column per "
+                   "rotor): name the rotor that broke")
+    p.add_argument("--rotors", type=int, default=None, help="rotor count the log must have")
+    p.add_argument("--blades", type=int, default=2,
+                   help="blades per propeller, for the shaft rate heard without a log (2)")
 
 
 def _watch(args) -> int:
@@ -300,14 +305,20 @@ def _watch(args) -> int:
 
     rule = make_rule(args.rule, args.threshold, **_rule_settings(args))
     detector = StreamingDetector(args.model, args.window_s, rule)
+    from diag.online.which_rotor import checked_log, which_rotor
+
+    fs = detector.features.sample_rate
+    log = checked_log(args.file, fs, args.rpm_log, args.rotors, args.blades)
     alarm_s = detector.run_file(args.file, args.hop_s)
+    where = which_rotor(args.file, alarm_s, fs, args.hop_s, log, args.blades)
     if args.json:
-        print(json.dumps({"path": args.file, "alarm_s": alarm_s, **rule.describe()}))
+        print(json.dumps({"path": args.file, "alarm_s": alarm_s, **rule.describe(), **where}))
     elif alarm_s is None:
         print(f"no alarm: {args.file} sounds healthy throughout ({args.rule}, threshold "
               f"{rule.threshold:g})")
     else:
-        print(f"alarm at {alarm_s:.2f} s: {args.file} ({args.rule}, threshold {rule.threshold:g})")
+        print(f"alarm at {alarm_s:.2f} s: {args.file} ({args.rule}, threshold {rule.threshold:g})"
+              f"; {where['where']}")
     return 0
 
 

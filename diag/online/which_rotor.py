@@ -1,0 +1,47 @@
+"""``diag watch``'s answer to "which rotor?": from an ESC rpm log when there is one, else the
+shaft rate heard in the audio and an honest "rotor unknown"."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from diag.online.localise import speed_rise
+from diag.online.rpm_log import read_rpm_log, rpm_on_hops
+from propsim.io.audio import load_audio
+from propsim.io.errors import UserError
+from propsim.rpm import track_rpm
+
+HEARD_S = 1.0  # audio before the alarm whose blade-pass frequency gives the shaft rate
+
+
+def checked_log(path, fs: int, rpm_log=None, rotors=None, blades: int = 2):
+    """The rpm log read against the recording's length (None without one): call it before
+    streaming, so a bad log fails at once."""
+    if blades < 1:
+        raise UserError(f"--blades: must be at least 1, got {blades}")
+    if rpm_log is None:
+        return None
+    return read_rpm_log(rpm_log, len(load_audio(path, fs)) / fs, rotors)
+
+
+def which_rotor(path, alarm_s, fs: int, hop_s: float, log=None, blades: int = 2) -> dict:
+    """JSON-ready: ``rotor`` (index or None), ``rotor_speed_rise`` (fraction), ``shaft_rpm``
+    and a sentence ``where``; ``log`` from ``checked_log``."""
+    samples = load_audio(path, fs)
+    if alarm_s is None:
+        return {"rotor": None, "rotor_speed_rise": None, "shaft_rpm": None, "where": ""}
+    end = int(round(alarm_s * fs))
+    heard = samples[max(0, end - int(HEARD_S * fs)):end]
+    shaft_rpm = float(track_rpm(heard, fs, blades, frame_s=HEARD_S).rpm[-1])
+    if log is None:
+        return {"rotor": None, "rotor_speed_rise": None, "shaft_rpm": shaft_rpm,
+                "where": f"shaft rate heard {shaft_rpm:.0f} rpm; which rotor is unknown "
+                         f"without --rpm-log"}
+    n_hops = int(round(alarm_s / hop_s))
+    rise = speed_rise(rpm_on_hops(*log, hop_s, n_hops), n_hops - 1)
+    rotor = int(np.argmax(rise))
+    shaft_rpm = float(np.interp(alarm_s, log[0], log[1][:, rotor]))
+    return {"rotor": rotor, "rotor_speed_rise": float(np.expm1(rise[rotor])),
+            "shaft_rpm": shaft_rpm,
+            "where": f"rotor {rotor} (column {rotor + 1} of the log) spun up "
+                     f"{np.expm1(rise[rotor]):+.1%} against the others, {shaft_rpm:.0f} rpm"}
