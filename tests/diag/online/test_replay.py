@@ -45,6 +45,7 @@ def test_flight_of_seed_is_the_flight_env_reset_draws(env):
     assert np.array_equal(flight.samples, env.unwrapped.flight.samples)
 
 
+@pytest.mark.slow  # worker processes start in seconds on a busy machine
 def test_records_do_not_depend_on_workers_or_the_cache(untrained, env, tmp_path):
     detector = StreamingDetector(untrained)
     plain = ReplayJob(env.settings, env.hop_samples, detector.loaded, None, 1)
