@@ -37,6 +37,19 @@ class FlightCache:
     def path(self, recipe: dict) -> Path:
         return self.folder / f"{recipe_key(recipe)}.npy"
 
+    def probabilities(self, recipe: dict, judge: str, compute) -> np.ndarray:
+        """Per-hop P(faulty) of this flight by the detector named ``judge`` (a hash of the model
+        and its window settings), from disk when stored, else ``compute()`` and stored."""
+        path = self.folder / f"{recipe_key(recipe)}.{judge}.npy"
+        if path.exists():
+            try:
+                return np.load(path, allow_pickle=False)
+            except (OSError, ValueError):
+                pass
+        p = compute()
+        self._store(path, p)
+        return p
+
     def __call__(self, recipe: dict) -> np.ndarray:
         path = self.path(recipe)
         if path.exists():
@@ -45,11 +58,25 @@ class FlightCache:
             except (OSError, ValueError):
                 pass  # unreadable (another tool's file, a full disk earlier): render it again
         samples = render(recipe)
+        self._store(path, samples)
+        return samples
+
+    def _store(self, path: Path, array: np.ndarray) -> None:
         fd, tmp = tempfile.mkstemp(dir=self.folder, suffix=".tmp")
         try:
             with os.fdopen(fd, "wb") as f:
-                np.save(f, samples, allow_pickle=False)
+                np.save(f, array, allow_pickle=False)
             os.replace(tmp, path)
         except OSError:
             Path(tmp).unlink(missing_ok=True)  # a cache that cannot be written is no error
-        return samples
+
+
+def judge_key(model, n_frames: int, every_n_hops: int, hop_samples: int) -> str:
+    """Names one detector's per-hop probabilities: its weights, features and window."""
+    h = hashlib.sha256()
+    for name, tensor in sorted(model.model.state_dict().items()):
+        h.update(name.encode())
+        h.update(tensor.detach().cpu().contiguous().numpy().tobytes())
+    h.update(json.dumps([model.name, model.features.to_dict(), list(model.classes), n_frames,
+                         every_n_hops, hop_samples]).encode())
+    return h.hexdigest()[:24]

@@ -11,7 +11,9 @@ batches. The result is the online detector's P(faulty) per hop up to float round
 (``tests/diag/online/test_replay.py`` holds them together).
 
 Flights are rendered as ``env.reset(seed=...)`` renders them (the same generator from the
-seed), optionally through a ``FlightCache``, in worker processes that each hold the model.
+seed), in worker processes that each hold the model. With a ``FlightCache`` the rendered
+flight and, per detector (weights, features, window), its per-hop P(faulty) are kept by
+recipe, so rerunning with another rule, drift or target skips both the render and the model.
 """
 
 from __future__ import annotations
@@ -28,7 +30,7 @@ from gymnasium.utils import seeding
 from diag.core.model_file import p_faulty
 from diag.online.detect import StreamingDetector
 from diag.online.flight import Flight, FlightSettings, draw_flight, load_airframes
-from diag.online.flight_cache import FlightCache
+from diag.online.flight_cache import FlightCache, judge_key
 from propsim.synth import render
 
 BATCH = 32  # windows per forward pass: on one core, 16 to 32 beat 64 and more (cache size)
@@ -108,10 +110,12 @@ _WORKER: dict = {}
 def _start_worker(job: ReplayJob, measures, own_process: bool = True) -> None:
     if own_process:
         torch.set_num_threads(1)  # one flight per core: threads inside one would only contend
+    detector = StreamingDetector(job.model, job.window_s, every_n_hops=job.every_n_hops)
+    cache = None if job.cache_dir is None else FlightCache(job.cache_dir)
     _WORKER.update(job=job, measures=measures, frames=load_airframes(job.settings.airframes),
-                   detector=StreamingDetector(job.model, job.window_s,
-                                              every_n_hops=job.every_n_hops),
-                   render=render if job.cache_dir is None else FlightCache(job.cache_dir))
+                   detector=detector, render=render if cache is None else cache, cache=cache,
+                   judge=judge_key(detector.loaded, detector.n_frames, detector.every_n_hops,
+                                   job.hop_samples))
 
 
 def _replay_one(seed: int) -> dict:
@@ -122,10 +126,17 @@ def _replay_one(seed: int) -> dict:
               "faulty_rotor": flight.faulty_rotor, "hop_samples": job.hop_samples,
               "sample_rate": flight.sample_rate,
               "severity": severity(flight.recipe),
-              "p": flight_probabilities(detector, samples, job.hop_samples)}
+              "p": _probabilities(detector, flight, samples, job.hop_samples)}
     for measure in _WORKER["measures"]:
         record.update(measure(detector, flight, samples, job.hop_samples))
     return record
+
+
+def _probabilities(detector, flight, samples, hop) -> np.ndarray:
+    cache = _WORKER["cache"]
+    compute = lambda: flight_probabilities(detector, samples, hop)  # noqa: E731
+    return compute() if cache is None else cache.probabilities(flight.recipe, _WORKER["judge"],
+                                                                compute)
 
 
 def replay_flights(job: ReplayJob, seeds, measures=(), workers: int = 1, bar=None) -> list:

@@ -5,7 +5,7 @@ import pytest
 
 from diag.online.detect import StreamingDetector
 from diag.online.env import PropFaultEnv
-from diag.online.flight_cache import FlightCache
+from diag.online.flight_cache import FlightCache, judge_key
 from diag.online.replay import (
     ReplayJob,
     flight_of_seed,
@@ -53,12 +53,20 @@ def test_records_do_not_depend_on_workers_or_the_cache(untrained, env, tmp_path)
     one = replay_flights(plain, range(4))
     two = replay_flights(cached, range(4), workers=2)
     again = replay_flights(cached, range(4))  # every flight from the cache now
-    assert len(list(tmp_path.glob("*.npy"))) == 4
+    # each flight's samples, and its per-hop P(faulty) under this detector's name
+    assert len(list(tmp_path.glob("*.npy"))) == 8 and len(list(tmp_path.glob("*.*.npy"))) == 4
     for a, b, c in zip(one, two, again):
         assert a["seed"] == b["seed"] == c["seed"]
         assert a["condition"] == b["condition"] and a["onset_s"] == b["onset_s"]
         np.testing.assert_array_equal(a["p"], b["p"])
         np.testing.assert_array_equal(a["p"], c["p"])
+
+
+def test_probabilities_are_kept_per_detector(untrained):
+    loaded = StreamingDetector(untrained).loaded
+    assert judge_key(loaded, 28, 1, 1600) == judge_key(loaded, 28, 1, 1600)
+    assert len({judge_key(loaded, 28, 1, 1600), judge_key(loaded, 28, 2, 1600),
+                judge_key(loaded, 20, 1, 1600)}) == 3
 
 
 def test_cache_renders_a_recipe_once_and_survives_a_broken_file(env, tmp_path):
