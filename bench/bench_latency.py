@@ -5,11 +5,13 @@
 before: what ``diag latency`` did per flight until the fast replay (``env.reset`` renders the
 flight, ``detect.hop_probabilities`` walks it hop by hop through the detector's ring and runs
 the model in batches of 64, one process). after: ``replay.replay_flights`` (one STFT of the
-whole flight, windows in batches of 32, W worker processes), first with an empty flight cache
-(cold: every flight rendered), then again with the cache it filled (warm: renders skipped).
+whole flight, windows in batches of 32, W worker processes), first with an empty cache (every
+flight rendered and judged), then with the rendered flights cached (what a first run with
+another model finds), then with flights and P(faulty) cached (a rerun of the same model with
+another rule, drift or target).
 The 6 s baseline clips are judged in both. It also prints the largest per-hop difference in
 P(faulty) between the two paths. Without --model an untrained propnet is used (the cost does
-not depend on the weights). Not a test: it prints, it asserts nothing.
+not depend on the weights). Not a test: it prints.
 """
 
 from __future__ import annotations
@@ -70,13 +72,19 @@ def main() -> None:
                                "propnet", FeatureSettings(), ["healthy", "faulty"])
         seeds = range(args.flights)
         slow, ps_before = before(model, seeds)
-        cold, ps_after = after(model, seeds, args.workers, str(Path(tmp) / "cache"))
-        warm, _ = after(model, seeds, args.workers, str(Path(tmp) / "cache"))
+        cache = Path(tmp) / "cache"
+        cold, ps_after = after(model, seeds, args.workers, str(cache))
+        for judged in cache.glob("*.*.npy"):  # keep the renders, drop the probabilities
+            judged.unlink()
+        rendered, _ = after(model, seeds, args.workers, str(cache))
+        warm, ps_warm = after(model, seeds, args.workers, str(cache))
     diff = max(float(np.nanmax(np.abs(a - b))) for a, b in zip(ps_before, ps_after))
+    assert all(np.array_equal(a, b, equal_nan=True) for a, b in zip(ps_after, ps_warm))
     n = args.flights
     print(f"{n} quad_b flights of 30 s, 6 s baseline clips judged too; {args.workers} workers")
     print(f"  {'before (serial, hop by hop)':<34} {n / slow:6.2f} flights/s  1.0x")
-    for label, s in (("after, cold cache", cold), ("after, warm cache", warm)):
+    for label, s in (("after, empty cache", cold), ("after, flights cached", rendered),
+                     ("after, flights + P(faulty) cached", warm)):
         print(f"  {label:<34} {n / s:6.2f} flights/s  {slow / s:4.1f}x")
     print(f"  largest per-hop |P(faulty) before - after|: {diff:.2e}")
 

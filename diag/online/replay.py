@@ -83,7 +83,7 @@ def flight_probabilities(detector: StreamingDetector, samples: np.ndarray, hop: 
 def severity(recipe: dict) -> float | None:
     """The fraction of the propeller's diameter the break took off (None when healthy)."""
     fault = recipe["fault"]
-    return None if fault is None else 1.0 - fault["length_in"] / recipe["diameter_in"]
+    return None if fault is None else round(1.0 - fault["length_in"] / recipe["diameter_in"], 6)
 
 
 def flight_of_seed(settings: FlightSettings, frames: tuple, seed: int,

@@ -49,10 +49,25 @@ def test_alarm_times_are_hop_ends_and_nan_hops_are_not_judged():
     healthy = _flight([np.nan] * 5 + [-20.0] * 95)
     broken = _flight([np.nan] * 5 + [-20.0] * 45 + [0.0] * 50, onset=5.0)
     scale = fb.standardiser([healthy, broken])
-    assert scale[0] == pytest.approx(-20.0) and scale[1] == pytest.approx(1e-6)
+    assert scale[0] == pytest.approx(-20.0) and scale[1] == pytest.approx(1e-6)  # within-flight
     stats = [fb.statistics("px4_imbalance", f, scale) for f in (healthy, broken)]
     alarms = fb.alarm_times([healthy, broken], stats, -10.0)
     assert alarms[0] is None
     # the low-pass crosses half way about tau * ln 2 = 3.5 s after the step at hop 50
     assert 5.0 + 3.0 < alarms[1] < 5.0 + 4.0
     assert all(len(judged) == 95 and judged[0] == 5 for judged, _ in stats)
+
+
+def test_grid_holds_a_threshold_that_never_fires_on_calibration():
+    flights = [_flight([np.nan] + list(np.linspace(-20, -5, 99)))]
+    stats = [fb.statistics("px4_imbalance", f, (0.0, 1.0)) for f in flights]
+    grid = fb.threshold_grid(stats)
+    assert fb.alarm_times(flights, stats, grid[-1]) == [None]
+    assert fb.alarm_times(flights, stats, grid[0])[0] is not None
+
+
+def test_cusum_judges_a_flight_against_its_own_take_off_level():
+    loud_but_healthy = _flight([np.nan] + [-8.0] * 99)  # louder than the fleet, but steady
+    scale = (-20.0, 1.0)
+    _, s = fb.statistics("cusum_orders", loud_but_healthy, scale)
+    assert s.max() == 0.0
