@@ -64,11 +64,14 @@ def measure_latency(model_file, airframe_paths: Sequence, episodes: int | None, 
                     baseline_clip_s: float = 6.0, plots: str | Path | None = None,
                     progress: bool | None = None, workers: int = 1,
                     cache_dir: str | Path | None = None, hours: float | None = None,
-                    field_baselines: bool = True) -> dict:
+                    field_baselines: bool = False) -> dict:
     """Run the flights, sweep the thresholds, pick one on calibration flights; a JSON-able dict.
 
     ``hours``: run enough reported flights for at least that many healthy flight-hours
-    (``episodes``, if given, is then a floor); calibration flights default to as many."""
+    (``episodes``, if given, is then a floor); calibration flights default to as many.
+    ``field_baselines``: also score the PX4-like, CUSUM and Page-Hinkley detectors on the
+    shaft-order metric (``diag latency`` does unless told not to; it costs about as much as
+    the model per flight). ``workers``: replay processes; ``cache_dir``: a ``FlightCache``."""
     if hours is not None:
         episodes = max(episodes or 0, episodes_for_hours(hours, flight_s, fault_probability))
     if episodes is None or int(episodes) != episodes or episodes < 1:

@@ -33,7 +33,8 @@ def model(untrained):
 @pytest.fixture(scope="module")
 def result(model, tmp_path_factory):
     plots = tmp_path_factory.mktemp("latency")
-    return measure_latency(model, ["quad_a"], 5, seed=7, plots=plots, **SHORT)
+    return measure_latency(model, ["quad_a"], 5, seed=7, plots=plots, field_baselines=True,
+                           **SHORT)
 
 
 def test_measure_latency_reports_every_key_with_sane_values(result):
@@ -232,6 +233,10 @@ def test_result_carries_the_flight_hour_keys(result):
     for name, m in result["by_condition"].items():
         assert {f["severity"] for f in faulty if f["condition"] == name} == {m["severity"]}
     assert result["baselines"]["paper_clips_2s"] == result["baseline"]
+    for name in ("px4_imbalance", "cusum_orders", "page_hinkley_orders"):
+        m = result["baselines"][name]
+        assert m["true_alarms"] + m["missed"] <= m["faulty_flights"] == result["faulty_flights"]
+        assert m["false_alarms_upper_95"] > (m["false_alarms_per_hour"] or 0)
     assert result["severity_plot"].endswith("delay_by_severity.png")
 
 
