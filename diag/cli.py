@@ -217,7 +217,8 @@ def _latency_args(p) -> None:
     p.add_argument("--hours", type=float, default=None, metavar="H",
                    help="run reported flights until they hold at least H healthy flight-hours")
     p.add_argument("--workers", type=int, default=None, metavar="W",
-                   help="processes that replay flights (default: one per CPU core)")
+                   help="processes that replay flights (default 1: on a busy machine more lose "
+                        "to their start-up and to each other; try one per idle core)")
     p.add_argument("--cache", metavar="DIR",
                    help="keep rendered flights in DIR by recipe; a rerun skips rendering them")
     p.add_argument("--no-field-baselines", action="store_true",
@@ -234,11 +235,9 @@ def _latency_args(p) -> None:
 
 def _latency(args) -> int:
     from diag.online.latency import measure_latency
-    from diag.online.replay import default_workers
-
     if args.episodes is None and args.hours is None:
         raise UserError("diag latency: give --episodes N or --hours H")
-    workers = default_workers() if args.workers is None else _positive(args.workers, "workers")
+    workers = 1 if args.workers is None else _positive(args.workers, "workers")
     result = measure_latency(args.model, args.airframe, args.episodes, seed=args.seed,
                              hours=args.hours, workers=workers, cache_dir=args.cache,
                              field_baselines=not args.no_field_baselines,
