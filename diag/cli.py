@@ -68,9 +68,31 @@ def _finetune_args(p) -> None:
     p.add_argument("--epochs", type=int, default=None, help="epochs (default 20)")
     p.add_argument("--seed", type=int, default=0, help="seed of splits and training (default 0)")
     _force_arg(p)
+    p.add_argument("--stream-windows", metavar="AIRFRAME.yaml",
+                   help="then tune the model further on windows of this airframe (the drone's "
+                        "twin) as the streaming detector hears them: a break inside the window; "
+                        "what makes diag latency's delays short")
+    p.add_argument("--stream-clips", type=int, default=300, metavar="N",
+                   help="stream windows per class (default 300)")
+    p.add_argument("--stream-data", metavar="DIR",
+                   help="where the stream windows go (default: OUT.stream_windows; reused)")
 
 
 def _finetune(args) -> int:
+    code = _finetune_clips(args)
+    if args.stream_windows:
+        from diag.online.stream_windows import finetune_stream
+
+        data = args.stream_data or f"{args.out}.stream_windows"
+        n = _positive(args.stream_clips, "stream-clips")
+        result = finetune_stream(args.out, args.stream_windows, args.out, data, n,
+                                 max(1, n // 10), seed=args.seed + 11)
+        print(f"tuned {args.out} on {n} stream windows per class of {args.stream_windows} "
+              f"({data}); validation accuracy {result['metrics'].get('val_accuracy', 0):.4f}")
+    return code
+
+
+def _finetune_clips(args) -> int:
     from diag.core.cautions import training_cautions
     from diag.core.data import load_datasets
     from diag.core.model_file import check_model_output, load_model
@@ -275,7 +297,17 @@ def _latency_args(p) -> None:
                    help="model file; its calibrated alarm settings are written beside it")
     p.add_argument("--airframe", nargs="+", required=True, metavar="AIRFRAME.yaml",
                    help="airframe file(s) the flights draw from")
-    p.add_argument("--episodes", type=int, required=True, metavar="N", help="reported flights")
+    p.add_argument("--episodes", type=int, default=None, metavar="N",
+                   help="reported flights (needed unless --hours is given)")
+    p.add_argument("--hours", type=float, default=None, metavar="H",
+                   help="run reported flights until they hold at least H healthy flight-hours")
+    p.add_argument("--workers", type=int, default=None, metavar="W",
+                   help="processes that replay flights (default 1: on a busy machine more lose "
+                        "to their start-up and to each other; try one per idle core)")
+    p.add_argument("--cache", metavar="DIR",
+                   help="keep rendered flights in DIR by recipe; a rerun skips rendering them")
+    p.add_argument("--no-field-baselines", action="store_true",
+                   help="skip PX4-like, CUSUM and Page-Hinkley on the shaft-order metric")
     p.add_argument("--calibration-episodes", type=int, default=None, metavar="N",
                    help="flights (other seeds) that choose the threshold (default: as --episodes)")
     p.add_argument("--seed", type=int, default=0,
@@ -291,9 +323,13 @@ def _latency_args(p) -> None:
 def _latency(args) -> int:
     from diag.online.detector_file import write_detector_file
     from diag.online.latency import measure_latency
-
+    if args.episodes is None and args.hours is None:
+        raise UserError("diag latency: give --episodes N or --hours H")
+    workers = 1 if args.workers is None else _positive(args.workers, "workers")
     rule = args.rule or "cusum"
     result = measure_latency(args.model, args.airframe, args.episodes, seed=args.seed,
+                             hours=args.hours, workers=workers, cache_dir=args.cache,
+                             field_baselines=not args.no_field_baselines,
                              flight_s=args.flight_s, rule=rule,
                              rule_settings=_rule_settings(args, rule),
                              calibration_episodes=args.calibration_episodes,
@@ -312,15 +348,28 @@ def _latency_table(r: dict) -> str:
             ("p95 delay, s", "p95_delay_s", "{:.2f}"),
             ("max delay, s", "max_delay_s", "{:.2f}"), ("missed", "missed_rate", "{:.1%}"),
             ("false alarms / h", "false_alarms_per_hour", "{:.2f}"),
-            ("  95% upper bound", "false_alarms_per_hour_upper95", "{:.2f}")]
+            ("  95% upper bound", "false_alarms_per_hour_upper95", "{:.2f}"),
+            ("ARL0, h", "arl0_hours", "{:.1f}"), ("  95% lower bound", "arl0_hours_lower_95",
+                                                  "{:.1f}")]
     lines = [f"{r['episodes']} flights ({r['faulty_flights']} broke), {r['healthy_hours']:.2f} h "
              f"of healthy flight; {r['rule']} threshold {r['threshold']:.3g}",
              f"({r['calibration']['note']})", f"{'':<20}{'streaming':>12}{'6 s clips':>12}"]
     for name, key, fmt in rows:
         lines.append(f"{name:<20}{cell(r.get(key), fmt):>12}"
                      f"{cell(r['baseline'].get(key), fmt):>12}")
-    if r.get("plot"):
-        lines.append(f"wrote {r['plot']}")
+    for name, m in r.get("by_condition", {}).items():
+        lines.append(f"{name}: {m['true_alarms']} of {m['faulty_flights']} heard, median "
+                     f"{cell(m['median_delay_s'], '{:.2f}')} s, p95 "
+                     f"{cell(m['p95_delay_s'], '{:.2f}')} s, missed "
+                     f"{cell(m['missed_rate'], '{:.1%}')}")
+    for name, m in r.get("baselines", {}).items():
+        lines.append(f"baseline {name}: median {cell(m['median_delay_s'], '{:.2f}')} s, p95 "
+                     f"{cell(m['p95_delay_s'], '{:.2f}')} s, missed "
+                     f"{cell(m['missed_rate'], '{:.1%}')}, false alarms / h "
+                     f"{cell(m['false_alarms_per_hour'], '{:.2f}')}")
+    for key in ("plot", "severity_plot"):
+        if r.get(key):
+            lines.append(f"wrote {r[key]}")
     lines.append(f"wrote {r['detector_file']}: diag watch and StreamingDetector use these "
                  f"settings for this model from now on")
     return "\n".join(lines)
@@ -338,6 +387,11 @@ def _watch_args(p) -> None:
     _rule_args(p, watching=True)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--plots", metavar="DIR", help="write watch.png (P(faulty), the alarm) into DIR")
+    p.add_argument("--rpm-log", metavar="CSV", help="ESC rpm log (time_s, one rpm column per "
+                   "rotor): name the rotor that broke")
+    p.add_argument("--rotors", type=int, default=None, help="rotor count the log must have")
+    p.add_argument("--blades", type=int, default=2,
+                   help="blades per propeller, for the shaft rate heard without a log (default 2)")
 
 
 def _watch(args) -> int:
@@ -359,8 +413,13 @@ def _watch(args) -> int:
             settings["threshold"] = args.threshold
         rule = make_rule(settings.pop("rule"), **settings)
     detector = StreamingDetector(args.model, args.window_s, rule)
+    from diag.online.which_rotor import checked_log, which_rotor
+
     used = detector.calibration if rule is None else None
+    fs = detector.features.sample_rate
+    log = checked_log(args.file, fs, args.rpm_log, args.rotors, args.blades)  # before streaming
     trace = watch_trace(detector, args.file, args.hop_s)
+    where = which_rotor(args.file, trace.alarm_s, fs, args.hop_s, log, args.blades)
     settings_line = describe_settings(detector.rule, used)
     plot = None
     if args.plots:
@@ -372,12 +431,12 @@ def _watch(args) -> int:
         print(json.dumps({"path": args.file, "alarm_s": trace.alarm_s,
                           **detector.rule.describe(), "calibrated": used is not None,
                           "window_s": detector.window_s, "every_n_hops": detector.every_n_hops,
-                          **({"plot": str(plot)} if plot else {})}))
+                          **where, **({"plot": str(plot)} if plot else {})}))
         return 0
     if trace.alarm_s is None:
         print(f"no alarm: {args.file} sounds healthy throughout ({settings_line})")
     else:
-        print(f"alarm at {trace.alarm_s:.2f} s: {args.file} ({settings_line})")
+        print(f"alarm at {trace.alarm_s:.2f} s: {args.file} ({settings_line}); {where['where']}")
     if plot:
         print(f"wrote {plot}")
     return 0

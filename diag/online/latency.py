@@ -1,8 +1,9 @@
 """`diag latency`: how soon after a propeller breaks the streaming detector raises the alarm,
 and how often it cries wolf, over seeded flights of ``diag/PropFault-v0``.
 
-Each flight is rendered once (``env.reset``) and the model's P(faulty) after every hop is
-computed once (``detect.hop_probabilities``, the online detector's own frames); every threshold
+Each flight is rendered once (as ``env.reset`` renders it) and the model's P(faulty) after every
+hop is computed once (``replay.flight_probabilities``: one STFT of the flight, the windows the
+online detector judges, in batches; flights spread over worker processes); every threshold
 of the sweep is then replayed offline from those numbers with the rule's ``first_alarm``, which
 is exactly where the online rule would fire. The operating threshold is the most sensitive one
 whose false alarms stay within the target on *calibration* flights (other seeds); the figures
@@ -21,8 +22,10 @@ to the break (each up to its alarm, if that came first).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import replace
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -33,8 +36,12 @@ from tqdm import tqdm
 from diag.core.features import spectrogram
 from diag.core.model_file import as_loaded
 from diag.core.models import clip_probabilities
-from diag.online.detect import StreamingDetector, hop_probabilities
+from diag.online import field_baselines as field_rules
+from diag.online.detect import StreamingDetector
 from diag.online.env import PropFaultEnv
+from diag.online.imbalance import imbalance_per_hop
+from diag.online.localise import rpm_per_hop, severity_boundary, severity_kind, speed_rise
+from diag.online.replay import ReplayJob, replay_flights
 from diag.online.rules import default_thresholds, make_rule, replay
 from propsim.io.console import progress_disabled
 from propsim.io.errors import UserError
@@ -48,16 +55,26 @@ TARGETS = {"median_delay_s": 0.5, "p95_delay_s": 1.5, "missed_rate": 0.01,
            "false_alarms_per_hour": 1.0}
 
 
-def measure_latency(model_file, airframe_paths: Sequence, episodes: int, seed: int = 0,
+def measure_latency(model_file, airframe_paths: Sequence, episodes: int | None, seed: int = 0,
                     flight_s: float = 30.0, rule: str = "cusum", rule_settings: dict | None = None,
                     thresholds=None,
                     target_false_alarms_per_hour: float = TARGETS["false_alarms_per_hour"],
                     calibration_episodes: int | None = None, fault_probability: float = 0.5,
                     hop_s: float = 0.1, window_s: float | None = None, every_n_hops: int = 1,
                     baseline_clip_s: float = 6.0, plots: str | Path | None = None,
-                    progress: bool | None = None) -> dict:
-    """Run the flights, sweep the thresholds, pick one on calibration flights; a JSON-able dict."""
-    if int(episodes) != episodes or episodes < 1:
+                    progress: bool | None = None, workers: int = 1,
+                    cache_dir: str | Path | None = None, hours: float | None = None,
+                    field_baselines: bool = False) -> dict:
+    """Run the flights, sweep the thresholds, pick one on calibration flights; a JSON-able dict.
+
+    ``hours``: run enough reported flights for at least that many healthy flight-hours
+    (``episodes``, if given, is then a floor); calibration flights default to as many.
+    ``field_baselines``: also score the PX4-like, CUSUM and Page-Hinkley detectors on the
+    shaft-order metric (``diag latency`` does unless told not to; it costs about as much as
+    the model per flight). ``workers``: replay processes; ``cache_dir``: a ``FlightCache``."""
+    if hours is not None:
+        episodes = max(episodes or 0, episodes_for_hours(hours, flight_s, fault_probability))
+    if episodes is None or int(episodes) != episodes or episodes < 1:
         raise UserError(f"episodes: a whole number >= 1, got {episodes}")
     n_cal = episodes if calibration_episodes is None else int(calibration_episodes)
     if n_cal < 1:
@@ -73,8 +90,17 @@ def measure_latency(model_file, airframe_paths: Sequence, episodes: int, seed: i
     bar = tqdm(total=episodes + n_cal, desc="latency", unit="flight",
                disable=progress_disabled(progress))
     calibration = run_flights(env, detector, range(seed + CALIBRATION_OFFSET,
-                                                   seed + CALIBRATION_OFFSET + n_cal), None, bar)
-    reported = run_flights(env, detector, range(seed, seed + episodes), baseline_clip_s, bar)
+                                                   seed + CALIBRATION_OFFSET + n_cal), None, bar,
+                              workers, cache_dir, field_baselines, True)
+    reported = run_flights(env, detector, range(seed, seed + episodes), baseline_clip_s, bar,
+                           workers, cache_dir, field_baselines, True)
+    while hours is not None and healthy_hours_heard(reported) < hours:  # chance fell short
+        more = episodes_for_hours(hours - healthy_hours_heard(reported), flight_s,
+                                  fault_probability)
+        bar.total += more
+        reported += run_flights(env, detector, range(seed + episodes, seed + episodes + more),
+                                baseline_clip_s, bar, workers, cache_dir, field_baselines, True)
+        episodes += more
     bar.close()
     drift_rows = None
     if rule == "cusum" and "drift" not in (rule_settings or {}):
@@ -105,37 +131,121 @@ def measure_latency(model_file, airframe_paths: Sequence, episodes: int, seed: i
                      f"{seed}..{seed + episodes - 1})" if reached else
                      "no threshold of the sweep met the false-alarm target on the calibration "
                      "flights; the least sensitive one is reported")},
+        "hours_asked": hours,
+        "by_condition": by_condition(reported, alarm_times(reported,
+                                                           base_rule.with_threshold(chosen))),
         "baseline": _baseline_score(reported, baseline_clip_s),
         **({} if drift_rows is None else {"drift_calibration": drift_rows}),
         "sweep": sweep,
         "flights": [{"seed": f["seed"], "onset_s": f["onset_s"], "alarm_s": a,
+                     "condition": f["condition"], "severity": f["severity"],
                      "baseline_alarm_s": f["baseline_alarm_s"]}
                     for f, a in zip(reported,
                                     alarm_times(reported, base_rule.with_threshold(chosen)))],
     }
+    chosen_rule = base_rule.with_threshold(chosen)
+    where = rotor_and_severity(calibration, alarm_times(calibration, chosen_rule), reported,
+                               alarm_times(reported, chosen_rule))
+    calls = where.pop("calls")
+    result.update(where)
+    for row in result["flights"]:
+        row.update(calls.get(row["seed"], {}))
+    result["baselines"] = {f"paper_clips_{baseline_clip_s:g}s": result["baseline"]}
+    if field_baselines:
+        result["baselines"].update(field_baseline_scores(calibration, reported,
+                                                         target_false_alarms_per_hour))
     if plots is not None:
         result["plot"] = str(plot_operating_curve(result, Path(plots) / "operating_curve.png"))
+        result["severity_plot"] = str(plot_delay_by_severity(
+            reported, alarm_times(reported, base_rule.with_threshold(chosen)),
+            Path(plots) / "delay_by_severity.png"))
     return result
 
 
 def run_flights(env: PropFaultEnv, detector: StreamingDetector, seeds, baseline_clip_s=None,
-                bar=None) -> list[dict]:
-    """Render each seeded flight once; keep what scoring needs: onset, per-hop P(faulty), and
-    (with ``baseline_clip_s``) the paper-style alarm time."""
-    records = []
-    for seed in seeds:
-        env.reset(seed=seed)
-        flight = env.unwrapped.flight
-        samples = np.clip(flight.samples, -1.0, 1.0).astype(np.float32)  # as the observations
-        record = {"seed": seed, "onset_s": flight.onset_s, "hop_samples": env.hop_samples,
-                  "sample_rate": env.sample_rate,
-                  "p": hop_probabilities(detector, samples, env.hop_samples)}
-        if baseline_clip_s is not None:
-            record["baseline_alarm_s"] = _baseline_alarm(detector, samples, baseline_clip_s)
-        records.append(record)
-        if bar is not None:
-            bar.update()
-    return records
+                bar=None, workers: int = 1, cache_dir=None,
+                field_baselines: bool = False, rpm_logs: bool = False) -> list[dict]:
+    """Replay each seeded flight of ``env``'s settings (``replay.replay_flights``); keep what
+    scoring needs: onset, condition, per-hop P(faulty), and (with ``baseline_clip_s``) the
+    paper-style alarm time."""
+    job = ReplayJob(env.settings, env.hop_samples, detector.loaded, _asked_window(detector),
+                    detector.every_n_hops, None if cache_dir is None else str(cache_dir))
+    measures = () if baseline_clip_s is None else (partial(_baseline_measure, baseline_clip_s),)
+    if field_baselines:
+        measures += (_imbalance_measure,)
+    if rpm_logs:
+        measures += (_rpm_measure,)
+    return replay_flights(job, seeds, measures, workers, bar)
+
+
+def _asked_window(detector: StreamingDetector) -> float | None:
+    # The window in seconds that gives the detector's frames again (None: the model's own).
+    return None if detector.model.fixed_frames else detector.window_s
+
+
+def _baseline_measure(clip_s: float, detector, flight, samples, hop) -> dict:
+    return {"baseline_alarm_s": _baseline_alarm(detector, samples, clip_s)}
+
+
+def _rpm_measure(detector, flight, samples, hop) -> dict:
+    # The ESC log of a flight with a break (what localisation reads); none for healthy ones.
+    return {"rotor_rpm": None if flight.onset_s is None else rpm_per_hop(flight.recipe, hop)}
+
+
+def rotor_and_severity(calibration: list, cal_alarms: list, reported: list,
+                       alarms: list) -> dict:
+    """Name the broken rotor at each true alarm from the rpm log and the damage kind from its
+    speed rise (the boundary set on the calibration flights' true alarms); accuracies over
+    the reported flights whose break was heard."""
+    def heard(flights, times):
+        return [(f, int(round(a * f["sample_rate"] / f["hop_samples"])) - 1)
+                for f, a in zip(flights, times)
+                if a is not None and f["onset_s"] is not None and a > f["onset_s"]
+                and f.get("rotor_rpm") is not None]
+
+    rises: dict = {}
+    for f, hop in heard(calibration, cal_alarms):
+        rises.setdefault(f["condition"], []).append(float(
+            speed_rise(f["rotor_rpm"], hop)[f["faulty_rotor"]]))
+    boundary = severity_boundary(rises)
+    kinds = tuple(k for _, k in sorted((np.median(v), k) for k, v in rises.items()))
+    named, kind_right, calls = 0, 0, {}
+    pairs = heard(reported, alarms)
+    for f, hop in pairs:
+        rise = speed_rise(f["rotor_rpm"], hop)
+        rotor = int(np.argmax(rise))
+        named += rotor == f["faulty_rotor"]
+        kind = None if boundary is None else severity_kind(float(rise[rotor]), boundary, kinds)
+        kind_right += kind == f["condition"]
+        calls[f["seed"]] = {"named_rotor": rotor, "severity_estimate": kind}
+    return {"localisation_accuracy": named / len(pairs) if pairs else None,
+            "severity_accuracy": kind_right / len(pairs) if pairs and boundary else None,
+            "severity_boundary_log_speed_rise": boundary, "localised_flights": len(pairs),
+            "calls": calls}
+
+
+def _imbalance_measure(detector, flight, samples, hop) -> dict:
+    return {"imbalance_db": imbalance_per_hop(samples, flight.sample_rate,
+                                              flight.recipe["blades"], hop)}
+
+
+def field_baseline_scores(calibration: list, reported: list, target: float) -> dict:
+    """Each field baseline (diag/online/field_rules.py) at the most sensitive threshold whose
+    false alarms on the calibration flights stay within ``target``, scored on the reported
+    flights like ours."""
+    scale = field_rules.standardiser(calibration)
+    out = {}
+    for name in field_rules.RULES:
+        cal = [field_rules.statistics(name, f, scale) for f in calibration]
+        rep = [field_rules.statistics(name, f, scale) for f in reported]
+        sweep = [{"threshold": float(t), "calibration_false_alarms_per_hour": outcome_metrics(
+            calibration, field_rules.alarm_times(calibration, cal, t))
+            ["false_alarms_per_hour"]} for t in field_rules.threshold_grid(cal)]
+        threshold, reached = _choose(sweep, target)
+        out[name] = {"threshold": threshold, "calibration_target_reached": reached,
+                     **outcome_metrics(reported,
+                                       field_rules.alarm_times(reported, rep, threshold))}
+    return out
 
 
 @torch.inference_mode()
@@ -200,8 +310,57 @@ def outcome_metrics(flights: list, alarms: list) -> dict:
             "healthy_hours": round(hours, 6),
             "false_alarms_per_hour": false_alarms / hours if hours else None,
             # Poisson 95% upper bound: with 0 false alarms, about 3 / healthy_hours.
-            "false_alarms_per_hour_upper95": (chi2.ppf(0.95, 2 * (false_alarms + 1)) / 2 / hours
-                                              if hours else None)}
+            "false_alarms_per_hour_upper95": upper_95(false_alarms, hours),
+            "false_alarms_upper_95": upper_95(false_alarms, hours),
+            # mean healthy flight time between false alarms; none seen: at least 1 / upper bound
+            "arl0_hours": hours / false_alarms if false_alarms else None,
+            "arl0_hours_lower_95": (1.0 / upper_95(false_alarms, hours)) if hours else None}
+
+
+def upper_95(events: int, hours: float) -> float | None:
+    """Exact (Garwood) one-sided 95% upper bound of a Poisson rate per hour: with 0 events,
+    about 3 / hours."""
+    return float(chi2.ppf(0.95, 2 * (events + 1)) / 2 / hours) if hours else None
+
+
+def by_condition(flights: list, alarms: list) -> dict:
+    """Delay, p95 and missed per kind of damage (and severity, where flights differ in it)."""
+    groups: dict = {}
+    for f, a in zip(flights, alarms):
+        if f["onset_s"] is not None:
+            groups.setdefault(f.get("condition", "faulty"), []).append((f, a))
+    out = {}
+    for name, pairs in sorted(groups.items()):
+        m = outcome_metrics([f for f, _ in pairs], [a for _, a in pairs])
+        severities = sorted({f.get("severity") for f, _ in pairs} - {None})
+        out[name] = {k: m[k] for k in ("faulty_flights", "true_alarms", "median_delay_s",
+                                       "p95_delay_s", "max_delay_s", "missed", "missed_rate")}
+        out[name]["severity"] = severities[0] if len(severities) == 1 else severities
+    return out
+
+
+def expected_healthy_s(flight_s: float, fault_probability: float, onset_window) -> float:
+    """Healthy seconds a flight holds on average with no alarm: all of a healthy one, up to the
+    break (uniform in the onset window) of a faulty one."""
+    mean_onset = (onset_window[0] + onset_window[1]) / 2 * flight_s
+    return (1 - fault_probability) * flight_s + fault_probability * mean_onset
+
+
+def episodes_for_hours(hours: float, flight_s: float, fault_probability: float,
+                       onset_window=(0.2, 0.8)) -> int:
+    """Flights that give about ``hours`` healthy hours (run_hours tops up what chance leaves)."""
+    if not (isinstance(hours, (int, float)) and math.isfinite(hours) and hours > 0):
+        raise UserError(f"--hours: healthy flight-hours must be a number > 0, got {hours}")
+    per_flight = expected_healthy_s(flight_s, fault_probability, onset_window)
+    if per_flight <= 0:
+        raise UserError("--hours: these flights hold no healthy time (fault probability 1 and "
+                        "breaks at take-off)")
+    return max(1, math.ceil(hours * 3600 / per_flight))
+
+
+def healthy_hours_heard(flights: list) -> float:
+    """Healthy hours of these flights if no alarm cut them short."""
+    return outcome_metrics(flights, [None] * len(flights))["healthy_hours"]
 
 
 def choose_drift(calibration: list, rule, drifts, grid, target: float):
@@ -305,6 +464,38 @@ def plot_operating_curve(result: dict, path: Path) -> Path:
     fig.text(0.01, 0.01, "Delays count detected flights only: a threshold that misses more "
              "flights can show a shorter median delay.", fontsize=8, style="italic")
     fig.tight_layout(rect=(0, 0.04, 1, 1))
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plot_delay_by_severity(flights: list, alarms: list, path: Path) -> Path:
+    """Each faulty flight's delay against its severity (the share of the diameter the break
+    took off), one colour per kind of damage; misses drawn at the top as crosses."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig, ax = plt.subplots(figsize=(6, 4))
+    faulty = [(f, a) for f, a in zip(flights, alarms) if f["onset_s"] is not None]
+    delays = [a - f["onset_s"] for f, a in faulty if a is not None and a > f["onset_s"]]
+    top = max([1.0, *delays]) * 1.15
+    for name in sorted({f["condition"] for f, _ in faulty}):
+        rows = [(f, a) for f, a in faulty if f["condition"] == name]
+        heard = [(f["severity"], a - f["onset_s"]) for f, a in rows
+                 if a is not None and a > f["onset_s"]]
+        lost = [f["severity"] for f, a in rows if a is None or a <= f["onset_s"]]
+        dots = ax.plot(*zip(*heard), "o", ms=4, alpha=0.6, label=name) if heard else None
+        if lost:
+            ax.plot(lost, [top] * len(lost), "x", color=dots[0].get_color() if dots else None,
+                    label=f"{name}: missed or alarmed early")
+    ax.set_xlabel("severity: share of the diameter broken off")
+    ax.set_ylabel("detection delay, s")
+    ax.set_title(f"delay against severity, {len(faulty)} breaks", fontsize=10)
+    if faulty:
+        ax.legend(fontsize=8)
+    fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
