@@ -22,7 +22,7 @@ import torch
 
 from diag.core.features import FeatureSettings, band_bins, filterbank
 from diag.core.model_file import as_loaded, p_faulty
-from diag.online.recording import first_alarm_in, hop_samples, recording_samples
+from diag.online import recording
 from diag.online.rules import Cusum, KOfN
 from propsim.io.errors import UserError
 
@@ -181,19 +181,9 @@ class StreamingDetector:
         return int(self.update(observation).alarm)
 
     def run_file(self, path: str | Path, hop_s: float = DEFAULT_HOP_S) -> float | None:
-        """Seconds into the file at which the alarm would have sounded, or None."""
-        samples = recording_samples(path, self)
-        rate = self.features.sample_rate
-        if len(samples) < self.window_samples:
-            raise UserError(f"{path}: {len(samples) / rate:.3f} s of audio, "
-                            f"shorter than the detector's window of {self.window_s:.3f} s, so "
-                            f"it is never judged")
-        hop = hop_samples(hop_s, len(samples), rate, path)
-        if hop > self.window_samples:
-            raise UserError(f"hop_s: {hop_s} s is longer than the detector's window of "
-                            f"{self.window_s:.3f} s: audio would be dropped unseen")
-        end = first_alarm_in(self, samples, hop)
-        return None if end is None else end / rate
+        """Seconds into the file at which the alarm would have sounded, or None (read in
+        blocks, so any length fits in memory)."""
+        return recording.alarm_in_file(self, path, hop_s)
 
 
 def first_alarm_s(detector: StreamingDetector, samples: np.ndarray,

@@ -1,12 +1,16 @@
 """A whole recording through the streaming detector, fast and in bounded memory.
 
-The frames are made hop by hop by the detector's own ring, exactly as online; only the model
-runs on batches of windows, and each batch is dropped once the rule has seen it, so memory
-stays a batch whatever the file's length, and a long file runs far faster than real time.
+The file is checked in one pass of blocks (rate, NaN, level), then read again block by block
+at the model's rate (``propsim.io.audio_blocks``) and cut into hops. The frames are made hop by
+hop by the detector's own ring, exactly as online; only the model runs on batches of windows,
+and each batch is dropped once the rule has seen it, so memory stays a block and a batch
+whatever the file's length, and a long file runs far faster than real time.
 """
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from math import ceil
 from pathlib import Path
 
 import numpy as np
@@ -15,35 +19,60 @@ from tqdm import tqdm
 
 from diag.core.features import check_rate
 from diag.core.model_file import p_faulty
-from propsim.io.audio import check_level, read_audio, resample
+from propsim.io.audio import check_rms_peak
+from propsim.io.audio_blocks import resampled_blocks, scan_audio
 from propsim.io.console import progress_disabled
 from propsim.io.errors import UserError
 
 BATCH = 64
 
 
-def recording_samples(path: str | Path, detector) -> np.ndarray:
-    """The file at the model's rate, refused when the model cannot judge it."""
-    samples, rate = read_audio(path)
-    check_rate(rate, detector.features, path)
-    check_level(samples, path)
-    return resample(samples, rate, detector.features.sample_rate)
+def alarm_in_file(detector, path: str | Path, hop_s: float, progress=None) -> float | None:
+    """Seconds into the file at which the alarm would have sounded, or None; refused when the
+    model cannot judge the file."""
+    info = scan_audio(path)
+    check_rate(info.rate, detector.features, path)
+    check_rms_peak(info.rms, info.peak, path)
+    rate = detector.features.sample_rate
+    n_samples = ceil(info.frames * rate / info.rate)  # its length at the model's rate
+    if n_samples < detector.window_samples:
+        raise UserError(f"{path}: {n_samples / rate:.3f} s of audio, "
+                        f"shorter than the detector's window of {detector.window_s:.3f} s, so "
+                        f"it is never judged")
+    hop = hop_samples(hop_s, n_samples, rate, path)
+    if hop > detector.window_samples:
+        raise UserError(f"hop_s: {hop_s} s is longer than the detector's window of "
+                        f"{detector.window_s:.3f} s: audio would be dropped unseen")
+    hops = hops_of(resampled_blocks(path, info, rate), hop)
+    end = first_alarm_in(detector, hops, n_samples // hop, progress)
+    return None if end is None else end * hop / rate
+
+
+def hops_of(blocks: Iterator[np.ndarray], hop: int) -> Iterator[np.ndarray]:
+    """Consecutive whole hops of the joined blocks (a last partial hop is never heard)."""
+    buf = np.zeros(0, np.float32)
+    for block in blocks:
+        buf = np.concatenate([buf, block]) if len(buf) else block
+        whole = len(buf) // hop
+        for i in range(whole):
+            yield buf[i * hop:(i + 1) * hop]
+        buf = buf[whole * hop:]
 
 
 @torch.inference_mode()
-def first_alarm_in(detector, samples: np.ndarray, hop: int, progress=None) -> int | None:
-    """The sample index at the end of the first alarming hop, or None; the detector is reset
+def first_alarm_in(detector, hops: Iterator[np.ndarray], total: int,
+                   progress=None) -> int | None:
+    """How many hops were heard when the first alarm sounded, or None; the detector is reset
     before and after."""
     detector.reset()
     windows, ends = [], []
-    hops = range(hop, len(samples) + 1, hop)
     try:
-        for end in tqdm(hops, unit="hop", desc="diag watch",
-                        disable=progress_disabled(progress)):
-            detector.ring.push(samples[end - hop:end])
+        for n, samples in enumerate(tqdm(hops, total=total, unit="hop", desc="diag watch",
+                                         disable=progress_disabled(progress)), start=1):
+            detector.ring.push(samples)
             if detector._judges_now():
                 windows.append(detector.ring.spectrogram())
-                ends.append(end)
+                ends.append(n)
             if len(windows) == BATCH:
                 alarm = _judge(detector, windows, ends)
                 if alarm is not None:

@@ -66,7 +66,11 @@ def check_level(samples: np.ndarray, path) -> None:
     if len(samples) == 0:
         return
     rms = float(np.sqrt(np.mean(np.square(samples, dtype=np.float64))))
-    peak = float(np.max(np.abs(samples)))
+    check_rms_peak(rms, float(np.max(np.abs(samples))), path)
+
+
+def check_rms_peak(rms: float, peak: float, path) -> None:
+    """``check_level`` from a whole file's RMS and peak (what ``scan_audio`` measures)."""
     if rms < SILENT_RMS:
         level = "digital silence" if rms == 0 else f"RMS {20 * np.log10(rms):.0f} dBFS"
         raise UserError(f"{path}: silent or nearly ({level}, below -90 dBFS); nothing to judge")
