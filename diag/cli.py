@@ -322,16 +322,12 @@ def _rpm_args(p) -> None:
 
 
 def _rpm(args) -> int:
-    from propsim.io.audio import read_audio
-    from propsim.rpm import track_rpm
+    from propsim.rpm_file import track_rpm_file
 
     _positive(args.blades, "blades")
     if not 0 < args.fmin < args.fmax:
         raise UserError(f"need 0 < --fmin < --fmax, got {args.fmin} and {args.fmax}")
-    samples, rate = read_audio(args.file)
-    if len(samples) < rate // 10:
-        raise UserError(f"{args.file}: {len(samples) / rate:.3f} s of audio; the rpm needs 0.1 s")
-    track = track_rpm(samples, rate, args.blades, fmin=args.fmin, fmax=args.fmax)
+    track = track_rpm_file(args.file, args.blades, fmin=args.fmin, fmax=args.fmax)
     if args.json:
         print(json.dumps({"file": str(args.file), **track.to_dict()}))
     else:

@@ -85,16 +85,27 @@ def track_rpm(samples: np.ndarray, fs: int, blades: int, frame_s: float = 1.0,
 
 def _bpf_frames(frames: np.ndarray, fs: int, fmin: float, fmax: float) -> np.ndarray:
     """Blade-pass frequency of each row of ``frames``."""
+    power, freqs = frame_power(frames, fs)
+    return bpf_of_frames(power, power.mean(axis=0), freqs, fs, fmin, fmax)
+
+
+def frame_power(frames: np.ndarray, fs: int) -> tuple[np.ndarray, np.ndarray]:
+    """Hann-window power spectrum of each row of ``frames``, and its frequencies."""
     length = frames.shape[1]
     n_fft = 1 << int(np.ceil(np.log2(max(length, 2) * 2)))
     centred = frames - frames.mean(axis=1, keepdims=True)
     power = np.abs(np.fft.rfft(centred * np.hanning(length), n_fft, axis=1)) ** 2
-    freqs = np.fft.rfftfreq(n_fft, 1 / fs)
+    return power, np.fft.rfftfreq(n_fft, 1 / fs)
+
+
+def bpf_of_frames(power: np.ndarray, mean: np.ndarray, freqs: np.ndarray, fs: int,
+                  fmin: float, fmax: float) -> np.ndarray:
+    """Blade-pass frequency of each frame's ``power``, searched near the one ``mean`` (the
+    whole recording's mean spectrum) holds."""
     fmax = min(fmax, 0.45 * fs / 3)  # at least three harmonics below Nyquist
     candidates = fmin * (1 + CANDIDATE_STEP) ** np.arange(
         int(np.log(fmax / fmin) / np.log1p(CANDIDATE_STEP)) + 1)
 
-    mean = power.mean(axis=0)
     overall = candidates[np.argmax(_harmonic_scores(mean[None], freqs, candidates, fs)[0])]
     overall = _unfold(overall, freqs, mean, fs)
     scores = _harmonic_scores(power, freqs, candidates, fs)

@@ -14,9 +14,8 @@ import numpy as np
 from sklearn import metrics as skm
 
 from diag.core.data import CLASS_SETS, Dataset, class_index, load_datasets
-from diag.core.features import clip_spectrogram
+from diag.core.long_files import file_probabilities
 from diag.core.model_file import LoadedModel, as_loaded, p_faulty
-from diag.core.models import clip_probabilities
 from propsim.io.errors import UserError
 from propsim.io.files import atomic_path
 
@@ -26,8 +25,8 @@ def evaluate(model_file: str | Path | LoadedModel, dataset,
     """Metrics of the model on every clip of ``dataset`` (a folder or a Dataset)."""
     loaded = as_loaded(model_file)
     data = load_datasets([dataset])
-    specs = [clip_spectrogram(c.path, loaded.features) for c in data.clips]
-    result = score(clip_probabilities(loaded.model, specs), data, loaded.classes)
+    probs, _ = file_probabilities(loaded, [c.path for c in data.clips])
+    result = score(probs, data, loaded.classes)
     result = {"model": loaded.path, "dataset": data.name, **result}
     if plots is not None:
         result["plots"] = [str(plot_confusion(result, Path(plots) / "confusion.png"))]
@@ -37,10 +36,10 @@ def evaluate(model_file: str | Path | LoadedModel, dataset,
 def predict(model_file: str | Path | LoadedModel, files: Sequence) -> list[dict]:
     """One ``{path, p_faulty, predicted}`` per file, in the order given."""
     loaded = as_loaded(model_file)
-    specs = [clip_spectrogram(f, loaded.features) for f in files]
-    probs = clip_probabilities(loaded.model, specs).numpy()
+    probs, long = file_probabilities(loaded, files)
     return [{"path": str(f), "p_faulty": round(float(p_faulty(p, loaded.classes)), 6),
-             "predicted": loaded.classes[int(p.argmax())]} for f, p in zip(files, probs)]
+             "predicted": loaded.classes[int(p.argmax())], **long.get(i, {})}
+            for i, (f, p) in enumerate(zip(files, probs.numpy()))]
 
 
 def score(probs, dataset: Dataset, classes: Sequence[str]) -> dict:

@@ -12,7 +12,6 @@ from __future__ import annotations
 from collections.abc import Iterator
 from dataclasses import dataclass
 from math import ceil, gcd
-from pathlib import Path
 
 import numpy as np
 import soundfile as sf
@@ -20,7 +19,7 @@ import soundfile as sf
 from propsim.io.audio import MAX_RATE_HZ, MIN_RATE_HZ, _reason, check_regular_file, resample
 from propsim.io.errors import UserError
 
-BLOCK_S = 30.0  # seconds per block: a few MB at common rates, never more than ~100 MB
+BLOCK = 1 << 20  # samples per block: ~65 s at 16 kHz, tens of MB with every copy made of it
 LONG_S = 60.0  # files up to this long are still read whole (today's exact path)
 
 
@@ -69,7 +68,7 @@ def mono_blocks(path, block: int, start: int = 0, stop: int | None = None,
             raise UserError(f"{path}: cannot read audio: {_reason(exc)}") from None
 
 
-def scan_audio(path, block_s: float = BLOCK_S) -> AudioInfo:
+def scan_audio(path, block: int = BLOCK) -> AudioInfo:
     """One pass over the file: read_audio's refusals (empty, NaN, rate) and its RMS and peak."""
     rate, frames = file_info(path)
     if frames == 0:
@@ -78,7 +77,7 @@ def scan_audio(path, block_s: float = BLOCK_S) -> AudioInfo:
         raise UserError(f"{path}: sampled at {rate} Hz; audio must be sampled at "
                         f"{MIN_RATE_HZ} to {MAX_RATE_HZ} Hz")
     energy, peak, count = 0.0, 0.0, 0
-    for x in mono_blocks(path, max(1, int(block_s * rate))):
+    for x in mono_blocks(path, block):
         if not np.isfinite(x).all():
             raise UserError(f"{path}: audio holds NaN or infinite samples")
         energy += float(np.square(x, dtype=np.float64).sum())
@@ -90,17 +89,17 @@ def scan_audio(path, block_s: float = BLOCK_S) -> AudioInfo:
 
 
 def resampled_blocks(path, info: AudioInfo, target: int,
-                     block_s: float = BLOCK_S) -> Iterator[np.ndarray]:
+                     block: int = BLOCK) -> Iterator[np.ndarray]:
     """Consecutive blocks of the file at ``target`` Hz; joined, they are the whole file
     resampled at once."""
     if info.rate == target:
-        yield from mono_blocks(path, max(1, int(block_s * info.rate)))
+        yield from mono_blocks(path, block)
         return
     step = gcd(info.rate, target)
     up, down = target // step, info.rate // step
     # resample_poly's filter reaches 10 * max(up, down) upsampled samples each side.
     margin = ceil((10 * max(up, down) / up + 2) / down) * down
-    block = max(1, int(block_s * info.rate) // down) * down
+    block = max(1, block // down) * down
     total = ceil(info.frames * up / down)
     for start in range(0, info.frames, block):
         lo, hi = max(0, start - margin), min(info.frames, start + block + margin)
