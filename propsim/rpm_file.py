@@ -12,8 +12,9 @@ from __future__ import annotations
 import numpy as np
 from tqdm import tqdm
 
+from propsim.io import audio_blocks
 from propsim.io.audio import read_audio
-from propsim.io.audio_blocks import BLOCK, LONG_S, file_info, mono_blocks, scan_audio, spans
+from propsim.io.audio_blocks import file_info, mono_blocks, scan_audio, spans
 from propsim.io.console import progress_disabled
 from propsim.io.errors import UserError
 from propsim.rpm import RpmTrack, bpf_of_frames, frame_power, track_rpm
@@ -26,7 +27,7 @@ def track_rpm_file(path, blades: int, fmin: float = 60.0, fmax: float = 2500.0,
                    progress=None) -> RpmTrack:
     """``track_rpm`` of the file, whatever its length; refused under 0.1 s."""
     rate, frames = file_info(path)
-    if frames <= LONG_S * rate:
+    if frames <= audio_blocks.LONG_S * rate:
         samples, rate = read_audio(path)
         if len(samples) < rate // 10:
             raise UserError(f"{path}: {len(samples) / rate:.3f} s of audio; the rpm needs 0.1 s")
@@ -38,7 +39,7 @@ def track_rpm_file(path, blades: int, fmin: float = 60.0, fmax: float = 2500.0,
     def batches(desc):
         bar = tqdm(total=n, unit="frame", desc=desc, disable=progress_disabled(progress))
         rows = []
-        for span in spans(mono_blocks(path, BLOCK), frame, hop):
+        for span in spans(mono_blocks(path, audio_blocks.BLOCK), frame, hop):
             if len(span) == frame:
                 rows.append(span.astype(np.float64))
             if len(rows) == BATCH:

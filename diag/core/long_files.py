@@ -23,8 +23,9 @@ from tqdm import tqdm
 from diag.core.features import check_rate, clip_spectrogram, spectrogram
 from diag.core.model_file import LoadedModel, p_faulty
 from diag.core.models import clip_probabilities, clip_windows
+from propsim.io import audio_blocks
 from propsim.io.audio import check_rms_peak
-from propsim.io.audio_blocks import BLOCK, LONG_S, file_info, resampled_blocks, scan_audio, spans
+from propsim.io.audio_blocks import file_info, resampled_blocks, scan_audio, spans
 from propsim.io.console import progress_disabled
 
 BATCH = 64
@@ -48,7 +49,7 @@ def file_probabilities(loaded: LoadedModel, files: Sequence,
 
 def is_long(path) -> bool:
     rate, frames = file_info(path)
-    return frames > LONG_S * rate
+    return frames > audio_blocks.LONG_S * rate
 
 
 @torch.no_grad()
@@ -78,9 +79,10 @@ def long_file_probabilities(loaded: LoadedModel, path, progress=None) -> tuple[t
 def _block_shape(model, s) -> tuple[int, int, int]:
     """Samples per block, samples between block starts, and the fewest frames judged."""
     size = model.fixed_frames
+    block = audio_blocks.BLOCK
     if size is None:  # propnet: a block is one clip
-        return BLOCK, BLOCK, min(s.frames(BLOCK), s.frames_for_seconds(1.0))
+        return block, block, min(s.frames(block), s.frames_for_seconds(1.0))
     step = max(1, size // 2)
-    per_block = max(1, (s.frames(BLOCK) - size) // step + 1)
+    per_block = max(1, (s.frames(block) - size) // step + 1)
     length = s.n_fft + ((per_block - 1) * step + size - 1) * s.hop
     return length, per_block * step * s.hop, size

@@ -68,7 +68,7 @@ def mono_blocks(path, block: int, start: int = 0, stop: int | None = None,
             raise UserError(f"{path}: cannot read audio: {_reason(exc)}") from None
 
 
-def scan_audio(path, block: int = BLOCK) -> AudioInfo:
+def scan_audio(path, block: int | None = None) -> AudioInfo:
     """One pass over the file: read_audio's refusals (empty, NaN, rate) and its RMS and peak."""
     rate, frames = file_info(path)
     if frames == 0:
@@ -77,7 +77,7 @@ def scan_audio(path, block: int = BLOCK) -> AudioInfo:
         raise UserError(f"{path}: sampled at {rate} Hz; audio must be sampled at "
                         f"{MIN_RATE_HZ} to {MAX_RATE_HZ} Hz")
     energy, peak, count = 0.0, 0.0, 0
-    for x in mono_blocks(path, block):
+    for x in mono_blocks(path, block or BLOCK):
         if not np.isfinite(x).all():
             raise UserError(f"{path}: audio holds NaN or infinite samples")
         energy += float(np.square(x, dtype=np.float64).sum())
@@ -89,9 +89,10 @@ def scan_audio(path, block: int = BLOCK) -> AudioInfo:
 
 
 def resampled_blocks(path, info: AudioInfo, target: int,
-                     block: int = BLOCK) -> Iterator[np.ndarray]:
+                     block: int | None = None) -> Iterator[np.ndarray]:
     """Consecutive blocks of the file at ``target`` Hz; joined, they are the whole file
     resampled at once."""
+    block = block or BLOCK
     if info.rate == target:
         yield from mono_blocks(path, block)
         return
