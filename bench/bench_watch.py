@@ -6,8 +6,9 @@ Writes a synthetic rotor recording (tones, noise, a slow loudness change) of eac
 16-bit WAV at ``--rate``, then runs ``StreamingDetector.run_file`` on it with an untrained
 propnet and paper_cnn and a rule that never fires, so every hop of the file is judged (the
 worst case: an alarm ends the run early). Prints the real-time factor (audio seconds per wall
-second) beside the target of 50x, and the process's peak resident memory so far (ru_maxrss),
-which stays flat as the files grow when memory is bounded (the longest file runs last).
+second) beside the target of 50x; the same per second of this process's CPU time (roughly what
+an unloaded core gives, since a shared machine stretches wall time); and the process's peak
+resident memory so far (ru_maxrss), flat as the files grow when memory is bounded.
 ``torch.set_num_threads(1)``. Not a test: it prints, it asserts nothing.
 """
 
@@ -68,21 +69,21 @@ def main() -> None:
     print(f"diag watch (run_file), 0.1 s hops, one core, {args.rate} Hz 16-bit WAV; "
           f"target {TARGET_X:g}x real time")
     print(f"{'model':<10} {'audio s':>9} {'wall s':>8} {'x real time':>12} {'vs target':>10} "
-          f"{'peak RSS MB':>12}")
+          f"{'CPU s':>7} {'x per CPU s':>12} {'peak RSS MB':>12}")
     with tempfile.TemporaryDirectory() as tmp:
         for seconds in args.seconds:
             path = Path(tmp) / f"flight_{seconds:g}.wav"
             write_recording(path, seconds, args.rate)
             for name in ("propnet", "paper_cnn"):
                 detector = StreamingDetector(loaded(name, settings), rule=Cusum(1e9))
-                t = time.perf_counter()
+                t, cpu = time.perf_counter(), time.process_time()
                 alarm = detector.run_file(path)
-                wall = time.perf_counter() - t
+                wall, cpu = time.perf_counter() - t, time.process_time() - cpu
                 peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
                 assert alarm is None
                 x = seconds / wall
                 print(f"{name:<10} {seconds:>9.0f} {wall:>8.1f} {x:>12.1f} "
-                      f"{x / TARGET_X:>9.2f}x {peak:>12.0f}")
+                      f"{x / TARGET_X:>9.2f}x {cpu:>7.1f} {seconds / cpu:>12.1f} {peak:>12.0f}")
             path.unlink()
 
 
