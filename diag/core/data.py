@@ -101,8 +101,9 @@ def unique_clips(clips: list[Clip], where: str) -> tuple[Clip, ...]:
 
 
 def file_digest(path: Path) -> str:
+    """SHA-256 of the file, read in chunks: a whole flight's recording is never held."""
     with open(path, "rb") as handle:
-        return hashlib.sha256(handle.read()).hexdigest()
+        return hashlib.file_digest(handle, "sha256").hexdigest()
 
 
 def targets(dataset: Dataset, classes: Sequence[str]) -> np.ndarray:
