@@ -1,6 +1,6 @@
 """``diag watch`` on long recordings: real-time factor and that memory does not grow with length.
 
-    python bench/bench_watch.py [--seconds 60 300] [--rate 48000]
+    python bench/bench_watch.py [--seconds 60 300] [--rate 48000] [--hop-s 0.1]
 
 Writes a synthetic rotor recording (tones, noise, a slow loudness change) of each length as a
 16-bit WAV at ``--rate``, then runs ``StreamingDetector.run_file`` on it with an untrained
@@ -64,9 +64,10 @@ def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--seconds", type=float, nargs="+", default=[60.0, 300.0])
     parser.add_argument("--rate", type=int, default=48000)
+    parser.add_argument("--hop-s", type=float, default=0.1, help="watch's --hop-s (0.1)")
     args = parser.parse_args()
     settings = FeatureSettings()
-    print(f"diag watch (run_file), 0.1 s hops, one core, {args.rate} Hz 16-bit WAV; "
+    print(f"diag watch (run_file), {args.hop_s:g} s hops, one core, {args.rate} Hz 16-bit WAV; "
           f"target {TARGET_X:g}x real time")
     print(f"{'model':<10} {'audio s':>9} {'wall s':>8} {'x real time':>12} {'vs target':>10} "
           f"{'CPU s':>7} {'x per CPU s':>12} {'peak RSS MB':>12}")
@@ -77,7 +78,7 @@ def main() -> None:
             for name in ("propnet", "paper_cnn"):
                 detector = StreamingDetector(loaded(name, settings), rule=Cusum(1e9))
                 t, cpu = time.perf_counter(), time.process_time()
-                alarm = detector.run_file(path)
+                alarm = detector.run_file(path, args.hop_s)
                 wall, cpu = time.perf_counter() - t, time.process_time() - cpu
                 peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
                 assert alarm is None
