@@ -517,20 +517,26 @@ def _rpm_args(p) -> None:
 
 
 def _rpm(args) -> int:
+    from diag.core.long_files import is_long
     from propsim.heard import rotor_heard
     from propsim.io.audio import read_audio
     from propsim.rpm import track_rpm
+    from propsim.rpm_file import track_rpm_file
 
     _positive(args.blades, "blades")
     if not 0 < args.fmin < args.fmax:
         raise UserError(f"need 0 < --fmin < --fmax, got {args.fmin} and {args.fmax}")
-    samples, rate = read_audio(args.file)
-    if len(samples) < rate // 10:
-        raise UserError(f"{args.file}: {len(samples) / rate:.3f} s of audio; the rpm needs 0.1 s")
-    heard = rotor_heard(samples, rate)
-    if not heard.heard:
-        raise UserError(f"{args.file}: no rotor heard, so no rpm: {heard.reason}")
-    track = track_rpm(samples, rate, args.blades, fmin=args.fmin, fmax=args.fmax)
+    if is_long(args.file):  # read in blocks: memory stays flat whatever the length
+        track = track_rpm_file(args.file, args.blades, fmin=args.fmin, fmax=args.fmax)
+    else:
+        samples, rate = read_audio(args.file)
+        if len(samples) < rate // 10:
+            raise UserError(f"{args.file}: {len(samples) / rate:.3f} s of audio; the rpm needs "
+                            f"0.1 s")
+        heard = rotor_heard(samples, rate)
+        if not heard.heard:
+            raise UserError(f"{args.file}: no rotor heard, so no rpm: {heard.reason}")
+        track = track_rpm(samples, rate, args.blades, fmin=args.fmin, fmax=args.fmax)
     if args.json:
         print(json.dumps({"file": str(args.file), **track.to_dict()}))
     else:

@@ -15,6 +15,7 @@ from sklearn import metrics as skm
 
 from diag.core.data import CLASS_SETS, Dataset, class_index, load_datasets
 from diag.core.features import samples_spectrogram
+from diag.core.long_files import is_long, long_file_probabilities
 from diag.core.model_file import LoadedModel, as_loaded, p_faulty
 from diag.core.models import clip_probabilities
 from propsim.airframe import CONDITIONS, THRUST_LEVELS
@@ -29,14 +30,19 @@ def evaluate(model_file: str | Path | LoadedModel, dataset,
     """Metrics of the model on every clip of ``dataset`` (a folder or a Dataset)."""
     loaded = as_loaded(model_file)
     data = load_datasets([dataset])
-    specs, unheard = [], []
-    for clip in data.clips:
+    specs, unheard, long = [], [], {}
+    for i, clip in enumerate(data.clips):
+        if is_long(clip.path):  # judged in blocks: memory stays flat whatever the length
+            long[i] = long_file_probabilities(loaded, clip.path)[0]
+            continue
         samples, rate = read_audio(clip.path)
         specs.append(samples_spectrogram(samples, rate, loaded.features, clip.path))
         check_long_enough(loaded, specs[-1], clip.path)
         if not rotor_heard(samples, rate).heard:
             unheard.append(str(clip.path))
-    result = score(clip_probabilities(loaded.model, specs), data, loaded.classes)
+    probs = _in_order(clip_probabilities(loaded.model, specs) if specs else None, long,
+                      len(data.clips), len(loaded.classes))
+    result = score(probs, data, loaded.classes)
     # Scored all the same (a dataset's truth is the user's), but said: no rotor was heard in them.
     result = {"model": loaded.path, "dataset": data.name, **result, "no_rotor_heard": unheard}
     if plots is not None:
@@ -52,6 +58,9 @@ def predict(model_file: str | Path | LoadedModel, files: Sequence) -> list[dict]
     loaded = as_loaded(model_file)
     rows, specs = [], []
     for f in files:
+        if is_long(f):  # judged in blocks: memory stays flat whatever the length
+            rows.append(_long_row(loaded, f))
+            continue
         try:
             samples, rate = read_audio(f)
             spec = samples_spectrogram(samples, rate, loaded.features, f)  # rate, level, length
@@ -84,6 +93,31 @@ def check_long_enough(loaded: LoadedModel, spec, path) -> None:
         have = (s.n_fft + (spec.shape[-1] - 1) * s.hop) / s.sample_rate
         raise UserError(f"{path}: {have:.2f} s of audio, shorter than the {seconds:.2f} s window "
                         f"{loaded.name} judges")
+
+
+def _long_row(loaded: LoadedModel, path) -> dict:
+    """predict's row for a long file: the mean P(faulty) over its windows (as for a clip), and
+    how many windows and the largest P among them."""
+    try:
+        probs, extra = long_file_probabilities(loaded, path)
+    except UserError as exc:
+        return {"path": str(path), "error": str(exc)}
+    p = probs.double().numpy()
+    return {"path": str(path), "p_faulty": round(float(p_faulty(p, loaded.classes)), 6),
+            "predicted": loaded.classes[int(p.argmax())], **extra}
+
+
+def _in_order(short, long: dict, n: int, n_classes: int):
+    """(clips, classes) probabilities: the long clips' rows at their places, the rest in order."""
+    import torch
+
+    probs = torch.zeros(n, n_classes)
+    rest = [i for i in range(n) if i not in long]
+    if rest:
+        probs[rest] = short
+    for i, p in long.items():
+        probs[i] = p
+    return probs
 
 
 def score(probs, dataset: Dataset, classes: Sequence[str]) -> dict:
