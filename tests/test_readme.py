@@ -52,7 +52,7 @@ def test_the_readme_sequence_and_snippet_run_top_to_bottom(tmp_path, monkeypatch
     out = capsys.readouterr().out
     assert "calibrated by diag latency" in out  # watch used what latency chose
     assert {p.name for p in (tmp_path / "work" / "figures").iterdir()} == {
-        "confusion.png", "operating_curve.png", "watch.png"}
+        "confusion.png", "operating_curve.png", "delay_by_severity.png", "watch.png"}
     assert sorted(p.name for p in tmp_path.iterdir()) == ["work"]  # nothing else left behind
 
     snippet = readme_blocks.readme_block("snippet").replace("flight_s=30.0", "flight_s=4.0")
