@@ -38,6 +38,7 @@ def loaded(name: str, settings: FeatureSettings) -> LoadedModel:
     kwargs = {"n_freq": settings.n_bins}
     if name == "paper_cnn":
         kwargs["n_frames"] = settings.frames_for_seconds(1.0)
+    torch.manual_seed(0)  # the same untrained weights every run (the cost does not depend on them)
     model = build_model(name, **kwargs).eval()
     return LoadedModel(model, name, settings, ["healthy", "faulty"], {"window_s": 1.0})
 

@@ -29,24 +29,16 @@ import soundfile as sf  # noqa: E402
 import torch  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from bench_detect import loaded  # noqa: E402  (the same untrained models)
 
 from diag.core.features import FeatureSettings  # noqa: E402
-from diag.core.model_file import LoadedModel  # noqa: E402
-from diag.core.models import build_model  # noqa: E402
 from diag.online.detect import StreamingDetector  # noqa: E402
 from diag.online.rules import Cusum  # noqa: E402
 
 torch.set_num_threads(1)
 TARGET_X = 50.0
-
-
-def loaded(name: str, settings: FeatureSettings) -> LoadedModel:
-    kwargs = {"n_freq": settings.n_bins}
-    if name == "paper_cnn":
-        kwargs["n_frames"] = settings.frames_for_seconds(1.0)
-    torch.manual_seed(0)
-    model = build_model(name, **kwargs).eval()
-    return LoadedModel(model, name, settings, ["healthy", "faulty"], {"window_s": 1.0}, {}, "")
 
 
 def write_recording(path: Path, seconds: float, rate: int) -> None:

@@ -15,7 +15,7 @@ from sklearn import metrics as skm
 
 from diag.core.data import CLASS_SETS, Dataset, class_index, load_datasets
 from diag.core.features import samples_spectrogram
-from diag.core.long_files import is_long, long_file_probabilities
+from diag.core.long_files import in_file_order, is_long, long_file_probabilities
 from diag.core.model_file import LoadedModel, as_loaded, p_faulty
 from diag.core.models import clip_probabilities
 from propsim.airframe import CONDITIONS, THRUST_LEVELS
@@ -40,7 +40,7 @@ def evaluate(model_file: str | Path | LoadedModel, dataset,
         check_long_enough(loaded, specs[-1], clip.path)
         if not rotor_heard(samples, rate).heard:
             unheard.append(str(clip.path))
-    probs = _in_order(clip_probabilities(loaded.model, specs) if specs else None, long,
+    probs = in_file_order(clip_probabilities(loaded.model, specs) if specs else None, long,
                       len(data.clips), len(loaded.classes))
     result = score(probs, data, loaded.classes)
     # Scored all the same (a dataset's truth is the user's), but said: no rotor was heard in them.
@@ -105,19 +105,6 @@ def _long_row(loaded: LoadedModel, path) -> dict:
     p = probs.double().numpy()
     return {"path": str(path), "p_faulty": round(float(p_faulty(p, loaded.classes)), 6),
             "predicted": loaded.classes[int(p.argmax())], **extra}
-
-
-def _in_order(short, long: dict, n: int, n_classes: int):
-    """(clips, classes) probabilities: the long clips' rows at their places, the rest in order."""
-    import torch
-
-    probs = torch.zeros(n, n_classes)
-    rest = [i for i in range(n) if i not in long]
-    if rest:
-        probs[rest] = short
-    for i, p in long.items():
-        probs[i] = p
-    return probs
 
 
 def score(probs, dataset: Dataset, classes: Sequence[str]) -> dict:

@@ -36,16 +36,25 @@ def file_probabilities(loaded: LoadedModel, files: Sequence,
                        progress=None) -> tuple[torch.Tensor, dict]:
     """Class probabilities per file (files, classes), and for each long file's index its
     ``{windows, max_p_faulty}``."""
-    long = [i for i, f in enumerate(files) if is_long(f)]
-    short = sorted(set(range(len(files))) - set(long))
-    probs = torch.zeros(len(files), len(loaded.classes))
-    if short:
-        specs = [clip_spectrogram(files[i], loaded.features) for i in short]
-        probs[short] = clip_probabilities(loaded.model, specs)
-    extra = {}
-    for i in long:
-        probs[i], extra[i] = long_file_probabilities(loaded, files[i], progress)
-    return probs, extra
+    long, extra = {}, {}
+    for i, f in enumerate(files):
+        if is_long(f):
+            long[i], extra[i] = long_file_probabilities(loaded, f, progress)
+    specs = [clip_spectrogram(f, loaded.features) for i, f in enumerate(files) if i not in long]
+    short = clip_probabilities(loaded.model, specs) if specs else None
+    return in_file_order(short, long, len(files), len(loaded.classes)), extra
+
+
+def in_file_order(short, long: dict, n: int, n_classes: int) -> torch.Tensor:
+    """(files, classes) probabilities: each long file's row at its index, the rows of the
+    others (``short``, in their order) at the remaining indices."""
+    probs = torch.zeros(n, n_classes)
+    rest = [i for i in range(n) if i not in long]
+    if rest:
+        probs[rest] = short
+    for i, p in long.items():
+        probs[i] = p
+    return probs
 
 
 def is_long(path) -> bool:
