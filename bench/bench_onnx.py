@@ -10,12 +10,14 @@ for validation, paper.yaml's settings; the rest of quad_b is the paper's test se
 (60 per class). int8 is calibrated on those 40 shot and validation clips, never the test set.
 
 Printed per runtime: milliseconds per 0.1 s hop of ``StreamingDetector.update`` (the new STFT
-frames, the window, one forward pass) over 30 s of test audio, the real-time factor, the file
+frames, the window, one forward pass) over 30 s of test audio, wall and this process's CPU time
+(the second leaves out other jobs on a shared machine), the real-time factor of each, the file
 size, the largest |P(faulty) - torch's| over the first 200 judged windows (of the same audio
 streamed; and, for the model alone, on the torch ring's own windows), and test accuracy on
 whole clips. ``--real DIR``: also every 10th recording in DIR (e.g. the DroneAudioDataset
 Bebop folder, all healthy) judged by ORT fp32 and int8: verdicts that agree, max |dP|. Not a
-test: it prints, it asserts nothing.
+test: it prints, it asserts nothing. Then the CPU time of each part of a hop, and where the
+ONNX files' bytes are.
 """
 
 from __future__ import annotations
@@ -79,16 +81,59 @@ def detectors(pt: Path, fp32: Path, int8: Path) -> dict:
             "ORT int8": StreamingDetector(load_onnx_model(int8, threads=1))}
 
 
-def stream(detector: StreamingDetector, samples: np.ndarray) -> tuple[float, np.ndarray]:
-    """(ms per hop once the window is full, P(faulty) per hop)."""
+def stream(detector: StreamingDetector, samples: np.ndarray) -> tuple[float, float, np.ndarray]:
+    """(wall ms per hop once the window is full, CPU ms per hop, P(faulty) per hop). CPU time
+    is this process's: on a machine shared with other jobs it leaves out the time the
+    scheduler gave to them, which wall time counts."""
     detector.reset()
-    p, t0, timed = [], None, 0
+    p, t0, c0, timed = [], None, None, 0
     for end in range(HOP, len(samples) + 1, HOP):
         if t0 is None and detector.ring.full:
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
         p.append(detector.update(samples[end - HOP:end]).p_faulty)
         timed += t0 is not None
-    return 1e3 * (time.perf_counter() - t0) / timed, np.array(p)
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    return 1e3 * wall / timed, 1e3 * cpu / timed, np.array(p)
+
+
+def hop_parts(detector: StreamingDetector, samples: np.ndarray, hops: int = 200) -> dict:
+    """CPU ms per hop of each part of ``update``: the new STFT frames (``ring.push``), the
+    window's log spectrogram (``ring.spectrogram``) and the model's forward pass."""
+    detector.reset()
+    chunks = [samples[end - HOP:end] for end in range(HOP, len(samples) + 1, HOP)]
+    ring = detector.ring
+    for chunk in chunks[:-hops]:
+        ring.push(chunk)
+    parts = {"frames": 0.0, "window": 0.0, "model": 0.0}
+    for chunk in chunks[-hops:]:
+        t = time.process_time()
+        ring.push(chunk)
+        t1 = time.process_time()
+        window = ring.spectrogram()
+        t2 = time.process_time()
+        detector.loaded.window_probabilities([window])
+        t3 = time.process_time()
+        parts["frames"] += t1 - t
+        parts["window"] += t2 - t1
+        parts["model"] += t3 - t2
+    detector.reset()
+    return {k: 1e3 * v / hops for k, v in parts.items()}
+
+
+def size_parts(path: Path) -> str:
+    """Where an ONNX file's bytes are: int8 and fp32 tensors, other tensors, the rest."""
+    import onnx
+    from onnx import numpy_helper
+
+    model = onnx.load(str(path))
+    by_type: dict = {}
+    for tensor in model.graph.initializer:
+        array = numpy_helper.to_array(tensor)
+        by_type[array.dtype.name] = by_type.get(array.dtype.name, 0) + array.nbytes
+    tensors = sum(by_type.values())
+    listed = ", ".join(f"{k} {v}" for k, v in sorted(by_type.items(), key=lambda kv: -kv[1]))
+    return (f"{path.name}: {path.stat().st_size} bytes: tensors {tensors} ({listed}), "
+            f"graph, names and metadata {path.stat().st_size - tensors}")
 
 
 def ring_windows(detector: StreamingDetector, samples: np.ndarray) -> list:
@@ -145,23 +190,29 @@ def main() -> None:
              "ORT int8": int8.stat().st_size}
     print(f"quad_b test set: {len(test)} clips of 6 s; streamed: {len(samples) / 16000:.0f} s; "
           f"one thread; {os.cpu_count()} cores, load {os.getloadavg()[0]:.2f}")
-    print(f"{'runtime':<12}{'ms/hop':>8}{'x real':>8}{'KiB':>8}{'max|dP| stream':>16}"
-          f"{'max|dP| model':>15}{'accuracy':>10}")
-    base_ms, base_p = None, None
+    print(f"{'runtime':<12}{'ms/hop':>8}{'x real':>8}{'cpu ms':>8}{'x real':>8}{'KiB':>8}"
+          f"{'max|dP| stream':>16}{'max|dP| model':>15}{'accuracy':>10}   speed against torch")
+    base, base_p, parts = None, None, {}
     for name, detector in runs.items():
         stream(detector, samples[:5 * 16000])  # warm up
-        ms, p = stream(detector, samples)
+        ms, cpu_ms, p = stream(detector, samples)
+        parts[name] = hop_parts(detector, samples)
         judged = np.flatnonzero(~np.isnan(p))[:N_WINDOWS]
         base_p = p if base_p is None else base_p
-        base_ms = ms if base_ms is None else base_ms
+        base = (ms, cpu_ms) if base is None else base
         own = windows if detector.loaded.backend == "torch" else [w.numpy() for w in windows]
         model_p = detector.loaded.window_probabilities(own)[:, 1]
-        print(f"{name:<12}{ms:>8.3f}{100 / ms:>8.0f}{sizes[name] / 1024:>8.0f}"
-              f"{np.abs(p[judged] - base_p[judged]).max():>16.2e}"
+        print(f"{name:<12}{ms:>8.3f}{100 / ms:>8.0f}{cpu_ms:>8.3f}{100 / cpu_ms:>8.0f}"
+              f"{sizes[name] / 1024:>8.0f}{np.abs(p[judged] - base_p[judged]).max():>16.2e}"
               f"{np.abs(model_p - reference).max():>15.2e}"
               f"{100 * accuracy(detector.loaded, test):>9.2f}%"
-              f"   ({base_ms / ms:.2f}x torch's speed)")
+              f"   {base[0] / ms:.2f}x wall, {base[1] / cpu_ms:.2f}x cpu")
+    print("CPU ms per hop by part (new STFT frames, window's log spectrogram, model):")
+    for name, part in parts.items():
+        print(f"  {name:<12}" + ", ".join(f"{k} {v:.3f}" for k, v in part.items()))
     print(f"int8 / fp32 ONNX size: {sizes['ORT int8'] / sizes['ORT fp32']:.3f}")
+    for path in (fp32, int8):
+        print("  " + size_parts(path))
     if args.real:
         print(real_agreement(fp32, int8, args.real))
 

@@ -149,7 +149,22 @@ def _quantise(loaded: LoadedModel, fp32: Path, int8: Path, files) -> None:
     quant_pre_process(str(fp32), str(prepared), skip_symbolic_shape=True)
     quantize_static(str(prepared), str(int8), Windows(calibration_windows(loaded, files)),
                     quant_format=QuantFormat.QDQ, per_channel=True, reduce_range=True,
-                    activation_type=QuantType.QUInt8, weight_type=QuantType.QInt8)
+                    activation_type=QuantType.QUInt8, weight_type=QuantType.QInt8,
+                    nodes_to_exclude=single_channel_convolutions(prepared))
+
+
+def single_channel_convolutions(graph: Path) -> list[str]:
+    """Names of the Conv nodes that read one input channel (the spectrogram itself): they stay
+    fp32. ONNX Runtime's uint8 convolution runs them several times slower than fp32 (a 3x3
+    kernel over one channel is too short a dot product for its int8 kernels; 1.8 ms against
+    0.3 ms for propnet's first block), and they hold almost no weights (72 of propnet's 98k)."""
+    import onnx
+
+    model = onnx.load(str(graph))
+    shapes = {t.name: tuple(t.dims) for t in model.graph.initializer}
+    return [node.name for node in model.graph.node
+            if node.op_type == "Conv" and len(shapes.get(node.input[1], ())) == 4
+            and shapes[node.input[1]][1] == 1]
 
 
 def metadata(loaded: LoadedModel, precision: str) -> dict:
@@ -166,6 +181,8 @@ def _finish(loaded: LoadedModel, graph: Path, out: Path, precision: str) -> None
     import onnx
 
     model = onnx.load(str(graph))
+    if precision == "int8":
+        compact_names(model)
     del model.metadata_props[:]
     entry = model.metadata_props.add()
     entry.key, entry.value = METADATA_KEY, json.dumps(metadata(loaded, precision), default=str)
@@ -176,3 +193,23 @@ def _finish(loaded: LoadedModel, graph: Path, out: Path, precision: str) -> None
             onnx.save(model, tmp)
     except OSError as exc:
         raise UserError(f"{out}: cannot write the ONNX model: {exc.strerror or exc}") from None
+
+
+def compact_names(model) -> None:
+    """Drop what the quantiser adds besides the graph: the shapes it inferred (``value_info``)
+    and its long generated names (``onnx::Conv_77_quantized_zero_point``, one per tensor and
+    node, 12% of propnet's int8 file). Tensors get short names, nodes none (names are optional
+    in ONNX); the graph's input and output keep theirs."""
+    graph = model.graph
+    del graph.value_info[:]
+    names: dict[str, str] = {INPUT: INPUT, OUTPUT: OUTPUT, "": ""}
+
+    def short(name: str) -> str:
+        return names.setdefault(name, format(len(names), "x"))
+
+    for value in list(graph.initializer) + list(graph.input) + list(graph.output):
+        value.name = short(value.name)
+    for node in graph.node:
+        node.name, node.doc_string = "", ""
+        node.input[:] = [short(n) for n in node.input]
+        node.output[:] = [short(n) for n in node.output]

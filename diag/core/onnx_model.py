@@ -26,6 +26,11 @@ METADATA_KEY = "propdiag"
 FORMAT = "propdiag-onnx"
 FORMAT_VERSION = 1
 INPUT, OUTPUT = "spectrogram", "probabilities"
+# ONNX Runtime's QDQ propagation would move the quantisation of an int8 file's first fp32 block
+# (onnx_export.single_channel_convolutions) up above its max pool, onto a uint8 max pool that is
+# about 8x slower than the fp32 one; the values are the same either way (a max commutes with
+# quantisation). A graph without QDQ nodes is not touched by it.
+DISABLED_OPTIMIZERS = ["QDQPropagationTransformer"]
 INSTALL_HINT = ('ONNX Runtime is not installed: pip install onnxruntime '
                 '(or pip install -e ".[onnx]")')
 
@@ -78,7 +83,8 @@ def _session(path: Path, threads: int | None):
     if threads is not None:
         options.intra_op_num_threads = options.inter_op_num_threads = threads
     try:
-        return ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
+        return ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"],
+                                    disabled_optimizers=DISABLED_OPTIMIZERS)
     except Exception:  # ORT raises its own types, with long texts, for a file that is not ONNX
         raise UserError(f"{path}: not a readable ONNX model") from None
 

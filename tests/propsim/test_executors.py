@@ -40,6 +40,20 @@ def test_an_address_that_answers_nothing(tmp_path, capsys):
                        "--address", f"127.0.0.1:{port}"], "no Ray head answers there", out)
 
 
+def test_a_fleet_on_an_address_that_answers_nothing(tmp_path, capsys):
+    pytest.importorskip("ray")
+    out = tmp_path / "f"
+    _one_line(capsys, ["generate", "fleet", "--airframes", "2", "--out", str(out), "--executor",
+                       "ray", "--address", "127.0.0.1:1"], "no Ray head answers there", out)
+
+
+def test_an_address_that_is_not_host_and_port(tmp_path, capsys):
+    pytest.importorskip("ray")
+    out = tmp_path / "d"
+    _one_line(capsys, ["generate", "quad_b", "--out", str(out), "--executor", "ray",
+                       "--address", "127.0.0.1:notaport"], "expected HOST:PORT", out)
+
+
 def test_address_needs_the_ray_executor(tmp_path, capsys):
     out = tmp_path / "d"
     _one_line(capsys, ["generate", "quad_b", "--out", str(out), "--address", "h:6379"],

@@ -38,12 +38,24 @@ def test_any_clip_length_for_propnet(untrained, onnx_models):
 
 def test_int8_is_smaller_and_close(untrained, onnx_models, quad_b):
     fp32, int8 = onnx_models
-    assert int8.stat().st_size < 0.35 * fp32.stat().st_size
+    assert int8.stat().st_size < 0.28 * fp32.stat().st_size
     windows = [w.numpy() for w in _windows(quad_b)]
     model8 = load_onnx_model(int8)
     assert model8.precision == "int8"
     p32 = load_onnx_model(fp32).window_probabilities(windows)[:, 1]
     assert np.abs(model8.window_probabilities(windows)[:, 1] - p32).max() < 0.05
+
+
+def test_int8_quantises_every_weight_but_the_one_channel_convolution(onnx_models):
+    graph = onnx.load(str(onnx_models[1])).graph
+    tensors = {t.name: onnx.numpy_helper.to_array(t) for t in graph.initializer}
+    made_by = {out: node for node in graph.node for out in node.output}
+    weights = [node.input[1] for node in graph.node if node.op_type in ("Conv", "Gemm")]
+    fp32 = [tensors[w].shape for w in weights if w in tensors]
+    int8 = [tensors[made_by[w].input[0]].dtype for w in weights if w not in tensors]
+    assert fp32 == [(8, 1, 3, 3)] and int8 == [np.int8] * 5  # 4 convolutions and the head
+    assert not any(n.op_type == "BatchNormalization" for n in graph.node)  # folded on export
+    assert not graph.value_info and not any("quantized" in name for name in tensors)
 
 
 def test_metadata_carries_the_feature_settings(onnx_models):
@@ -74,6 +86,14 @@ def test_calibration_clips_that_do_not_exist(untrained, tmp_path, capsys):
              "missing.wav: no such file", out)
 
 
+def test_calibration_folder_without_audio(untrained, tmp_path, capsys):
+    (tmp_path / "empty").mkdir()
+    out = tmp_path / "m.onnx"
+    _refused(capsys, ["export", "--model", str(untrained), "--out", str(out), "--int8",
+                      "--calibration", str(tmp_path / "empty")], "a folder with no audio files",
+             out)
+
+
 def test_int8_without_calibration(untrained, tmp_path, capsys):
     out = tmp_path / "m.onnx"
     _refused(capsys, ["export", "--model", str(untrained), "--out", str(out), "--int8"],
@@ -90,6 +110,14 @@ def test_an_onnx_without_our_metadata(tmp_path, capsys, quad_b):
               str(foreign))
     clip = next((quad_b / "clips").glob("*.wav"))
     _refused(capsys, ["predict", "--model", str(foreign), str(clip)], "without propdiag's metadata")
+
+
+@pytest.mark.parametrize("command", ["predict", "watch"])
+def test_an_onnx_file_that_is_not_onnx(tmp_path, capsys, quad_b, command):
+    (tmp_path / "junk.onnx").write_bytes(b"not a graph")
+    clip = next((quad_b / "clips").glob("*.wav"))
+    _refused(capsys, [command, "--model", str(tmp_path / "junk.onnx"), str(clip)],
+             "junk.onnx: not a readable ONNX model")
 
 
 def test_mismatched_audio_is_refused_like_the_pt(onnx_models, tmp_path, capsys):
