@@ -139,6 +139,9 @@ def _is_model_file(path: Path) -> bool:
 def _read(path: Path) -> dict:
     if not path.is_file():
         raise UserError(f"{path}: no such model file")
+    if path.suffix.lower() == ".onnx":  # diag export's output: ONNX Runtime opens it, not torch
+        raise UserError(f"{path}: an ONNX model, which only diag predict, diag watch and "
+                        f"StreamingDetector take; give the .pt model file it was exported from")
     try:
         record = torch.load(path, map_location="cpu", weights_only=True)
     except Exception:  # torch raises many types (and long texts) for a file that is not its own

@@ -13,6 +13,11 @@ with activation ranges from windows of clips the user names. Weights use 7 bits
 (``reduce_range``): on x86 CPUs without VNNI, ONNX Runtime's uint8 x int8 convolution sums
 pairs of products in 16 bits, which saturate at 8 bits and moved P(faulty) by up to 0.35 on
 quad_b (bench/bench_onnx.py); with 7 bits it moved by 0.02 and no clip's verdict changed.
+Every weight-bearing node is int8 (batch norm is folded into the convolutions on export) but a
+convolution over the one-channel spectrogram, which int8 kernels run slowest and which holds
+almost no weights. The size stays above a quarter of fp32's: the int8 weights are exactly a
+quarter of the fp32 ones, and the biases, the scales, the quantise nodes and the metadata that
+both files carry come on top (bench/bench_onnx.py prints where the bytes are).
 """
 
 from __future__ import annotations
@@ -167,6 +172,26 @@ def single_channel_convolutions(graph: Path) -> list[str]:
             and shapes[node.input[1]][1] == 1]
 
 
+def compact_names(model) -> None:
+    """Drop what the quantiser adds besides the graph: the shapes it inferred (``value_info``)
+    and its long generated names (``onnx::Conv_77_quantized_zero_point``, one per tensor and
+    node, 12% of propnet's int8 file). Tensors get short names, nodes none (names are optional
+    in ONNX); the graph's input and output keep theirs."""
+    graph = model.graph
+    del graph.value_info[:]
+    names: dict[str, str] = {INPUT: INPUT, OUTPUT: OUTPUT, "": ""}
+
+    def short(name: str) -> str:
+        return names.setdefault(name, format(len(names), "x"))
+
+    for value in list(graph.initializer) + list(graph.input) + list(graph.output):
+        value.name = short(value.name)
+    for node in graph.node:
+        node.name, node.doc_string = "", ""
+        node.input[:] = [short(n) for n in node.input]
+        node.output[:] = [short(n) for n in node.output]
+
+
 def metadata(loaded: LoadedModel, precision: str) -> dict:
     """What the ``.onnx`` says about itself (``onnx_model`` reads it back)."""
     return {"format": FORMAT, "format_version": FORMAT_VERSION, "version": loaded.version,
@@ -194,22 +219,3 @@ def _finish(loaded: LoadedModel, graph: Path, out: Path, precision: str) -> None
     except OSError as exc:
         raise UserError(f"{out}: cannot write the ONNX model: {exc.strerror or exc}") from None
 
-
-def compact_names(model) -> None:
-    """Drop what the quantiser adds besides the graph: the shapes it inferred (``value_info``)
-    and its long generated names (``onnx::Conv_77_quantized_zero_point``, one per tensor and
-    node, 12% of propnet's int8 file). Tensors get short names, nodes none (names are optional
-    in ONNX); the graph's input and output keep theirs."""
-    graph = model.graph
-    del graph.value_info[:]
-    names: dict[str, str] = {INPUT: INPUT, OUTPUT: OUTPUT, "": ""}
-
-    def short(name: str) -> str:
-        return names.setdefault(name, format(len(names), "x"))
-
-    for value in list(graph.initializer) + list(graph.input) + list(graph.output):
-        value.name = short(value.name)
-    for node in graph.node:
-        node.name, node.doc_string = "", ""
-        node.input[:] = [short(n) for n in node.input]
-        node.output[:] = [short(n) for n in node.output]

@@ -77,3 +77,18 @@ def test_cannot_write_into_a_missing_folder(tmp_path):
     with pytest.raises(UserError, match="does not exist"):
         save_model(tmp_path / "no" / "m.pt", build_model("propnet"), "propnet",
                    FeatureSettings(), ["healthy", "faulty"])
+
+
+@pytest.mark.parametrize("argv", [
+    ["latency", "--airframe", "quad_a", "--episodes", "1"],
+    ["evaluate", "--data", "."],
+    ["export", "--out", "again.onnx"],
+])
+def test_commands_that_need_the_pt_name_it_for_an_onnx(tmp_path, capsys, argv):
+    from diag.cli import main
+
+    exported = tmp_path / "m.onnx"
+    exported.write_bytes(b"an exported graph")  # refused by its name, before it is read
+    assert main(argv[:1] + ["--model", str(exported)] + argv[1:]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "m.onnx: an ONNX model" in err and ".pt model file" in err
