@@ -1,8 +1,8 @@
 """The spectrogram of ``diag/core/features.py`` in numpy alone, for the ONNX Runtime path.
 
 An exported model (``diag export``) starts at the spectrogram, so a drone's companion computer
-needs this half and no torch. It matches ``features.spectrogram`` up to float rounding (the FFT
-runs in float64 here, in float32 in torch); ``tests/diag/core/test_numpy_features.py`` holds
+needs this half and no torch. It matches ``features.spectrogram`` up to float rounding (numpy's
+FFT and torch's round differently); ``tests/diag/core/test_numpy_features.py`` holds
 it to that.
 """
 
@@ -28,20 +28,28 @@ class NumpyFrames:
         n = np.arange(settings.n_fft)
         self.window = (0.5 - 0.5 * np.cos(2 * np.pi * n / settings.n_fft)).astype(np.float32)
         self.linear = settings.scale == "linear"
-        self.rows = band_bins(settings) if self.linear else filterbank_weights(settings)[0]
+        if self.linear:  # the band is a run of whole bins: a slice, so no copy of the rest
+            bins = band_bins(settings)
+            self.rows = slice(int(bins[0]), int(bins[-1]) + 1)
+        else:
+            self.rows = filterbank_weights(settings)[0]
 
     def band_power(self, samples: np.ndarray) -> np.ndarray:
         """(bins, frames) float32 power of every whole frame of ``samples`` (no centre padding)."""
         s = self.settings
         frames = np.lib.stride_tricks.sliding_window_view(samples, s.n_fft)[::s.hop]
-        spectrum = np.fft.rfft(frames * self.window, axis=1).T
-        power = spectrum.real ** 2 + spectrum.imag ** 2
-        power = power[self.rows] if self.linear else self.rows @ power
-        return power.astype(np.float32)
+        spectrum = np.fft.rfft(frames * self.window, axis=1)
+        if self.linear:  # the power of the band's bins only
+            spectrum = spectrum[:, self.rows]
+        power = (spectrum.real ** 2 + spectrum.imag ** 2).T
+        # C order, as before: the mean of log_power sums in memory order, so the bits stay put
+        return np.ascontiguousarray((power if self.linear else self.rows @ power), np.float32)
 
     @staticmethod
     def stack(frames) -> np.ndarray:
-        return np.stack(list(frames), axis=1)
+        # The frames as rows, then transposed: cheaper than stacking 1-D columns one by one
+        # (the streaming ring's window, every hop); C order, so log_power's mean sums as before.
+        return np.ascontiguousarray(np.array(frames).T)
 
     def log_power(self, power: np.ndarray) -> np.ndarray:
         """log10(power + eps) with the mean removed: the model's input."""
