@@ -16,8 +16,9 @@ size, the largest |P(faulty) - torch's| over the first 200 judged windows (of th
 streamed; and, for the model alone, on the torch ring's own windows), and test accuracy on
 whole clips. ``--real DIR``: also every 10th recording in DIR (e.g. the DroneAudioDataset
 Bebop folder, all healthy) judged by ORT fp32 and int8: verdicts that agree, max |dP|. Not a
-test: it prints, it asserts nothing. Then the CPU time of each part of a hop, and where the
-ONNX files' bytes are.
+test: it prints, it asserts nothing. ``--untuned``: int8 against fp32 accuracy off the ceiling
+(the quad_a model, not fine-tuned, on quad_b's test set). Then the CPU time of each part of a
+hop, and where the ONNX files' bytes are.
 """
 
 from __future__ import annotations
@@ -168,12 +169,34 @@ def real_agreement(fp32: Path, int8: Path, folder: Path) -> str:
             f"{100 * (p['fp32'] > 0.5).mean():.1f}% faulty")
 
 
+def untuned_accuracy(args, calibration, test) -> str:
+    """int8 against fp32 where accuracy is off the ceiling: the quad_a model, not fine-tuned,
+    on quad_b's test set (calibrated on the same quad_b clips as the tuned model's int8)."""
+    on_a = args.out / "propnet_A.pt"
+    fp32 = export_onnx(on_a, args.out / "propnet_A.onnx")
+    int8 = export_onnx(on_a, args.out / "propnet_A_int8.onnx", int8=True,
+                       calibration=[c.path for c in calibration.clips])
+    specs = [clip_spectrogram(c.path, load_model(on_a).features) for c in test.clips]
+    truth = np.array([c.label == "faulty" for c in test.clips])
+    calls = {}
+    for name, path in (("fp32", fp32), ("int8", int8)):
+        model = load_onnx_model(path, threads=1)
+        calls[name] = clip_probabilities(model, specs).argmax(axis=1) == model.classes.index(
+            "faulty")
+    acc = {k: 100 * (v == truth).mean() for k, v in calls.items()}
+    return (f"untuned (quad_a's model on quad_b's {len(test)} test clips): accuracy fp32 "
+            f"{acc['fp32']:.2f}%, int8 {acc['int8']:.2f}% ({acc['int8'] - acc['fp32']:+.2f} "
+            f"points), verdicts agree on {100 * (calls['fp32'] == calls['int8']).mean():.1f}%")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--pretrain-epochs", type=int, default=10)
     parser.add_argument("--data", type=Path, default=Path("data"))
     parser.add_argument("--out", type=Path, default=Path("runs/bench_onnx"))
     parser.add_argument("--real", type=Path, help="a folder of real recordings")
+    parser.add_argument("--untuned", action="store_true",
+                        help="also int8 against fp32 for the quad_a model on quad_b's test set")
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
     exp = load_experiment("paper")
@@ -215,6 +238,8 @@ def main() -> None:
         print("  " + size_parts(path))
     if args.real:
         print(real_agreement(fp32, int8, args.real))
+    if args.untuned:
+        print(untuned_accuracy(args, calibration, test))
 
 
 if __name__ == "__main__":
