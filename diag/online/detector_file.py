@@ -66,6 +66,23 @@ def read_detector_file(model_path: str | Path | None) -> dict | None:
     return record
 
 
+def carry_detector_file(model_path: str | Path, exported_path: str | Path) -> Path | None:
+    """Give an exported copy of a model (its ``.onnx``) the settings calibrated for the model.
+
+    The export computes the same P(faulty) (fp32 to 1e-7, int8 to about 1e-2), so the threshold
+    chosen for the ``.pt`` serves the copy; the record names where it came from. None when the
+    model has no current settings.
+    """
+    record = read_detector_file(model_path)
+    if record is None:
+        return None
+    record = {**record, "model_sha256": _sha256(exported_path),
+              "calibrated_on": f"{record['calibrated_on']}, for {Path(model_path).name}"}
+    path = detector_path(exported_path)
+    write_json(path, record)
+    return path
+
+
 def calibrated_rule(record: dict):
     """The decision rule a detector file describes."""
     return make_rule(record["rule"], **{k: record[k] for k in RULE_KEYS[record["rule"]]})

@@ -4,6 +4,7 @@ import shutil
 
 import pytest
 
+from diag.cli import main
 from diag.online.detect import StreamingDetector
 from diag.online.detector_file import detector_path, read_detector_file, write_detector_file
 from diag.online.rules import Cusum, KOfN
@@ -42,3 +43,14 @@ def test_settings_of_another_model_file_are_ignored_with_a_warning(model, untrai
     with pytest.warns(UserWarning, match="calibrated for another version"):
         assert read_detector_file(model) is None
     assert read_detector_file(untrained) is None  # none written: defaults, silently
+
+
+def test_diag_export_carries_the_calibrated_settings_to_the_onnx(model, capsys):
+    write_detector_file(model, LATENCY)
+    onnx = str(model)[:-3] + ".onnx"
+    assert main(["export", "--model", str(model), "--out", onnx]) == 0
+    assert "calibrated for" in capsys.readouterr().out
+    record = read_detector_file(onnx)
+    assert record["threshold"] == 3.5 and record["calibrated_on"].endswith("for mine.pt")
+    detector = StreamingDetector(onnx)
+    assert detector.rule == Cusum(3.5, drift=0.25) and detector.every_n_hops == 2
