@@ -22,7 +22,7 @@ from propsim.airframe import CONDITIONS, THRUST_LEVELS
 from propsim.heard import rotor_heard
 from propsim.io.audio import read_audio
 from propsim.io.errors import UserError
-from propsim.io.files import atomic_path
+from propsim.io.files import write_figure
 
 
 def evaluate(model_file: str | Path | LoadedModel, dataset,
@@ -229,8 +229,7 @@ def plot_confusion(result: dict, path: str | Path) -> Path:
                  f"n = {result['n']} clips", fontsize=9, wrap=True)
     fig.tight_layout()
     try:
-        with atomic_path(path) as tmp:
-            fig.savefig(tmp, format="png", dpi=120)
+        write_figure(fig, path, dpi=120)
     finally:
         plt.close(fig)
     return path

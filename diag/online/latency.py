@@ -45,6 +45,7 @@ from diag.online.replay import ReplayJob, replay_flights
 from diag.online.rules import default_thresholds, make_rule, replay
 from propsim.io.console import progress_disabled
 from propsim.io.errors import UserError
+from propsim.io.files import write_figure
 
 CALIBRATION_OFFSET = 10_000  # calibration flights use seeds seed + 10_000 + i
 # CUSUM drifts tried when none is given: the drift and the threshold are chosen together on the
@@ -420,7 +421,7 @@ def plot_operating_curve(result: dict, path: Path) -> Path:
     fig, (curve, sweep) = plt.subplots(1, 2, figsize=(11, 4.2))
     if not rows:  # no true alarm at any threshold: no delay to draw
         fig.text(0.5, 0.5, "no true alarm at any threshold", ha="center")
-        fig.savefig(path, dpi=110)
+        write_figure(fig, path, dpi=110)
         plt.close(fig)
         return path
     fa = [r["false_alarms_per_hour"] for r in rows]
@@ -464,7 +465,7 @@ def plot_operating_curve(result: dict, path: Path) -> Path:
     fig.text(0.01, 0.01, "Delays count detected flights only: a threshold that misses more "
              "flights can show a shorter median delay.", fontsize=8, style="italic")
     fig.tight_layout(rect=(0, 0.04, 1, 1))
-    fig.savefig(path, dpi=110)
+    write_figure(fig, path, dpi=110)
     plt.close(fig)
     return path
 
@@ -496,7 +497,7 @@ def plot_delay_by_severity(flights: list, alarms: list, path: Path) -> Path:
     if faulty:
         ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    write_figure(fig, path, dpi=110)
     plt.close(fig)
     return path
 

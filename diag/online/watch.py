@@ -13,6 +13,7 @@ import numpy as np
 
 from diag.online.detect import DEFAULT_HOP_S, StreamingDetector
 from diag.online.recording import hop_decisions, watchable
+from propsim.io.files import write_figure
 
 
 class Trace(NamedTuple):
@@ -56,6 +57,6 @@ def plot_trace(trace: Trace, path: Path, title: str, threshold: float, rule: str
         ax.legend(loc="upper left", fontsize=8)
     top.set_title(title + ("" if trace.alarm_s is not None else ": no alarm"))
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    write_figure(fig, path, dpi=120)
     plt.close(fig)
     return path

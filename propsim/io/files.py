@@ -59,24 +59,50 @@ def write_text(path: Path, text: str) -> None:
 
 
 class atomic_path:
-    """Context manager yielding a temporary path beside ``path``; on success it replaces path."""
+    """Context manager yielding a temporary path beside ``path``; on success it replaces path.
+
+    A failed system call on the temporary file (no folder, a read-only disk, a full one) is
+    raised as the same error naming ``path``: the hidden temporary name means nothing to a
+    user, the destination is what they chose and can fix."""
 
     def __init__(self, path: Path):
         self.path = Path(path)
 
     def __enter__(self) -> str:
-        fd, self.tmp = tempfile.mkstemp(dir=self.path.parent, prefix=f".{self.path.name}.",
-                                        suffix=".part")
+        try:
+            fd, self.tmp = tempfile.mkstemp(dir=self.path.parent, prefix=f".{self.path.name}.",
+                                            suffix=".part")
+        except OSError as exc:
+            raise self._named(exc) from None
         os.close(fd)
         return self.tmp
 
     def __exit__(self, kind, value, tb):
         if kind is None:
-            os.chmod(self.tmp, 0o666 & ~umask())  # mkstemp makes it owner-only
-            os.replace(self.tmp, self.path)
-        else:
-            Path(self.tmp).unlink(missing_ok=True)
+            try:
+                os.chmod(self.tmp, 0o666 & ~umask())  # mkstemp makes it owner-only
+                os.replace(self.tmp, self.path)
+            except OSError as exc:
+                Path(self.tmp).unlink(missing_ok=True)
+                raise self._named(exc) from None
+            return False
+        Path(self.tmp).unlink(missing_ok=True)
+        # A write that fails (ENOSPC) names no file, or the temporary one.
+        if isinstance(value, OSError) and value.filename in (None, self.tmp):
+            raise self._named(value) from None
         return False
+
+    def _named(self, exc: OSError) -> OSError:
+        """``exc`` (same class, errno and reason) naming the destination."""
+        return OSError(exc.errno, exc.strerror or str(exc), str(self.path))  # errno picks the class
+
+
+def write_figure(fig, path: Path, **savefig) -> Path:
+    """A matplotlib figure saved atomically, its format from the file's suffix."""
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format=path.suffix.lstrip(".") or "png", **savefig)
+    return path
 
 
 def umask() -> int:

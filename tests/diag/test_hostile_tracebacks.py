@@ -52,3 +52,17 @@ def test_a_full_disk_is_one_line(monkeypatch, tmp_path, capsys):
     refused(capsys, propsim_main, ["render", "quad_b", "--condition", "healthy", "--thrust",
                                    "low", "--duration", "0.2", "--out", tmp_path / "x.wav"],
             "No space left")
+
+
+def test_an_unwritable_plot_names_the_plot_not_its_temporary_file(untrained, tmp_path, capsys):
+    t = np.arange(int(1.5 * 16000)) / 16000
+    rng = np.random.default_rng(0)
+    tones = sum(0.1 * np.sin(2 * np.pi * f * t) for f in (160, 320, 480))  # a rotor is heard
+    flight = tmp_path / "flight.wav"
+    sf.write(flight, (tones + 0.01 * rng.standard_normal(len(t))).astype(np.float32), 16000)
+    plots = tmp_path / "plots"
+    (plots / "watch.png" / "in_the_way").mkdir(parents=True)  # the rename into place fails
+    err = refused(capsys, main, ["watch", "--model", untrained, flight, "--plots", plots],
+                  f"{plots / 'watch.png'}: ")
+    assert ".part" not in err
+    assert not [p for p in plots.iterdir() if p.name.endswith(".part")]

@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from diag.experiments.config import Experiment
-from propsim.io.files import write_text
+from propsim.io.files import write_figure, write_text
 
 # The reference paper's test accuracies (Liu, Chen, Zheng): quadrotor A in-domain, its model on
 # B without transfer, and after fine-tuning on 10 and 20 clips of B.
@@ -199,7 +199,7 @@ def plot_learning_curve(summary: dict, path: Path) -> Path:
                  f"fixed held-out test set", fontsize=10)
     # Below the axes, so the legend never hides a point.
     fig.legend(*ax.get_legend_handles_labels(), fontsize=8, loc="outside lower center", ncol=2)
-    fig.savefig(path, dpi=90)
+    write_figure(fig, path, dpi=90)
     plt.close(fig)
     return path
 
