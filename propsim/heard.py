@@ -18,11 +18,14 @@ a hum: the flag is a caution, not a verdict on the drone.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from typing import NamedTuple
 
 import numpy as np
 from scipy.ndimage import median_filter
 from scipy.signal import welch
+
+from propsim.io.audio_blocks import spans
 
 FMIN_HZ, FMAX_HZ = 60.0, 4000.0  # where blade-pass tones and their first harmonics sit
 SEGMENT_S = 0.128  # Welch segment: 7.8 Hz bins, several segments even in a 0.65 s clip
@@ -56,8 +59,36 @@ def strongest_tone_db(samples: np.ndarray, sample_rate: int) -> float:
     """The largest excess, in dB, of the power spectrum over its running median (FMIN..FMAX)."""
     nperseg = min(len(samples), int(SEGMENT_S * sample_rate))
     freqs, power = welch(samples, sample_rate, nperseg=nperseg)
+    return tone_excess_db(freqs, power, sample_rate)
+
+
+def tone_excess_db(freqs: np.ndarray, power: np.ndarray, sample_rate: int) -> float:
+    """``strongest_tone_db`` of a power spectrum already measured."""
     db = 10 * np.log10(np.maximum(power, 1e-30))
     width = 2 * int(NEIGHBOURHOOD_HZ / freqs[1]) + 1
     floor = median_filter(db, width, mode="reflect")
     band = (freqs >= FMIN_HZ) & (freqs <= min(FMAX_HZ, 0.45 * sample_rate))
     return float(np.max(db[band] - floor[band])) if band.any() else float("-inf")
+
+
+def rotor_heard_in_blocks(blocks: Iterable[np.ndarray], sample_rate: int) -> Heard:
+    """``rotor_heard`` of the joined blocks (at least one Welch segment long), in memory of a
+    block: the same Welch spectrum, its segments summed span by span. Each span holds whole
+    segments on the grid of the joined audio, so none is counted twice or lost at a join."""
+    nperseg = int(SEGMENT_S * sample_rate)
+    step = nperseg - nperseg // 2  # welch's default overlap
+    per_span = 256  # segments per span: a few MB whatever the rate
+    total, count, freqs = 0.0, 0, None
+    for span in spans(blocks, nperseg + (per_span - 1) * step, per_span * step):
+        if len(span) < nperseg:
+            continue  # a tail that no whole segment fits
+        n = 1 + (len(span) - nperseg) // step
+        freqs, power = welch(span.astype(np.float64), sample_rate, nperseg=nperseg)
+        total, count = total + power * n, count + n
+    if freqs is None:
+        return Heard(False, float("-inf"), "shorter than one Welch segment")
+    tone = tone_excess_db(freqs, total / count, sample_rate)
+    if tone < TONE_DB:
+        return Heard(False, tone, f"no tone stands out of the noise (strongest {tone:.1f} dB "
+                                  f"above its neighbourhood; a rotor gives {TONE_DB:g} or more)")
+    return Heard(True, tone, "")

@@ -202,10 +202,12 @@ class StreamingDetector:
         """Gymnasium policy: 1 (raise the alarm) or 0 (fly on) for the newest hop."""
         return int(self.update(observation).alarm)
 
-    def run_file(self, path: str | Path, hop_s: float = DEFAULT_HOP_S) -> float | None:
-        """Seconds into the file at which the alarm would have sounded, or None."""
-        samples, hop = watchable(path, self, hop_s)
-        end = first_alarm_in(self, samples, hop)
+    def run_file(self, path: str | Path, hop_s: float = DEFAULT_HOP_S,
+                 block: int | None = None) -> float | None:
+        """Seconds into the file at which the alarm would have sounded, or None. The file is
+        read ``block`` samples at a time (see ``recording.open_recording``)."""
+        recording, hop = watchable(path, self, hop_s, block)
+        end = first_alarm_in(self, recording, hop)
         return None if end is None else end / self.features.sample_rate
 
 

@@ -24,11 +24,12 @@ class Trace(NamedTuple):
 
 
 def watch_trace(detector: StreamingDetector, path: str | Path, hop_s: float = DEFAULT_HOP_S,
-                progress: bool | None = None) -> Trace:
-    """Stream the file through a fresh detector; every hop's decision, the first alarm."""
-    samples, hop = watchable(path, detector, hop_s)
+                progress: bool | None = None, block: int | None = None) -> Trace:
+    """Stream the file through a fresh detector; every hop's decision, the first alarm. The
+    file is read ``block`` samples at a time (see ``recording.open_recording``)."""
+    recording, hop = watchable(path, detector, hop_s, block)
     rate = detector.features.sample_rate
-    decided = list(hop_decisions(detector, samples, hop, progress))
+    decided = list(hop_decisions(detector, recording, hop, progress))
     ends, ps, stats, alarms = (np.array(column, dtype=float) for column in zip(*decided))
     alarm_s = float(ends[-1]) / rate if alarms[-1] else None
     return Trace(ends / rate, ps, stats, alarm_s)

@@ -4,7 +4,7 @@ import numpy as np
 import soundfile as sf
 
 from propsim.airframe import AIRFRAMES, load_airframe
-from propsim.heard import TONE_DB, rotor_heard
+from propsim.heard import TONE_DB, rotor_heard, rotor_heard_in_blocks
 from propsim.recipe import sample_recipe
 from propsim.synth import render
 
@@ -42,3 +42,17 @@ def test_real_drone_recordings_are_heard(realdata):
     for path in clips:
         samples, rate = sf.read(path)
         assert rotor_heard(samples, rate).heard, path.name
+
+
+def test_heard_in_blocks_is_the_whole_files_measure():
+    rng = np.random.default_rng(0)
+    t = np.arange(int(9.3 * 16000)) / 16000
+    drone = 0.1 * np.sin(2 * np.pi * 160 * t) + 0.05 * rng.standard_normal(len(t))
+    noise = 0.05 * rng.standard_normal(len(t))
+    for x in (drone, noise):
+        whole = rotor_heard(x, 16000)
+        for block in (5000, 70_000, len(x)):
+            blocked = rotor_heard_in_blocks((x[i:i + block] for i in range(0, len(x), block)),
+                                            16000)
+            assert blocked.heard == whole.heard
+            assert abs(blocked.tone_db - whole.tone_db) < 1e-6

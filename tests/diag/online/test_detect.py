@@ -232,15 +232,14 @@ def test_run_file_refuses_a_file_shorter_than_the_window(model_path, tmp_path):
         StreamingDetector(model_path).run_file(wav)
 
 
-def test_run_file_in_blocks_at_another_rate_matches_hop_by_hop(model_path, tmp_path, monkeypatch):
+def test_run_file_in_blocks_at_another_rate_matches_hop_by_hop(model_path, tmp_path):
     from diag.online.detect import first_alarm_s
-    from propsim.io import audio_blocks
     from propsim.io.audio import read_audio, resample
 
     wav = tmp_path / "flight48k.wav"
     sf.write(wav, np.repeat(flight_like(2.5), 3), 48000, subtype="FLOAT")
     samples = resample(read_audio(wav)[0], 48000, FS)
-    monkeypatch.setattr(audio_blocks, "BLOCK", 7000)  # many blocks, hops across their joins
     for rule in (KOfN(3, 3, 1e-9), KOfN(2, 2, 0.5), Cusum(1e6)):
         detector = StreamingDetector(model_path, rule=rule)
-        assert detector.run_file(wav) == first_alarm_s(detector, samples)
+        for block in (None, 7000):  # whole, then many blocks with hops across their joins
+            assert detector.run_file(wav, block=block) == first_alarm_s(detector, samples)
