@@ -1,43 +1,41 @@
-"""``diag watch`` on long recordings: real-time factor and that memory does not grow with length.
+"""``diag watch`` on long recordings: real-time factor before and after blocks, and memory.
 
     python bench/bench_watch.py [--seconds 60 300] [--rate 48000] [--hop-s 0.1]
+                                [--threads 1] [--models propnet paper_cnn]
 
 Writes a synthetic rotor recording (tones, noise, a slow loudness change) of each length as a
-16-bit WAV at ``--rate``, then runs ``StreamingDetector.run_file`` on it with an untrained
-propnet and paper_cnn and a rule that never fires, so every hop of the file is judged (the
-worst case: an alarm ends the run early). Prints the real-time factor (audio seconds per wall
-second) beside the target of 50x; the same per second of this process's CPU time (roughly what
-an unloaded core gives, since a shared machine stretches wall time); and the process's peak
-resident memory so far (ru_maxrss), flat as the files grow when memory is bounded.
-``torch.set_num_threads(1)``. Not a test: it prints, it asserts nothing.
+16-bit WAV at ``--rate``, then runs it through the detector with an untrained propnet and
+paper_cnn and a rule that never fires, so every hop of the file is judged (the worst case: an
+alarm ends the run early), two ways side by side:
+
+- before: the path ``diag watch`` had before it streamed (the whole file read and resampled,
+  the ring's frames and window made hop by hop, the model on batches of 64 windows);
+- after: ``StreamingDetector.run_file`` (blocks, windows a batch at a time from one STFT).
+
+Each run is a fresh process, so its peak resident memory (ru_maxrss) is its own. Prints the
+real-time factor (audio seconds per wall second) of both, the speed-up, the factor per second
+of CPU time (roughly what an unloaded core gives, since a shared machine stretches wall time)
+beside the target of 50x, and both peaks. ``torch.set_num_threads(--threads)``. Not a test:
+it prints, it asserts nothing.
 """
 
 from __future__ import annotations
 
 import argparse
+import multiprocessing
 import os
-import resource
 import sys
 import tempfile
 import time
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
-os.environ.setdefault("OMP_NUM_THREADS", "1")
-
-import numpy as np  # noqa: E402
-import soundfile as sf  # noqa: E402
-import torch  # noqa: E402
+import numpy as np
+import soundfile as sf
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from bench_detect import loaded  # noqa: E402  (the same untrained models)
-
-from diag.core.features import FeatureSettings  # noqa: E402
-from diag.online.detect import StreamingDetector  # noqa: E402
-from diag.online.rules import Cusum  # noqa: E402
-
-torch.set_num_threads(1)
 TARGET_X = 50.0
 
 
@@ -52,31 +50,84 @@ def write_recording(path: Path, seconds: float, rate: int) -> None:
             out.write(0.8 * x / 1.3)
 
 
+def before_run_file(detector, path, hop_s: float) -> None:
+    """What ``run_file`` did before blocks, for a rule that never fires."""
+    from diag.core.verdict import p_faulty
+    from diag.online.recording import hop_samples, recording_samples
+    from propsim.heard import rotor_heard
+
+    samples = recording_samples(path, detector)
+    rate = detector.features.sample_rate
+    hop = hop_samples(hop_s, len(samples), rate, path)
+    assert rotor_heard(samples, rate).heard
+    detector.reset()
+    batch = []
+    for end in range(hop, len(samples) + 1, hop):
+        detector.ring.push(samples[end - hop:end])
+        if detector._judges_now():
+            batch.append(detector.ring.spectrogram())
+        if batch and (end + hop > len(samples) or len(batch) == 64):
+            ps = p_faulty(detector.loaded.window_probabilities(batch), detector.loaded.classes)
+            for p in ps.tolist():
+                assert not detector.rule.update(p)[1]
+            batch = []
+    detector.reset()
+
+
+def measure(way: str, name: str, path: str, hop_s: float, threads: int) -> tuple:
+    """(wall s, CPU s, peak RSS MB) of one run, in this (fresh) process."""
+    os.environ["OMP_NUM_THREADS"] = str(threads)
+    import resource
+
+    import torch
+    from bench_detect import loaded  # the same untrained models
+
+    from diag.core.features import FeatureSettings
+    from diag.online.detect import StreamingDetector
+    from diag.online.rules import Cusum
+
+    torch.set_num_threads(threads)
+    detector = StreamingDetector(loaded(name, FeatureSettings()), rule=Cusum(1e9))
+    t, cpu = time.perf_counter(), time.process_time()
+    if way == "before":
+        before_run_file(detector, path, hop_s)
+    else:
+        assert detector.run_file(path, hop_s) is None
+    wall, cpu = time.perf_counter() - t, time.process_time() - cpu
+    return wall, cpu, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+
+def in_fresh_process(*args) -> tuple:
+    with ProcessPoolExecutor(1, multiprocessing.get_context("spawn")) as pool:
+        return pool.submit(measure, *args).result()
+
+
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--seconds", type=float, nargs="+", default=[60.0, 300.0])
     parser.add_argument("--rate", type=int, default=48000)
-    parser.add_argument("--hop-s", type=float, default=0.1, help="watch's --hop-s (0.1)")
+    parser.add_argument("--hop-s", type=float, nargs="+", default=[0.1],
+                        help="watch's --hop-s (0.1)")
+    parser.add_argument("--threads", type=int, default=1, help="torch threads (1)")
+    parser.add_argument("--models", nargs="+", default=["propnet", "paper_cnn"])
     args = parser.parse_args()
-    settings = FeatureSettings()
-    print(f"diag watch (run_file), {args.hop_s:g} s hops, one core, {args.rate} Hz 16-bit WAV; "
+    print(f"diag watch, {args.threads} torch thread(s), {args.rate} Hz 16-bit WAV; "
           f"target {TARGET_X:g}x real time")
-    print(f"{'model':<10} {'audio s':>9} {'wall s':>8} {'x real time':>12} {'vs target':>10} "
-          f"{'CPU s':>7} {'x per CPU s':>12} {'peak RSS MB':>12}")
+    print(f"{'model':<10} {'audio s':>7} {'hop s':>5} {'x before':>9} {'x after':>8} "
+          f"{'speed-up':>8} {'x/CPU s before':>14} {'x/CPU s after':>13} {'vs target':>9} "
+          f"{'MB before':>9} {'MB after':>8}")
     with tempfile.TemporaryDirectory() as tmp:
         for seconds in args.seconds:
             path = Path(tmp) / f"flight_{seconds:g}.wav"
             write_recording(path, seconds, args.rate)
-            for name in ("propnet", "paper_cnn"):
-                detector = StreamingDetector(loaded(name, settings), rule=Cusum(1e9))
-                t, cpu = time.perf_counter(), time.process_time()
-                alarm = detector.run_file(path, args.hop_s)
-                wall, cpu = time.perf_counter() - t, time.process_time() - cpu
-                peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-                assert alarm is None
-                x = seconds / wall
-                print(f"{name:<10} {seconds:>9.0f} {wall:>8.1f} {x:>12.1f} "
-                      f"{x / TARGET_X:>9.2f}x {cpu:>7.1f} {seconds / cpu:>12.1f} {peak:>12.0f}")
+            for hop_s in args.hop_s:
+                for name in args.models:
+                    b = in_fresh_process("before", name, str(path), hop_s, args.threads)
+                    a = in_fresh_process("after", name, str(path), hop_s, args.threads)
+                    print(f"{name:<10} {seconds:>7.0f} {hop_s:>5g} {seconds / b[0]:>9.1f} "
+                          f"{seconds / a[0]:>8.1f} {b[0] / a[0]:>7.2f}x {seconds / b[1]:>14.1f} "
+                          f"{seconds / a[1]:>13.1f} {seconds / a[1] / TARGET_X:>8.2f}x "
+                          f"{b[2]:>9.0f} {a[2]:>8.0f}", flush=True)
             path.unlink()
 
 

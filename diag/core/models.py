@@ -41,8 +41,13 @@ class PaperCNN(nn.Module):
         if tuple(x.shape[-2:]) != expected:
             raise ValueError(f"paper_cnn takes (batch, {expected[0]}, {expected[1]}) spectrograms, "
                              f"got {tuple(x.shape)}")
-        h = self.pool(F.relu(self.conv(x.unsqueeze(1))))
-        return self.head(h.flatten(1))
+        h = self.conv(x.unsqueeze(1))
+        if torch.is_grad_enabled():  # training: the layers as built (their gradients)
+            return self.head(self.pool(F.relu(h)).flatten(1))
+        # Inference: the same values, bit for bit, faster. ReLU commutes with a max, so it runs
+        # on the pooled quarter; pooling a channels-last tensor is several times cheaper.
+        h = F.relu(self.pool(h.contiguous(memory_format=torch.channels_last)))
+        return self.head(h.contiguous().flatten(1))
 
     def reset_head(self, n_classes: int) -> None:
         self.head = nn.Linear(self.head.in_features, n_classes)

@@ -35,3 +35,15 @@ def test_propnet_inference_matches_training_path():
         fast2 = model(x)
     torch.testing.assert_close(fast, slow, atol=1e-5, rtol=1e-5)
     torch.testing.assert_close(fast2, slow, atol=1e-5, rtol=1e-5)
+
+
+def test_paper_cnn_inference_is_the_training_path_bit_for_bit():
+    torch.manual_seed(0)
+    for n_freq, n_frames in [(510, 28), (61, 13)]:  # pooling drops the rows and frames left over
+        model = build_model("paper_cnn", n_freq=n_freq, n_frames=n_frames).eval()
+        x = torch.randn(4, n_freq, n_frames)
+        with torch.enable_grad():
+            slow = model(x)
+        with torch.inference_mode():
+            fast = model(x)
+        assert torch.equal(fast, slow)
