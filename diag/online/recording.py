@@ -11,7 +11,6 @@ long file runs far faster than real time.
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator
-from math import gcd
 from pathlib import Path
 from typing import NamedTuple
 
@@ -24,7 +23,12 @@ from diag.online.hop_windows import hop_batches
 from propsim.heard import Heard, rotor_heard, rotor_heard_in_blocks
 from propsim.io import audio_blocks
 from propsim.io.audio import check_level, check_rms_peak, read_audio, resample
-from propsim.io.audio_blocks import mono_blocks, resampled_blocks, scan_audio
+from propsim.io.audio_blocks import (
+    mono_blocks,
+    resampled_blocks,
+    resampled_length,
+    scan_audio,
+)
 from propsim.io.console import progress_disabled
 from propsim.io.errors import UserError
 
@@ -58,8 +62,7 @@ def open_recording(path: str | Path, detector, block: int | None = None) -> Reco
     check_rms_peak(info.rms, info.peak, path)
     check_rate(info.rate, detector.features, path)
     target = detector.features.sample_rate
-    step = gcd(info.rate, target)
-    n_samples = -(-info.frames * (target // step) // (info.rate // step))  # resample_poly's
+    n_samples = resampled_length(info.frames, info.rate, target)
     heard = rotor_heard_in_blocks(mono_blocks(path, block), info.rate)
     return Recording(str(path), n_samples, lambda: resampled_blocks(path, info, target, block),
                      heard)

@@ -88,6 +88,40 @@ def scan_audio(path, block: int | None = None) -> AudioInfo:
     return AudioInfo(str(path), rate, count, float(np.sqrt(energy / count)), peak)
 
 
+def _ratio(rate: int, target: int) -> tuple[int, int, int]:
+    """(up, down, margin): resample_poly's factors, and the input samples read beyond each
+    side of a block (a multiple of ``down``) so the block joins exactly."""
+    step = gcd(rate, target)
+    up, down = target // step, rate // step
+    # resample_poly's filter reaches 10 * max(up, down) upsampled samples each side.
+    return up, down, ceil((10 * max(up, down) / up + 2) / down) * down
+
+
+def resampled_length(frames: int, rate: int, target: int) -> int:
+    """Samples of a file of ``frames`` at ``rate`` once resampled to ``target`` whole."""
+    up, down, _ = _ratio(rate, target)
+    return -(-frames * up // down)
+
+
+def resampled_excerpt(path, target: int, first: int, last: int) -> np.ndarray:
+    """Samples ``[first, last)`` of the file at ``target`` Hz, as the whole file resampled at
+    once holds them, read from around that stretch only."""
+    rate, frames = file_info(path)
+    if rate == target:
+        return _joined(mono_blocks(path, BLOCK, first, last))
+    up, down, margin = _ratio(rate, target)
+    start = first * down // up // down * down  # on a multiple of down, at or before first
+    lo = max(0, start - margin)
+    hi = min(frames, -(-last * down // up) + margin)
+    y = resample(_joined(mono_blocks(path, BLOCK, lo, hi)), rate, target)
+    skip = lo * up // down
+    return y[first - skip:last - skip]
+
+
+def _joined(blocks) -> np.ndarray:
+    return np.concatenate([np.zeros(0, np.float32), *blocks])
+
+
 def resampled_blocks(path, info: AudioInfo, target: int,
                      block: int | None = None) -> Iterator[np.ndarray]:
     """Consecutive blocks of the file at ``target`` Hz; joined, they are the whole file
@@ -96,10 +130,7 @@ def resampled_blocks(path, info: AudioInfo, target: int,
     if info.rate == target:
         yield from mono_blocks(path, block)
         return
-    step = gcd(info.rate, target)
-    up, down = target // step, info.rate // step
-    # resample_poly's filter reaches 10 * max(up, down) upsampled samples each side.
-    margin = ceil((10 * max(up, down) / up + 2) / down) * down
+    up, down, margin = _ratio(info.rate, target)
     block = max(1, block // down) * down
     total = ceil(info.frames * up / down)
     for start in range(0, info.frames, block):

@@ -58,3 +58,20 @@ def test_spans_cover_every_sample_once_per_step_and_the_tail():
     got = list(spans(iter(np.array_split(x, 4)), 8, 4))
     assert [int(s[0]) for s in got] == [0, 4, 8, 12, 16]
     assert all(len(s) == 8 for s in got[:-1]) and got[-1].tolist() == list(range(16, 23))
+
+
+def test_an_excerpt_is_the_whole_file_resampled_there(tmp_path):
+    from propsim.io.audio import load_audio
+    from propsim.io.audio_blocks import resampled_excerpt, resampled_length
+
+    rng = np.random.default_rng(3)
+    path = tmp_path / "x48k.wav"
+    sf.write(path, (0.1 * rng.standard_normal(48000 * 3)).astype(np.float32), 48000,
+             subtype="FLOAT")
+    whole = load_audio(path, 16000)
+    assert resampled_length(48000 * 3, 48000, 16000) == len(whole)
+    for first, last in [(0, 100), (7777, 23333), (len(whole) - 16000, len(whole))]:
+        np.testing.assert_allclose(resampled_excerpt(path, 16000, first, last),
+                                   whole[first:last], atol=1e-6)
+    np.testing.assert_array_equal(resampled_excerpt(path, 48000, 5, 9),
+                                  load_audio(path, 48000)[5:9])

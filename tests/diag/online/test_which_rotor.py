@@ -61,3 +61,17 @@ def test_the_log_must_have_the_drones_rotor_count(untrained, broken_flight, caps
     assert main(["watch", "--model", str(untrained), str(wav), "--rpm-log", str(log),
                  "--rotors", "6"]) == 2
     assert "4 rotor columns, but the drone has 6" in capsys.readouterr().err
+
+
+def test_a_long_file_is_read_only_around_the_alarm(tmp_path, monkeypatch):
+    from diag.online import which_rotor as module
+    from propsim.io.audio import load_audio
+
+    path = tmp_path / "x48k.wav"
+    x = 0.1 * np.random.default_rng(0).standard_normal(48000 * 2)
+    sf.write(path, x.astype(np.float32), 48000, subtype="FLOAT")
+    short = module.heard_before(path, 16000, 9000, 25000)
+    monkeypatch.setattr(module, "LONG_S", 0.5)  # the file now counts as long
+    monkeypatch.setattr(module, "load_audio", None)  # and is never read whole
+    np.testing.assert_allclose(module.heard_before(path, 16000, 9000, 25000), short, atol=1e-6)
+    np.testing.assert_array_equal(short, load_audio(path, 16000)[9000:25000])
