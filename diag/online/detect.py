@@ -16,6 +16,7 @@ the frames made in numpy, so this module imports no torch itself: a drone needs 
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from pathlib import Path
 from typing import NamedTuple
@@ -142,10 +143,16 @@ class StreamingDetector:
 
     def _window_frames(self, window_s) -> int:
         fixed = self.loaded.fixed_frames
+        where = "window_s"
         if window_s is None:
             window_s = self.loaded.train_config.get("window_s", 1.0)
             if fixed:
                 return fixed
+            where = f"{self.loaded.path or self.loaded.name}: train_config window_s"
+        # A model file's own field may be tampered with: text or NaN must not reach round().
+        if isinstance(window_s, bool) or not isinstance(window_s, (int, float)) or not (
+                math.isfinite(window_s) and window_s > 0):
+            raise UserError(f"{where}: must be a finite number of seconds > 0, got {window_s!r}")
         n = self.features.frames_for_seconds(window_s)
         if n < 1:
             raise UserError(f"window_s: {window_s} s is shorter than one STFT frame of "

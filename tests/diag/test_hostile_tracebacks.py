@@ -66,3 +66,9 @@ def test_an_unwritable_plot_names_the_plot_not_its_temporary_file(untrained, tmp
                   f"{plots / 'watch.png'}: ")
     assert ".part" not in err
     assert not [p for p in plots.iterdir() if p.name.endswith(".part")]
+
+
+@pytest.mark.parametrize("window_s", ["1", float("nan"), -1.0, True])
+def test_a_tampered_training_window_is_one_line_in_watch(untrained, tmp_path, capsys, window_s):
+    model = _tampered(untrained, tmp_path, lambda r: r.update(train_config={"window_s": window_s}))
+    refused(capsys, main, ["watch", "--model", model, tmp_path / "x.wav"], "train_config window_s")
