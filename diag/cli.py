@@ -33,6 +33,9 @@ def _pretrain_args(p) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of splits and training (default 0)")
     p.add_argument("--classes", default="binary", choices=("binary", "three"),
                    help="healthy/faulty, or healthy/prop_a/prop_b (default binary)")
+    p.add_argument("--order-bpf-hz", type=float, default=0.0, metavar="HZ",
+                   help="computed order tracking: read every clip at constant blade-pass angle, "
+                        "as if its blade-pass tone were HZ (default 0: the plain spectrogram)")
     _force_arg(p)
 
 
@@ -47,7 +50,8 @@ def _pretrain(args) -> int:
 
     check_model_output(args.out, args.data, args.force)
     cfg = TrainConfig(model=args.model, epochs=_positive(args.epochs, "epochs"), seed=args.seed,
-                      classes=args.classes)
+                      classes=args.classes,
+                      features={"order_bpf_hz": args.order_bpf_hz} if args.order_bpf_hz else {})
     result = pretrain(args.data, args.out, cfg)
     m = result["metrics"]
     print(f"wrote {args.out}: {args.model}, {m['n_train']} training clips, best epoch "

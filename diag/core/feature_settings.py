@@ -30,6 +30,10 @@ class FeatureSettings:
     scale: str = "linear"
     n_mels: int = 128
     eps: float = 1e-10
+    # 0: the plain spectrogram. Above 0: computed order tracking (order_tracking.py), the clip
+    # read at constant blade-pass angle as if its blade-pass tone stood at this many Hz, so a
+    # row at f Hz holds blade-pass order f / order_bpf_hz whatever the rpm.
+    order_bpf_hz: float = 0.0
 
     def __post_init__(self):
         problem = self._problem()
@@ -52,12 +56,20 @@ class FeatureSettings:
             return f"n_mels must be at least 2, got {self.n_mels}"
         if self.scale == "log" and self.fmin_hz <= 0:
             return "a log scale needs fmin_hz > 0"
+        if self.order_bpf_hz and not 20 <= self.order_bpf_hz <= self.sample_rate / 8:
+            return (f"order_bpf_hz must be 0 (no order tracking) or lie in 20 to "
+                    f"sample_rate / 8 = {self.sample_rate / 8:g} Hz, got {self.order_bpf_hz}")
         if len(band_bins(self)) < 2:
             return "the band holds fewer than two FFT bins; widen it or raise n_fft"
         return None
 
     def to_dict(self) -> dict:
-        return asdict(self)
+        # Without order tracking the dict is what it was before the option existed, so model
+        # files, ONNX metadata and every key derived from them keep their bytes.
+        data = asdict(self)
+        if not self.order_bpf_hz:
+            del data["order_bpf_hz"]
+        return data
 
     @classmethod
     def from_dict(cls, data: dict) -> FeatureSettings:
@@ -123,7 +135,7 @@ def _warps(scale: str):
 def check_features(model_features: FeatureSettings, data_features: FeatureSettings,
                    where="model") -> None:
     """Features must be made exactly as the model was trained on them."""
-    ours, theirs = model_features.to_dict(), data_features.to_dict()
+    ours, theirs = asdict(model_features), asdict(data_features)
     differ = [f"{k} {ours[k]} (model) vs {theirs[k]}" for k in ours if ours[k] != theirs[k]]
     if differ:
         raise UserError(f"{where}: feature settings do not match the model's: {'; '.join(differ)}")

@@ -25,6 +25,7 @@ from diag.core.feature_settings import (
     check_rate,
     filterbank_weights,
 )
+from diag.core.numpy_features import order_tracked
 from propsim.io.audio import check_level, read_audio, resample
 from propsim.io.errors import UserError
 
@@ -41,13 +42,7 @@ def bin_frequencies(settings: FeatureSettings) -> np.ndarray:
 
 def spectrogram(samples, settings: FeatureSettings) -> torch.Tensor:
     """Log-power spectrogram (freq, time), float32, with the clip's mean log power removed."""
-    x = torch.as_tensor(np.asarray(samples, dtype=np.float32))
-    if x.ndim != 1:
-        raise UserError(f"spectrogram: expected mono samples, got shape {tuple(x.shape)}")
-    if x.numel() < settings.n_fft:
-        raise UserError(f"clip is {x.numel()} samples ({x.numel() / settings.sample_rate:.3f} s), "
-                        f"shorter than one analysis window of {settings.n_fft} samples "
-                        f"({settings.n_fft / settings.sample_rate:.3f} s)")
+    x = torch.as_tensor(order_tracked(np.asarray(samples, dtype=np.float32), settings))
     # Unit RMS first, so eps sits at the same depth below every clip whatever its gain.
     x = x / x.square().mean().sqrt().clamp_min(1e-12)
     window = torch.hann_window(settings.n_fft, periodic=True)

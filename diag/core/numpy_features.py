@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from diag.core.feature_settings import FeatureSettings, band_bins, filterbank_weights
+from diag.core.order_tracking import order_resample
 from propsim.io.audio import read_audio, resample
 from propsim.io.errors import UserError
 
@@ -51,17 +52,30 @@ class NumpyFrames:
 
 def spectrogram(samples, settings: FeatureSettings) -> np.ndarray:
     """``features.spectrogram`` in numpy: (freq, time) float32, mean log power removed."""
-    x = np.asarray(samples, dtype=np.float32)
+    x = order_tracked(np.asarray(samples, dtype=np.float32), settings)
+    # Unit RMS first, as in torch, so eps sits at the same depth below every clip.
+    x = x / max(float(np.sqrt(np.mean(np.square(x, dtype=np.float64)))), 1e-12)
+    frames = NumpyFrames(settings)
+    return frames.log_power(frames.band_power(x.astype(np.float32)))
+
+
+def order_tracked(x: np.ndarray, settings: FeatureSettings) -> np.ndarray:
+    """Mono float32 samples checked for length, read at constant blade-pass angle when the
+    settings ask for order tracking; torch's ``features.spectrogram`` starts here too."""
     if x.ndim != 1:
         raise UserError(f"spectrogram: expected mono samples, got shape {x.shape}")
     if len(x) < settings.n_fft:
         raise UserError(f"clip is {len(x)} samples ({len(x) / settings.sample_rate:.3f} s), "
                         f"shorter than one analysis window of {settings.n_fft} samples "
                         f"({settings.n_fft / settings.sample_rate:.3f} s)")
-    # Unit RMS first, as in torch, so eps sits at the same depth below every clip.
-    x = x / max(float(np.sqrt(np.mean(np.square(x, dtype=np.float64)))), 1e-12)
-    frames = NumpyFrames(settings)
-    return frames.log_power(frames.band_power(x.astype(np.float32)))
+    if not settings.order_bpf_hz:
+        return x
+    tracked = order_resample(x, settings.sample_rate, settings.order_bpf_hz)
+    if len(tracked) < settings.n_fft:
+        raise UserError(f"clip of {len(x) / settings.sample_rate:.3f} s holds too few blade "
+                        f"passes for one analysis window at order_bpf_hz "
+                        f"{settings.order_bpf_hz:g}; a longer clip is needed")
+    return tracked
 
 
 def clip_spectrogram(path: str | Path, settings: FeatureSettings) -> np.ndarray:

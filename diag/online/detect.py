@@ -86,6 +86,12 @@ class FrameRing:
 
 def frame_maths(settings: FeatureSettings, backend: str):
     """The STFT and log of the frame ring: torch for a torch model, numpy for ONNX Runtime."""
+    if settings.order_bpf_hz:
+        # The ring keeps frames on the time axis; an order-tracked model needs each window
+        # resampled at its own heard rpm, which the ring cannot do frame by frame.
+        raise UserError(f"this model reads order-tracked clips (order_bpf_hz "
+                        f"{settings.order_bpf_hz:g}); the streaming detector, diag watch and "
+                        f"diag latency need a model on the plain spectrogram")
     if backend == "torch":
         from diag.core.features import TorchFrames
 

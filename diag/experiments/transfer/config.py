@@ -81,6 +81,10 @@ class TransferExperiment:
     target_data: TargetData = field(default_factory=TargetData)
     protocol: Protocol = field(default_factory=Protocol)
     training: Training = field(default_factory=Training)
+    # propnet's input: 0 the plain spectrogram, else order-tracked clips (FeatureSettings
+    # order_bpf_hz). paper_cnn stays on the plain spectrogram: its fixed window is more blade
+    # passes than a second of the fleet's slowest rotors holds.
+    propnet_order_bpf_hz: float = spec(0.0, ge=0)
     workers: int = spec(2, ge=1)
     data_dir: str = "data"
     runs_dir: str = "runs"
@@ -89,6 +93,8 @@ class TransferExperiment:
     def problem(self):
         if not self.targets:
             return "targets", "needs at least one held-out airframe"
+        if self.propnet_order_bpf_hz and not 20 <= self.propnet_order_bpf_hz <= 2000:
+            return "propnet_order_bpf_hz", "must be 0 (plain spectrogram) or lie in 20 to 2000 Hz"
         return None
 
     def to_dict(self) -> dict:

@@ -22,7 +22,7 @@ def write_report(exp: TransferExperiment, summary: dict, run_dir: Path) -> Path:
              "mean over the held-out airframes, then mean +/- standard deviation over seeds "
              "(minimum in brackets).", "",
              "Noise mixed in: " + "; ".join(f"{k}: {v}" for k, v in summary["noise"].items())
-             + ".", "",
+             + ".", "", _propnet_input(exp), "",
              "## Learning curve", "", "K: target clips per class used for fine-tuning.", "",
              *_table(summary["learning_curve"], shots), "",
              "## Per held-out airframe", ""]
@@ -37,6 +37,13 @@ def write_report(exp: TransferExperiment, summary: dict, run_dir: Path) -> Path:
     path = run_dir / "report.md"
     write_text(path, "\n".join(lines) + "\n")
     return path
+
+
+def _propnet_input(exp: TransferExperiment) -> str:
+    if exp.propnet_order_bpf_hz:
+        return (f"propnet reads order-tracked clips (constant blade-pass angle, the blade-pass "
+                f"tone at {exp.propnet_order_bpf_hz:g} Hz); paper_cnn the plain spectrogram.")
+    return "Both networks read the plain spectrogram."
 
 
 def _table(curve: dict, shots: list[str]) -> list[str]:

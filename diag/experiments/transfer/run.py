@@ -106,9 +106,17 @@ def pretrained(exp: TransferExperiment, model: str, fleet: Path, run_dir: Path, 
     say(f"{exp.name}: pretraining {model} on the fleet ({fleet})")
     pretrain([fleet], out, TrainConfig(model=model, epochs=t.pretrain_epochs,
                                        seed=exp.protocol.seeds[0], window_s=t.window_s,
-                                       batch_size=t.batch_size, progress=progress))
+                                       batch_size=t.batch_size, progress=progress,
+                                       features=network_features(exp, model)))
     stamp.write_text(key)
     return out
+
+
+def network_features(exp: TransferExperiment, model: str) -> dict:
+    """FeatureSettings overrides of ``model``: order tracking is propnet's option alone."""
+    if model == "propnet" and exp.propnet_order_bpf_hz:
+        return {"order_bpf_hz": exp.propnet_order_bpf_hz}
+    return {}
 
 
 class BaselineFeatures:
@@ -202,7 +210,9 @@ def summarise(exp, data, seeds, fleet_models, run_dir: Path, wall_s: float) -> d
 
 def experiment_key(exp: TransferExperiment) -> str:
     """Changes whenever anything that shapes a seed's results changes (not the seeds list)."""
-    relevant = {k: v for k, v in exp.to_dict().items() if k != "description"}
+    # Left out at its default, so runs made before the option keep their cached seeds.
+    relevant = {k: v for k, v in exp.to_dict().items()
+                if k != "description" and not (k == "propnet_order_bpf_hz" and not v)}
     relevant["protocol"] = {k: v for k, v in relevant["protocol"].items() if k != "seeds"}
     return hashlib.sha256(json.dumps(relevant, sort_keys=True).encode()).hexdigest()[:16]
 
