@@ -3,6 +3,7 @@ import pytest
 import soundfile as sf
 import torch
 
+from diag.core.feature_settings import check_features
 from diag.core.features import FeatureSettings, bin_frequencies, clip_spectrogram, spectrogram
 from propsim.io.errors import UserError
 
@@ -56,8 +57,23 @@ def test_settings_round_trip_and_reject_unknown_keys():
         FeatureSettings.from_dict({**s.to_dict(), "window": "hamming"})
 
 
+def test_settings_without_order_tracking_keep_the_dict_they_always_had():
+    # Model files and ONNX metadata made before order tracking existed hold exactly these keys.
+    before = ["sample_rate", "n_fft", "hop", "fmin_hz", "fmax_hz", "scale", "n_mels", "eps"]
+    assert list(FeatureSettings().to_dict()) == before
+    assert FeatureSettings.from_dict(FeatureSettings().to_dict()).order_bpf_hz == 0.0
+    tracked = FeatureSettings(order_bpf_hz=128.0)
+    assert FeatureSettings.from_dict(tracked.to_dict()) == tracked
+
+
+def test_a_model_on_order_tracked_clips_refuses_plain_ones():
+    with pytest.raises(UserError, match="order_bpf_hz 128.0 \\(model\\) vs 0.0"):
+        check_features(FeatureSettings(order_bpf_hz=128.0), FeatureSettings())
+
+
 @pytest.mark.parametrize("bad", [dict(fmax_hz=9000.0), dict(hop=0), dict(scale="bark"),
-                                 dict(fmin_hz=100.0, fmax_hz=50.0)])
+                                 dict(fmin_hz=100.0, fmax_hz=50.0), dict(order_bpf_hz=-1.0),
+                                 dict(order_bpf_hz=5.0), dict(order_bpf_hz=4000.0)])
 def test_bad_settings(bad):
     with pytest.raises(UserError, match="feature settings"):
         FeatureSettings(**bad)

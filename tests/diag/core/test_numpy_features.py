@@ -13,7 +13,8 @@ def _tones(seconds=1.5, rate=16000, seed=0):
 
 
 @pytest.mark.parametrize("settings", [FeatureSettings(), FeatureSettings(scale="mel", n_mels=64),
-                                      FeatureSettings(scale="log", n_mels=48, hop=256)])
+                                      FeatureSettings(scale="log", n_mels=48, hop=256),
+                                      FeatureSettings(order_bpf_hz=128.0)])
 def test_numpy_spectrogram_matches_torch(settings):
     x = _tones()
     ours, torch_made = numpy_spectrogram(x, settings), spectrogram(x, settings).numpy()

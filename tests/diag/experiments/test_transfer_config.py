@@ -24,3 +24,10 @@ def test_an_unknown_key_is_refused_with_file_and_key(tmp_path):
     path.write_text("name: t\nkind: transfer\ntargets: [quad_b]\nfleet: {airframez: 3}\n")
     with pytest.raises(UserError, match="airframez"):
         load_transfer_experiment(path)
+
+
+def test_propnet_order_tracking_out_of_range_is_refused_with_file_and_key(tmp_path):
+    path = tmp_path / "t.yaml"
+    path.write_text("name: t\nkind: transfer\ntargets: [quad_b]\npropnet_order_bpf_hz: 5\n")
+    with pytest.raises(UserError, match="t.yaml.*propnet_order_bpf_hz"):
+        load_transfer_experiment(path)

@@ -212,6 +212,15 @@ def test_bad_inputs_raise_user_errors(model_path, tmp_path):
         StreamingDetector(model_path, every_n_hops=0)
 
 
+def test_an_order_tracked_model_is_refused_in_one_line(tmp_path):
+    features = FeatureSettings(order_bpf_hz=128.0)
+    path = save_model(tmp_path / "orders.pt", build_model("propnet", n_freq=features.n_bins),
+                      "propnet", features, ["healthy", "faulty"])
+    with pytest.raises(UserError, match="order-tracked") as info:
+        StreamingDetector(path)
+    assert "\n" not in str(info.value)
+
+
 def test_paper_cnn_window_is_its_fixed_input(tmp_path):
     features = FeatureSettings()
     path = save_model(tmp_path / "cnn.pt", build_model("paper_cnn", n_freq=features.n_bins,
