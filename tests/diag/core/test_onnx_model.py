@@ -75,3 +75,24 @@ def test_streaming_detector_on_onnx_hears_what_torch_hears(untrained, onnx_model
     judged = ~np.isnan(p["torch"])
     assert judged.sum() > 50 and np.array_equal(judged, ~np.isnan(p["onnx"]))
     assert np.abs(p["torch"][judged] - p["onnx"][judged]).max() < 1e-3
+
+
+@pytest.mark.slow
+def test_an_order_tracked_model_judges_alike_on_onnx_runtime(quad_b, tmp_path):
+    # Order tracking is numpy in both paths, so the exported model needs nothing more.
+    import torch
+
+    from diag.core.features import FeatureSettings
+    from diag.core.model_file import save_model
+    from diag.core.models import build_model
+    from diag.core.onnx_export import export_onnx
+
+    features = FeatureSettings(order_bpf_hz=128.0)
+    torch.manual_seed(0)
+    pt = save_model(tmp_path / "orders.pt", build_model("propnet", n_freq=features.n_bins).eval(),
+                    "propnet", features, ["healthy", "faulty"])
+    exported = export_onnx(pt, tmp_path / "orders.onnx")
+    clips = _clips(quad_b, n=2)
+    ours = [r["p_faulty"] for r in onnx_predict(exported, clips)]
+    theirs = [r["p_faulty"] for r in torch_predict(pt, clips)]
+    assert np.abs(np.array(ours) - theirs).max() < 1e-3
