@@ -44,7 +44,9 @@ def generate_fleet(family: Family, out: str | Path, airframes: int | None = None
     counts = cell_counts(family_conditions(family, clips_per_cell))
     frames = draw_airframes(family, n, seed)
     check_run(workers, duration_s, max(f.sample_rate for f in frames))
-    settings = {"family": family.name, "family_file": family.source, "airframes": n,
+    # The file's name only: the members' resolved YAML below is what identifies the fleet, and
+    # a folder made in one checkout must resume (and be reused) from any other.
+    settings = {"family": family.name, "family_file": Path(family.source).name, "airframes": n,
                 "root_seed": seed, "clips_per_cell": counts, "duration_s": duration_s,
                 "members": [f.to_dict() for f in frames]}
     if noise is not None:  # only then, so folders made without noise resume as before

@@ -1,6 +1,7 @@
 """A fleet's dataset folder: members' YAML kept, airframe per clip, resume, worker invariance."""
 
 import hashlib
+from pathlib import Path
 
 import pytest
 
@@ -28,6 +29,17 @@ def test_a_fleet_folder_keeps_each_member_and_names_the_airframe_of_every_clip(t
     assert conditions == {"healthy", "prop_a", "prop_b", "chipped_tip", "bent_blade",
                           "added_mass", "cracked_blade"}
     assert {r["label"] for r in rows if r["condition"] != "healthy"} == {"faulty"}
+
+
+def test_a_fleet_folder_is_reused_from_another_checkout(tmp_path):
+    """The family file sits elsewhere in another clone; the folder must still be accepted."""
+    out = generate_fleet(FLEET, tmp_path / "f", 1, 1, 0.25, seed=2)
+    moved = tmp_path / "elsewhere" / "fleet.yaml"
+    moved.parent.mkdir()
+    moved.write_text(Path(FLEET.source).read_text())
+    before = checksums(out)
+    assert generate_fleet(load_family(moved), out, 1, 1, 0.25, seed=2) == out
+    assert checksums(out) == before
 
 
 @pytest.mark.slow

@@ -188,7 +188,8 @@ def summarise(exp: Experiment, seeds: list[dict], latency: dict | None, wall_s: 
 
 def _experiment_key(exp: Experiment) -> str:
     """Changes whenever anything that shapes a seed's results changes (not the list of seeds:
-    adding one keeps the others)."""
-    relevant = {k: v for k, v in exp.to_dict().items() if k not in ("description", "latency")}
+    adding one keeps the others, nor where the experiment file sits)."""
+    relevant = {k: v for k, v in exp.to_dict().items()
+                if k not in ("description", "latency", "source_file")}
     relevant["protocol"] = {k: v for k, v in relevant["protocol"].items() if k != "seeds"}
     return hashlib.sha256(json.dumps(relevant, sort_keys=True).encode()).hexdigest()[:16]

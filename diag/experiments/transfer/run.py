@@ -212,7 +212,8 @@ def experiment_key(exp: TransferExperiment) -> str:
     """Changes whenever anything that shapes a seed's results changes (not the seeds list)."""
     # Left out at its default, so runs made before the option keep their cached seeds.
     relevant = {k: v for k, v in exp.to_dict().items()
-                if k != "description" and not (k == "propnet_order_bpf_hz" and not v)}
+                if k not in ("description", "source_file")
+                and not (k == "propnet_order_bpf_hz" and not v)}
     relevant["protocol"] = {k: v for k, v in relevant["protocol"].items() if k != "seeds"}
     return hashlib.sha256(json.dumps(relevant, sort_keys=True).encode()).hexdigest()[:16]
 
