@@ -56,7 +56,8 @@ def _pretrain(args) -> int:
 
 
 def _finetune_args(p) -> None:
-    p.add_argument("--model", required=True, metavar="MODEL.pt", help="pretrained model file")
+    p.add_argument("--model", default=None, metavar="MODEL.pt",
+                   help="pretrained model file (default: the fleet model shipped in the package)")
     p.add_argument("--data", nargs="+", required=True, metavar="DIR",
                    help="dataset folder(s) of the new airframe: real clips, injected faults "
                         "(diag inject), twin clips (propsim generate)")
@@ -78,7 +79,21 @@ def _finetune_args(p) -> None:
                    help="where the stream windows go (default: OUT.stream_windows; reused)")
 
 
+def _model_or_shipped(args) -> None:
+    """``--model`` left out: the shipped fleet model, named in one line on stderr (stdout stays
+    one JSON value under --json)."""
+    if args.model is not None:
+        return
+    from diag.core.model_file import load_model
+    from diag.core.shipped_model import describe_shipped, shipped_model_path
+
+    args.model = str(shipped_model_path())
+    print(f"diag: no --model given: using the shipped fleet model ({args.model}: "
+          f"{describe_shipped(load_model(args.model).train_config)})", file=sys.stderr)
+
+
 def _finetune(args) -> int:
+    _model_or_shipped(args)
     code = _finetune_clips(args)
     if args.stream_windows:
         from diag.online.stream_windows import finetune_stream
@@ -166,7 +181,8 @@ def _inject(args) -> int:
 
 
 def _evaluate_args(p) -> None:
-    p.add_argument("--model", required=True, metavar="MODEL.pt", help="model file to score")
+    p.add_argument("--model", default=None, metavar="MODEL.pt",
+                   help="model file to score (default: the shipped fleet model)")
     p.add_argument("--data", required=True, metavar="DIR", help="dataset folder with labels")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--plots", metavar="DIR", help="write confusion.png into DIR")
@@ -175,15 +191,16 @@ def _evaluate_args(p) -> None:
 def _evaluate(args) -> int:
     from diag.core.evaluate import evaluate, format_table
 
+    _model_or_shipped(args)
     result = evaluate(args.model, args.data, plots=args.plots)
     print(json.dumps(result) if args.json else format_table(result))
     return 0
 
 
 def _predict_args(p) -> None:
-    p.add_argument("--model", required=True, metavar="MODEL.pt",
+    p.add_argument("--model", default=None, metavar="MODEL.pt",
                    help="model file that judges, or an .onnx from diag export (ONNX Runtime, "
-                        "no torch)")
+                        "no torch) (default: the shipped fleet model)")
     p.add_argument("files", nargs="+", metavar="FILE",
                    help="audio files; each is judged on its own, an unreadable one is reported "
                         "and the exit status is then 2")
@@ -193,6 +210,7 @@ def _predict_args(p) -> None:
 def _predict(args) -> int:
     from diag.core.open_model import is_onnx
 
+    _model_or_shipped(args)
     if is_onnx(args.model):  # ONNX Runtime, no torch imported
         from diag.core.onnx_model import predict
     else:

@@ -14,7 +14,8 @@ LAYERS = [
     ("diag.core",),  # dataset, features, models, model file, training, evaluation, baseline
     ("diag.online", "diag.recordings"),  # streaming detection; datasets from recordings
     ("diag.experiments.common", "diag.experiments.config"),
-    ("diag.experiments.paper", "diag.experiments.real", "diag.experiments.transfer"),
+    ("diag.experiments.paper", "diag.experiments.real", "diag.experiments.transfer",
+     "diag.experiments.fleet_model"),
     ("diag.cli",),
 ]
 PACKAGES = ("propsim", "diag")  # their __init__ holds only the version (and the env's registration)

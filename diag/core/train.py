@@ -83,11 +83,13 @@ def finetune_config(**overrides) -> TrainConfig:
 
 
 def pretrain(datasets: Sequence, out: str | Path, config: TrainConfig | None = None,
-             val: Dataset | str | Path | None = None) -> dict:
+             val: Dataset | str | Path | None = None, recipe: dict | None = None) -> dict:
     """Train a new model on ``datasets`` (folders or Dataset objects) and save it to ``out``.
 
     Validation is ``val`` if given, else ``config.val_fraction`` of every (folder, class) group;
-    the epoch with the lowest validation loss is kept. Returns metrics and the splits.
+    the epoch with the lowest validation loss is kept. ``recipe`` (JSON-ready: how the data was
+    made) is kept in the file's ``train_config`` so the model says what it learnt from. Returns
+    metrics and the splits.
     """
     cfg = config or TrainConfig()
     classes = CLASS_SETS[_class_set(cfg.classes or "binary")]
@@ -106,7 +108,7 @@ def pretrain(datasets: Sequence, out: str | Path, config: TrainConfig | None = N
     metrics = {**history, "n_train": len(train), "n_val": len(val)}
     record = {**cfg.to_dict(), "classes": _class_set(cfg.classes or "binary"),
               "datasets": sorted({c.source for c in data.clips}),
-              "evidence": evidence_counts(data)}
+              "evidence": evidence_counts(data), **({"recipe": recipe} if recipe else {})}
     save_model(out, model, cfg.model, settings, classes, record, metrics)
     return {"model": str(out), "metrics": metrics, "train": train, "val": val}
 

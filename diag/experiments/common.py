@@ -79,6 +79,14 @@ def seed_stats(values) -> dict | None:
             "min": float(np.min(values)), "max": float(np.max(values)), "n": len(values)}
 
 
+def models_made(run_dir: str | Path) -> list[str]:
+    """Every model file under ``run_dir``, as sorted paths relative to it: the ``models`` key of
+    each experiment's metrics.json, so a user finds what a run wrote without knowing its
+    layout (a run moved elsewhere keeps valid entries)."""
+    run_dir = Path(run_dir)
+    return sorted(p.relative_to(run_dir).as_posix() for p in run_dir.rglob("*.pt"))
+
+
 def tuned_model_name(pipeline: str, shots: int) -> str:
     """The file a pipeline fine-tuned on ``shots`` target clips per class is saved as."""
     return f"{pipeline}_B_{shots}shots.pt"

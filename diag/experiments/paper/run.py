@@ -24,6 +24,7 @@ from diag.core.train import TrainConfig, finetune, finetune_config, train_from_s
 from diag.experiments.common import (
     cached_seed,
     generated,
+    models_made,
     pretrain_fleet,
     say,
     seed_stats,
@@ -62,6 +63,7 @@ def run_experiment(path: str | Path | None = None, progress: bool | None = None)
                 f"calibration flights")
             latency = latency_stage(exp, data, run_dir, progress)
         summary = summarise(exp, seeds, latency, time.perf_counter() - started)
+        summary["models"] = models_made(run_dir)
         write_json(run_dir / "metrics.json", summary)
         write_report(exp, summary, seeds, run_dir)
         say(f"{exp.name}: done in {summary['wall_s']:.0f} s")

@@ -33,7 +33,14 @@ from diag.core.data import Dataset, load_dataset
 from diag.core.model_file import LoadedModel, load_model
 from diag.core.models import clip_probabilities
 from diag.core.train import FeatureCache, finetune_all, finetune_config
-from diag.experiments.common import cached_seed, generated, pretrain_fleet, say, seed_stats
+from diag.experiments.common import (
+    cached_seed,
+    generated,
+    models_made,
+    pretrain_fleet,
+    say,
+    seed_stats,
+)
 from diag.experiments.config import Generation
 from diag.experiments.real.config import RealExperiment, load_real_experiment
 from diag.recordings.distract import distract_dataset
@@ -77,6 +84,7 @@ def run_real(path: str | Path, recordings: str | Path | None = None,
         seeds = [_seed_result(exp, drone, others, pretrained, seed, run_dir, key, progress)
                  for seed in exp.seeds]
         summary = summarise(exp, seeds, time.perf_counter() - started)
+        summary["models"] = models_made(run_dir)
         write_json(run_dir / "metrics.json", summary)
         from diag.experiments.real.report import write_real_report
         write_real_report(exp, summary, run_dir)

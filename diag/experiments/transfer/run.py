@@ -23,7 +23,7 @@ from diag.core.baseline import dataset_features, fit_baseline, order_grid
 from diag.core.data import CLASS_SETS, Dataset, load_dataset, split_counts, targets
 from diag.core.evaluate import evaluate
 from diag.core.train import TrainConfig, finetune, finetune_config, pretrain
-from diag.experiments.common import cached_seed, say, seed_stats
+from diag.experiments.common import cached_seed, models_made, say, seed_stats
 from diag.experiments.transfer.config import TransferExperiment, load_transfer_experiment
 from propsim.airframe import load_airframe
 from propsim.dataset import generate
@@ -191,11 +191,11 @@ def summarise(exp, data, seeds, fleet_models, run_dir: Path, wall_s: float) -> d
                         for m in METHODS} for a in names}
     by_condition = {m: {k: {c: over(m, k, lambda r, c=c: r["by_condition"][c])
                             for c in conditions} for k in shots} for m in METHODS}
-    made = sorted(str(p) for p in (run_dir / "models").rglob("*.pt"))
     return {"experiment": exp.name, "seeds": list(exp.protocol.seeds), "targets": names,
             "learning_curve": curve, "per_airframe": per_airframe,
             "by_condition": by_condition, "noise": data["noise"],
-            "fleet_models": {m: str(p) for m, p in fleet_models.items()}, "models": made,
+            "fleet_models": {m: str(p) for m, p in fleet_models.items()},
+            "models": models_made(run_dir),
             "wall_s": round(wall_s, 1), "seed_wall_s": [s.get("wall_s") for s in seeds],
             "config": exp.to_dict()}
 

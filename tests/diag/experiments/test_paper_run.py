@@ -59,6 +59,11 @@ def test_the_whole_job_writes_a_report_metrics_and_figures(finished):
     assert set(metrics["learning_curve"]) == {"propnet", "paper_cnn_from_A",
                                              "paper_cnn_scratch", "baseline"}
     assert metrics["learning_curve"]["paper_cnn_scratch"]["0"] is None
+    # every model file the run made, each a path from the run folder that opens
+    assert "models/propnet_fleet.pt" in metrics["models"]
+    assert "models/seed0/propnet_B_1shots.pt" in metrics["models"]
+    assert all((finished / m).is_file() for m in metrics["models"])
+    assert len(metrics["models"]) == len(list(finished.rglob("*.pt")))
 
 
 @pytest.mark.slow
