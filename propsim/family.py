@@ -51,6 +51,10 @@ class Family:
     environment: tuple[str, ...] = ("free_field", "room")
     background_colour: tuple[str, ...] = ("white", "pink", "brown")
     snr_db: Range = (5.0, 30.0)
+    # healthy propellers' blade-to-blade mismatch (airframe variation); None: the airframe's
+    # default. Real props are less even than -45 to -32 dB, and a model that never heard an
+    # uneven healthy rotor calls every real one broken.
+    residual_imbalance_db: Range | None = spec(None, ge=-200, le=0)
     damage_kinds: tuple[str, ...] = DAMAGE_KINDS  # besides the paper's prop_a and prop_b
     severity: Severity = field(default_factory=Severity)
     recording: Recording | None = None  # every member's recording chain (propsim/recording.py)
@@ -166,6 +170,8 @@ def airframe_data(family: Family, name: str, rng) -> dict:
         "background": {"snr_db": list(family.snr_db), "colour": colour},
         "severity": {k: list(getattr(family.severity, k)) for k in DAMAGE_KINDS},
         **({} if family.recording is None else {"recording": to_dict(family.recording)}),
+        **({} if family.residual_imbalance_db is None else
+           {"variation": {"residual_imbalance_db": list(family.residual_imbalance_db)}}),
     }
 
 

@@ -21,6 +21,7 @@ def test_the_wheel_ships_the_configs_and_they_load_outside_a_checkout(tmp_path):
     names = set(zipfile.ZipFile(wheel).namelist())
     shipped = {f"propsim/configs/airframes/{p.name}" for p in AIRFRAMES.glob("*.yaml")}
     shipped |= {f"diag/experiments/configs/{p.name}" for p in EXPERIMENTS.glob("*.yaml")}
+    shipped.add("diag/models/propnet_fleet.pt")  # the fleet model diag finetune starts from
     assert len(shipped) >= 12 and shipped <= names
 
     site = tmp_path / "site"
@@ -32,6 +33,8 @@ def test_the_wheel_ships_the_configs_and_they_load_outside_a_checkout(tmp_path):
              "from propsim.airframe import load_airframe\n"
              "exp = load_experiment()\n"
              "assert load_airframe(exp.target).name == 'quad_b'\n"
+             "from diag.core.shipped_model import shipped_model_path\n"
+             f"assert str(shipped_model_path()).startswith({str(site)!r})\n"
              "env = gymnasium.make('diag/PropFault-v0', flight_s=2.0)\n"
              "print(env.reset(seed=0)[1]['airframe'])\n")
     out = subprocess.run([sys.executable, "-c", probe], cwd=tmp_path, capture_output=True,

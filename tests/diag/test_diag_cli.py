@@ -107,6 +107,25 @@ def test_pretrain_and_finetune_commands(quad_a, quad_b, tmp_path, capsys):
     assert "accuracy on the other 32 clips" in capsys.readouterr().out
 
 
+def test_without_model_predict_says_in_one_line_it_used_the_shipped_fleet_model(
+        quad_a_heldout, capsys):
+    files = [str(f) for f in sorted((quad_a_heldout / "clips").glob("*.wav"))[:2]]
+    assert main(["predict", *files, "--json"]) == 0
+    captured = capsys.readouterr()
+    assert [r["path"] for r in json.loads(captured.out)] == files  # stdout: still one JSON value
+    assert captured.err.count("\n") == 1, captured.err
+    assert "using the shipped fleet model" in captured.err and "propnet_fleet.pt" in captured.err
+
+
+def test_finetune_works_out_of_the_box_from_the_shipped_fleet_model(quad_b, tmp_path, capsys):
+    out = tmp_path / "mine.pt"
+    assert main(["finetune", "--data", str(quad_b), "--shots", "2", "--out", str(out),
+                 "--epochs", "1"]) == 0
+    captured = capsys.readouterr()
+    assert "using the shipped fleet model" in captured.err
+    assert "accuracy on the other 32 clips" in captured.out and out.is_file()
+
+
 def _write(path, samples, rate=16000):
     sf.write(path, np.asarray(samples, np.float32), rate, subtype="FLOAT")
     return str(path)

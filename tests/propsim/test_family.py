@@ -56,6 +56,8 @@ def test_draws_are_seeded():
     ("damage_kinds", ["dented"], "'dented' is not allowed"),
     ("severity", {"chipped_tip": [0.02, 0.7]}, "at most 0.5"),
     ("wings", 2, "unknown key"),
+    ("residual_imbalance_db", [-20.0, -40.0], "min above max"),
+    ("residual_imbalance_db", [-30.0, 3.0], "at most 0"),
 ])
 def test_a_bad_family_names_file_key_and_reason(key, value, reason):
     data = load_yaml_file(FLEET.source)
@@ -69,3 +71,15 @@ def test_an_unknown_excluded_airframe_is_named_with_the_family():
     family = parse_family({**load_yaml_file(FLEET.source), "exclude": ["nope"]}, "mine.yaml")
     with pytest.raises(UserError, match="mine.yaml: exclude: airframe 'nope'"):
         draw_airframes(family, 1, 0)
+
+
+def test_uneven_healthy_propellers_change_nothing_but_their_mismatch():
+    uneven = load_family("fleet_uneven")
+    assert uneven.residual_imbalance_db == (-45.0, -24.0)
+    plain, wide = draw_airframes(FLEET, 4, 5), draw_airframes(uneven, 4, 5)
+    for a, b in zip(plain, wide):
+        assert a.variation.residual_imbalance_db == (-45.0, -32.0)  # the airframe default
+        assert b.variation.residual_imbalance_db == (-45.0, -24.0)
+        kept = lambda frame: {k: v for k, v in frame.to_dict().items()  # noqa: E731
+                              if k not in ("variation", "description", "name")}
+        assert kept(a) == kept(b)
