@@ -40,6 +40,7 @@ def test_a_rebuild_records_family_seeds_noise_and_training_in_the_model(tmp_path
 
 @pytest.mark.parametrize("bank", ["esc50-train", "real"])
 def test_noise_we_may_not_redistribute_is_refused(tmp_path, bank):
-    with pytest.raises(UserError, match=f"noise: '{bank}' cannot train a model we ship: .*CC BY-NC"):
+    refused = f"noise: '{bank}' cannot train a model we ship: .*CC BY-NC"
+    with pytest.raises(UserError, match=refused):
         build_fleet_model(FleetModelRecipe(noise=bank), tmp_path / "work", tmp_path / "m.pt")
     assert not (tmp_path / "work").exists()
