@@ -27,7 +27,7 @@ NOT_REDISTRIBUTABLE = {"esc50-train": "ESC-50 is CC BY-NC", "esc50-test": "ESC-5
 @dataclass(frozen=True)
 class FleetModelRecipe:
     """What the shipped model is trained on and how (the defaults are the shipped file's)."""
-    family: str = "fleet"
+    family: str = "fleet_uneven"
     airframes: int = 40
     clips_per_cell: int = 4  # healthy per thrust level and member; as many faulty
     duration_s: float = 1.0  # as long as the model's window: every clip is one crop

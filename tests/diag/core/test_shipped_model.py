@@ -15,7 +15,7 @@ from propsim.family import FAMILIES
 from propsim.io.errors import UserError
 
 SHIPPED = load_model(shipped_model_path())
-ZERO_SHOT_QUAD_B = 0.75  # measured 0.806 on this 36-clip set (12 healthy, 24 broken blades)
+ZERO_SHOT_QUAD_B = 0.75  # measured 0.833 on this 36-clip set (12 healthy, 24 broken blades)
 
 
 def test_the_shipped_model_is_small_and_a_binary_propnet():
