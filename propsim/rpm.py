@@ -73,19 +73,28 @@ def estimate_bpf(samples: np.ndarray, fs: int, fmin: float = 60.0, fmax: float =
 
 
 def track_rpm(samples: np.ndarray, fs: int, blades: int, frame_s: float = 1.0,
-              hop_s: float = 0.5, fmin: float = 60.0, fmax: float = 2500.0) -> RpmTrack:
-    """BPF every ``hop_s`` over frames of ``frame_s`` (the whole clip if it is shorter)."""
+              hop_s: float = 0.5, fmin: float = 60.0, fmax: float = 2500.0,
+              causal: bool = False) -> RpmTrack:
+    """BPF every ``hop_s`` over frames of ``frame_s`` (the whole clip if it is shorter).
+
+    ``causal``: each frame's search centre comes from the mean spectrum of that frame and the
+    ones before it only, so the estimate at time t never depends on audio after its frame (an
+    online detector's view); otherwise from the whole clip's mean spectrum."""
     samples = np.asarray(samples, dtype=np.float64)
     frame = min(len(samples), int(frame_s * fs))
     hop = max(1, int(hop_s * fs))
     starts = np.arange(0, len(samples) - frame + 1, hop)
     frames = samples[starts[:, None] + np.arange(frame)[None, :]]
-    return RpmTrack((starts + frame / 2) / fs, _bpf_frames(frames, fs, fmin, fmax), blades)
+    return RpmTrack((starts + frame / 2) / fs, _bpf_frames(frames, fs, fmin, fmax, causal),
+                    blades)
 
 
-def _bpf_frames(frames: np.ndarray, fs: int, fmin: float, fmax: float) -> np.ndarray:
+def _bpf_frames(frames: np.ndarray, fs: int, fmin: float, fmax: float,
+                causal: bool = False) -> np.ndarray:
     """Blade-pass frequency of each row of ``frames``."""
     power, freqs = frame_power(frames, fs)
+    if causal:
+        return bpf_of_frames_causal(power, freqs, fs, fmin, fmax)
     return bpf_of_frames(power, power.mean(axis=0), freqs, fs, fmin, fmax)
 
 
@@ -102,14 +111,34 @@ def bpf_of_frames(power: np.ndarray, mean: np.ndarray, freqs: np.ndarray, fs: in
                   fmin: float, fmax: float) -> np.ndarray:
     """Blade-pass frequency of each frame's ``power``, searched near the one ``mean`` (the
     whole recording's mean spectrum) holds."""
+    candidates = _candidates(fs, fmin, fmax)
+    overall = candidates[np.argmax(_harmonic_scores(mean[None], freqs, candidates, fs)[0])]
+    return _picks_near(power, freqs, fs, candidates, _unfold(overall, freqs, mean, fs))
+
+
+def bpf_of_frames_causal(power: np.ndarray, freqs: np.ndarray, fs: int, fmin: float,
+                         fmax: float) -> np.ndarray:
+    """As ``bpf_of_frames``, but each frame searches near the tone of the running mean of the
+    spectra up to and including its own, so no frame's estimate reads a later frame."""
+    candidates = _candidates(fs, fmin, fmax)
+    running = np.cumsum(power, axis=0) / np.arange(1, len(power) + 1)[:, None]
+    tones = candidates[np.argmax(_harmonic_scores(running, freqs, candidates, fs), axis=1)]
+    centres = np.array([_unfold(f, freqs, m, fs) for f, m in zip(tones, running)])
+    return _picks_near(power, freqs, fs, candidates, centres)
+
+
+def _candidates(fs: int, fmin: float, fmax: float) -> np.ndarray:
     fmax = min(fmax, 0.45 * fs / 3)  # at least three harmonics below Nyquist
-    candidates = fmin * (1 + CANDIDATE_STEP) ** np.arange(
+    return fmin * (1 + CANDIDATE_STEP) ** np.arange(
         int(np.log(fmax / fmin) / np.log1p(CANDIDATE_STEP)) + 1)
 
-    overall = candidates[np.argmax(_harmonic_scores(mean[None], freqs, candidates, fs)[0])]
-    overall = _unfold(overall, freqs, mean, fs)
+
+def _picks_near(power, freqs, fs, candidates, centres) -> np.ndarray:
+    """Each frame's best candidate within SEARCH_SPAN of its centre (one for all, or one per
+    frame), refined to the mean of the rotors."""
+    centres = np.broadcast_to(np.asarray(centres, float), (len(power),))[:, None]
     scores = _harmonic_scores(power, freqs, candidates, fs)
-    near = (candidates > overall / SEARCH_SPAN) & (candidates < overall * SEARCH_SPAN)
+    near = (candidates > centres / SEARCH_SPAN) & (candidates < centres * SEARCH_SPAN)
     picks = candidates[np.argmax(np.where(near, scores, -np.inf), axis=1)]
     return np.array([_mean_of_rotors(f, freqs, p, fs) for f, p in zip(picks, power)])
 

@@ -6,9 +6,9 @@ B f1 and its harmonics only. A broken blade brings back the once-per-turn line f
 orders (docs/ARCHITECTURE.md, "A broken blade"). The metric is the energy at the orders that a
 healthy rotor cancels, relative to the energy at the blade-pass harmonics, in dB, over the
 detector's 1 s window after every hop. The shaft rate comes from the audio itself
-(``propsim.rpm.track_rpm``: the blade-pass frequency of each window, held for a second). One
-leak from the future is left: ``track_rpm`` settles each window's octave with the mean spectrum
-of every window it is given, here the whole flight; the metric itself reads no later audio.
+(``propsim.rpm.track_rpm`` with ``causal=True``: the blade-pass frequency of each window, held
+for a second, searched near the tone of the mean spectrum heard so far, so no value reads audio
+after its own window).
 
 It feeds the field baselines of ``diag/online/field_baselines.py``: PX4's imbalanced-propeller
 check (a low-passed vibration metric against a threshold), CUSUM and Page-Hinkley.
@@ -44,7 +44,8 @@ def imbalance_per_hop(samples: np.ndarray, fs: int, blades: int, hop: int) -> np
     hops = (starts + size) // hop - 1
     keep = ((starts + size) % hop == 0) & (hops < n_hops)
     # The shaft rate of the newest window tracked so far (causal: never a later window).
-    track = track_rpm(x, fs, blades, frame_s=WINDOW_S, hop_s=TRACK_EVERY * hop / fs)
+    track = track_rpm(x, fs, blades, frame_s=WINDOW_S, hop_s=TRACK_EVERY * hop / fs,
+                      causal=True)
     shaft = np.asarray(track.bpf_hz)[np.arange(len(starts)) // TRACK_EVERY] / blades
     n_fft = 1 << int(np.ceil(np.log2(size)))
     freqs = np.fft.rfftfreq(n_fft, 1 / fs)

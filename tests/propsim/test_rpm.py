@@ -85,3 +85,24 @@ def test_real_drones_steady_and_plausible(realdata, name, blades, low, high):
     rpm = np.array([track_rpm(*read_audio(p), blades).median_rpm for p in files])
     assert low < np.median(rpm) < high
     assert np.mean(np.abs(rpm / np.median(rpm) - 1) < 0.1) > 0.7
+
+
+def test_causal_track_never_reads_audio_after_its_frame():
+    # An online detector may only use the past: replace everything after 3 s by a loud comb at
+    # 1.6x the blade-pass frequency. The whole-clip tracker follows the new tone even in the
+    # first frames; the causal one keeps every frame that ended by 3 s exactly as it was.
+    frame = load_airframe("quad_a")
+    fs, blades = frame.sample_rate, frame.propeller.blades
+    samples, sidecar = render_clip(frame, "healthy", "medium", 3, 6.0)
+    truth = np.mean(sidecar["rotor_rpm"])
+    cut = 3 * fs
+    t = np.arange(len(samples) - cut) / fs
+    changed = samples.copy()
+    changed[cut:] = 0.5 * sum(np.sin(2 * np.pi * h * 1.6 * truth / 60 * blades * t) / h
+                              for h in range(1, 6))
+    past = slice(0, 5)  # frames of 1 s every 0.5 s that end by 3 s
+    causal = track_rpm(samples, fs, blades, causal=True).rpm
+    assert np.array_equal(track_rpm(changed, fs, blades, causal=True).rpm[past], causal[past])
+    assert np.all(np.abs(causal[past] / truth - 1) < 0.01)
+    whole = track_rpm(changed, fs, blades).rpm[past]
+    assert np.all(np.abs(whole / truth - 1) > 0.3)  # what the whole-clip mean does instead

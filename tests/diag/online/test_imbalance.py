@@ -4,6 +4,7 @@ import numpy as np
 
 from diag.online.env import PropFaultEnv
 from diag.online.imbalance import cancelled_orders, imbalance_per_hop
+from propsim.rpm import estimate_bpf
 
 
 def test_cancelled_orders_are_those_not_a_multiple_of_the_blade_count():
@@ -27,3 +28,22 @@ def test_metric_rises_after_a_break_and_never_reads_ahead():
     early = imbalance_per_hop(x[:half], flight.sample_rate, flight.recipe["blades"],
                               env.hop_samples)
     np.testing.assert_allclose(early[9:30], metric[9:30])
+
+
+def test_metric_up_to_a_hop_does_not_change_when_later_audio_does():
+    # After 3 s the flight is replaced by a loud comb at 0.6x its blade-pass frequency, which
+    # moves a shaft rate settled on the whole flight's mean spectrum (to 0.6x from the start).
+    env = PropFaultEnv(airframes=("quad_a",), flight_s=8.0, fault_probability=0.0)
+    env.reset(seed=4)
+    flight = env.unwrapped.flight
+    x = np.clip(flight.samples, -1, 1)
+    fs, blades, hop = flight.sample_rate, flight.recipe["blades"], env.hop_samples
+    cut_hop = 30
+    start = (cut_hop + 1) * hop
+    bpf = estimate_bpf(x[:start], fs)
+    t = np.arange(len(x) - start) / fs
+    other = x.copy()
+    other[start:] = 0.5 * sum(np.sin(2 * np.pi * h * 0.6 * bpf * t) / h for h in range(1, 6))
+    metric, changed = (imbalance_per_hop(a, fs, blades, hop) for a in (x, other))
+    np.testing.assert_array_equal(changed[: cut_hop + 1], metric[: cut_hop + 1])
+    assert not np.allclose(changed[cut_hop + 12:], metric[cut_hop + 12:])
