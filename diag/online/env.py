@@ -16,10 +16,13 @@ that audio:
   and no reward (a time budget is not a fault in the flight).
 
 What ``info`` holds. During an episode only what has happened: ``t_s``, ``alarm_s``,
-``delay_s``, ``outcome`` (``pending``) and ``airframe``. What the flight still holds, whether and
-when a blade breaks (``fault_onset_s``, ``condition``, ``faulty_rotor``), joins ``info`` only once
-the episode has ended (terminated or truncated), so a policy that reads ``info`` cannot peek at
-the answer; ``reveal_future=True`` shows it from ``reset`` on, for debugging.
+``delay_s``, ``outcome`` (``pending``), ``airframe`` and ``rotor_rpm``, each rotor's mean shaft
+rpm over the hop just heard, as the ESCs report it (Betaflight's bidirectional DShot, PX4's
+``esc_status``; here the very speeds propsim renders, without telemetry noise). What the
+flight still holds, whether and when a blade breaks (``fault_onset_s``, ``condition``,
+``faulty_rotor``), joins ``info`` only once the episode has ended (terminated or truncated), so
+a policy that reads ``info`` cannot peek at the answer; ``reveal_future=True`` shows it from
+``reset`` on, for debugging.
 
 Reward, paid once at the end: ``reward_true_alarm * exp(-delay_s / delay_tau_s)`` for a true
 alarm, ``-penalty_false_alarm`` for a false alarm, ``-penalty_missed`` for a miss,
@@ -44,6 +47,7 @@ from diag.online.flight import (
     draw_flight,
     load_airframes,
 )
+from diag.online.localise import rpm_per_hop
 from propsim.io.errors import UserError
 
 RENDER_SIZE = (256, 640)  # rows, columns of the rgb_array image: the whole flight, 0 to max Hz
@@ -53,7 +57,7 @@ RENDER_FFT = 512
 ONSET_RGB, ALARM_RGB = (0, 255, 255), (255, 40, 40)
 
 OUTCOMES = ("pending", "true_alarm", "false_alarm", "missed", "correct_rejection")
-PAST_KEYS = ("t_s", "alarm_s", "delay_s", "outcome", "airframe")  # in info on every step
+PAST_KEYS = ("t_s", "alarm_s", "delay_s", "outcome", "airframe", "rotor_rpm")  # every step
 FUTURE_KEYS = ("fault_onset_s", "condition", "faulty_rotor")  # only once the episode has ended
 INFO_KEYS = PAST_KEYS + FUTURE_KEYS
 
@@ -105,6 +109,7 @@ class PropFaultEnv(gymnasium.Env):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         self.flight = draw_flight(self.settings, self.np_random, self._frames)
+        self._rotor_rpm = rpm_per_hop(self.flight.recipe, self.hop_samples)  # (hops, rotors)
         self._hop, self._steps, self._alarm_s, self._outcome = 1, 0, None, "pending"
         return self._observation(), self._info(ended=False)
 
@@ -171,7 +176,8 @@ class PropFaultEnv(gymnasium.Env):
     def _info(self, ended: bool) -> dict:
         f = self.flight
         info = {"t_s": self.t_s, "alarm_s": self._alarm_s, "delay_s": self._delay_s(),
-                "outcome": self._outcome, "airframe": f.airframe}
+                "outcome": self._outcome, "airframe": f.airframe,
+                "rotor_rpm": tuple(float(r) for r in self._rotor_rpm[self._hop - 1])}
         if ended or self.reveal_future:
             info.update(fault_onset_s=f.onset_s, condition=f.condition,
                         faulty_rotor=f.faulty_rotor)

@@ -14,6 +14,7 @@ from gymnasium.utils.env_checker import check_env
 import diag  # noqa: F401  (registers diag/PropFault-v0)
 from diag.online.env import INFO_KEYS, PAST_KEYS, PropFaultEnv
 from diag.online.flight import FlightSettings, draw_flight
+from diag.online.localise import rpm_per_hop
 from diag.online.wrappers import SpectrogramObservation
 from propsim.io.errors import UserError
 
@@ -134,6 +135,23 @@ def test_info_holds_no_future_until_the_episode_ends():
     truncated.reset(seed=0)
     truncated.step(0)
     assert tuple(truncated.step(0)[4]) == INFO_KEYS  # truncation ends it too
+
+
+def test_info_carries_each_rotors_rpm_and_the_broken_one_speeds_up():
+    # The ESC log a localiser reads: one row per hop heard, the same rows diag latency's
+    # replay uses (localise.rpm_per_hop), and the broken rotor spins faster after the break.
+    env = known_onset()
+    _, info = env.reset(seed=0)
+    rows = [info["rotor_rpm"]]
+    rows += [env.step(0)[4]["rotor_rpm"] for _ in range(env.hops_per_flight - 1)]
+    log = np.array(rows, np.float32)
+    assert log.shape == (env.hops_per_flight, len(env.unwrapped.flight.recipe["rotors"]))
+    np.testing.assert_array_equal(log, rpm_per_hop(env.unwrapped.flight.recipe, env.hop_samples))
+    rotor = env.unwrapped.flight.faulty_rotor
+    relative = log / np.median(log, axis=1, keepdims=True)
+    before, after = relative[5:18, rotor].mean(), relative[-10:, rotor].mean()  # break at 2.0 s
+    assert after > before * 1.04  # quad_a's prop_a or prop_b: +6% or more
+    assert np.argmax(relative[-10:].mean(axis=0)) == rotor
 
 
 def test_reveal_future_shows_the_answer_from_reset():
