@@ -176,3 +176,15 @@ def _finish(loaded: LoadedModel, graph: Path, out: Path, precision: str) -> None
             onnx.save(model, tmp)
     except OSError as exc:
         raise UserError(f"{out}: cannot write the ONNX model: {exc.strerror or exc}") from None
+
+
+def onnx_graph_bytes(loaded: LoadedModel) -> bytes:
+    """The fp32 graph of ``diag export``, in memory (no metadata): for a runtime that judges
+    many windows of a ``.pt`` model, such as ``diag latency``'s replay."""
+    with tempfile.TemporaryDirectory(prefix="diag-graph-") as tmp:
+        path = Path(tmp) / "fp32.onnx"
+        try:
+            _trace(loaded, path)
+        finally:
+            loaded.model.eval()  # the exporter leaves the module in training mode
+        return path.read_bytes()

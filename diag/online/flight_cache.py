@@ -71,12 +71,16 @@ class FlightCache:
             Path(tmp).unlink(missing_ok=True)  # a cache that cannot be written is no error
 
 
-def judge_key(model, n_frames: int, every_n_hops: int, hop_samples: int) -> str:
-    """Names one detector's per-hop probabilities: its weights, features and window."""
+def judge_key(model, n_frames: int, every_n_hops: int, hop_samples: int,
+              runtime: str = "torch") -> str:
+    """Names one detector's per-hop probabilities: its weights, features, window and the
+    runtime that judged them (their last digits differ between runtimes)."""
     h = hashlib.sha256()
     for name, tensor in sorted(model.model.state_dict().items()):
         h.update(name.encode())
         h.update(tensor.detach().cpu().contiguous().numpy().tobytes())
     h.update(json.dumps([model.name, model.features.to_dict(), list(model.classes), n_frames,
                          every_n_hops, hop_samples]).encode())
+    if runtime != "torch":  # torch's names stay as they were, so their caches still count
+        h.update(runtime.encode())
     return h.hexdigest()[:24]

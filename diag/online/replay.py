@@ -31,6 +31,7 @@ from diag.core.model_file import p_faulty
 from diag.online.detect import StreamingDetector
 from diag.online.flight import Flight, FlightSettings, draw_flight, load_airframes
 from diag.online.flight_cache import FlightCache, judge_key
+from diag.online.window_judge import TorchJudge, window_judge
 from propsim.synth import render
 
 BATCH = 32  # windows per forward pass: on one core, 16 to 32 beat 64 and more (cache size)
@@ -49,9 +50,11 @@ def window_frames(detector: StreamingDetector, n_samples: int, hop: int) -> tupl
 
 @torch.inference_mode()
 def flight_probabilities(detector: StreamingDetector, samples: np.ndarray, hop: int,
-                         batch_size: int = BATCH) -> np.ndarray:
+                         batch_size: int = BATCH, judge=None) -> np.ndarray:
     """P(faulty) after each whole hop, as ``detect.hop_probabilities`` gives it (NaN where the
-    detector does not judge), from one STFT of the whole flight."""
+    detector does not judge), from one STFT of the whole flight. ``judge``: a
+    ``window_judge`` (default: the detector's torch model)."""
+    judge = judge or TorchJudge(detector.model)
     s, n = detector.features, detector.n_frames
     samples = np.asarray(samples, np.float32)
     p = np.full(len(samples) // hop, np.nan)
@@ -71,7 +74,7 @@ def flight_probabilities(detector: StreamingDetector, samples: np.ndarray, hop: 
         windows = power[:, cols].permute(1, 0, 2) / scale[:, None, None]  # (batch, bins, n)
         logp = torch.log10(windows + s.eps)
         logp = logp - logp.mean(dim=(1, 2), keepdim=True)
-        probs = detector.model(logp).softmax(dim=1).double().numpy()
+        probs = judge(logp)
         p[judged[lo:lo + batch_size]] = p_faulty(probs, detector.loaded.classes)
     return p
 
@@ -98,6 +101,7 @@ class ReplayJob:
     window_s: float | None
     every_n_hops: int
     cache_dir: str | None = None
+    runtime: str = "auto"  # the model's runtime for the windows (window_judge.RUNTIMES)
 
 
 _WORKER: dict = {}
@@ -108,10 +112,12 @@ def _start_worker(job: ReplayJob, measures, own_process: bool = True) -> None:
         torch.set_num_threads(1)  # one flight per core: threads inside one would only contend
     detector = StreamingDetector(job.model, job.window_s, every_n_hops=job.every_n_hops)
     cache = None if job.cache_dir is None else FlightCache(job.cache_dir)
+    judge = window_judge(detector.loaded, job.runtime, 1 if own_process else None)
     _WORKER.update(job=job, measures=measures, frames=load_airframes(job.settings.airframes),
                    detector=detector, render=render if cache is None else cache, cache=cache,
-                   judge=judge_key(detector.loaded, detector.n_frames, detector.every_n_hops,
-                                   job.hop_samples))
+                   judge=judge,
+                   judge_key=judge_key(detector.loaded, detector.n_frames, detector.every_n_hops,
+                                       job.hop_samples, judge.name))
 
 
 def _replay_one(seed: int) -> dict:
@@ -130,9 +136,10 @@ def _replay_one(seed: int) -> dict:
 
 def _probabilities(detector, flight, samples, hop) -> np.ndarray:
     cache = _WORKER["cache"]
-    compute = lambda: flight_probabilities(detector, samples, hop)  # noqa: E731
-    return compute() if cache is None else cache.probabilities(flight.recipe, _WORKER["judge"],
-                                                                compute)
+    compute = lambda: flight_probabilities(detector, samples, hop,  # noqa: E731
+                                           judge=_WORKER["judge"])
+    return compute() if cache is None else cache.probabilities(flight.recipe,
+                                                                _WORKER["judge_key"], compute)
 
 
 def replay_flights(job: ReplayJob, seeds, measures=(), workers: int = 1, bar=None) -> list:

@@ -13,6 +13,7 @@ from diag.online.replay import (
     replay_flights,
     severity,
 )
+from diag.online.window_judge import window_judge
 
 
 @pytest.fixture(scope="module")
@@ -20,9 +21,10 @@ def env():
     return PropFaultEnv(airframes=("quad_a",), flight_s=4.0)
 
 
-@pytest.mark.parametrize("every_n_hops", [1, 2])
+@pytest.mark.parametrize("every_n_hops,runtime", [(1, "torch"), (2, "torch"),
+                                                  (1, "onnxruntime")])
 def test_replay_gives_the_online_detectors_probability_after_every_hop(untrained, env,
-                                                                       every_n_hops):
+                                                                       every_n_hops, runtime):
     detector = StreamingDetector(untrained, every_n_hops=every_n_hops)
     obs, _ = env.reset(seed=3)
     online = []
@@ -32,7 +34,9 @@ def test_replay_gives_the_online_detectors_probability_after_every_hop(untrained
         online.append(decision.p_faulty if judged else np.nan)
         obs = env.step(0)[0]
     samples = np.clip(env.unwrapped.flight.samples, -1, 1).astype(np.float32)
-    replayed = flight_probabilities(detector, samples, env.hop_samples)
+    judge = window_judge(detector.loaded, runtime)
+    assert judge.name == runtime
+    replayed = flight_probabilities(detector, samples, env.hop_samples, judge=judge)
     assert np.array_equal(np.isnan(replayed), np.isnan(online))
     assert np.isfinite(replayed).sum() > 5
     np.testing.assert_allclose(replayed, online, atol=1e-5, equal_nan=True)
@@ -66,7 +70,7 @@ def test_probabilities_are_kept_per_detector(untrained):
     loaded = StreamingDetector(untrained).loaded
     assert judge_key(loaded, 28, 1, 1600) == judge_key(loaded, 28, 1, 1600)
     assert len({judge_key(loaded, 28, 1, 1600), judge_key(loaded, 28, 2, 1600),
-                judge_key(loaded, 20, 1, 1600)}) == 3
+                judge_key(loaded, 20, 1, 1600), judge_key(loaded, 28, 1, 1600, "onnxruntime")}) == 4
 
 
 def test_cache_renders_a_recipe_once_and_survives_a_broken_file(env, tmp_path):
