@@ -8,7 +8,8 @@ the model in batches of 64, one process). after: ``replay.replay_flights`` (one 
 whole flight, windows in batches of 32, W worker processes), first with an empty cache (every
 flight rendered and judged), then with the rendered flights cached (what a first run with
 another model finds), then with flights and P(faulty) cached (a rerun of the same model with
-another rule, drift or target).
+another rule, drift or target). "after" judges the windows with ONNX Runtime where it is
+installed (``window_judge``); the first "after" row keeps torch, to show what that adds.
 The 6 s baseline clips are judged in both. It also prints the largest per-hop difference in
 P(faulty) between the two paths. Without --model an untrained propnet is used (the cost does
 not depend on the weights). Not a test: it prints.
@@ -50,9 +51,9 @@ def before(model, seeds) -> tuple[float, list]:
     return time.perf_counter() - t, ps
 
 
-def after(model, seeds, workers, cache) -> tuple[float, list]:
+def after(model, seeds, workers, cache, runtime="auto") -> tuple[float, list]:
     env = PropFaultEnv(airframes=("quad_b",))
-    job = ReplayJob(env.settings, env.hop_samples, model, None, 1, cache)
+    job = ReplayJob(env.settings, env.hop_samples, model, None, 1, cache, runtime)
     t = time.perf_counter()
     records = replay_flights(job, seeds, (partial(_baseline_measure, 6.0),), workers)
     return time.perf_counter() - t, [r["p"] for r in records]
@@ -72,6 +73,7 @@ def main() -> None:
                                "propnet", FeatureSettings(), ["healthy", "faulty"])
         seeds = range(args.flights)
         slow, ps_before = before(model, seeds)
+        torch_cold, _ = after(model, seeds, args.workers, None, "torch")
         cache = Path(tmp) / "cache"
         cold, ps_after = after(model, seeds, args.workers, str(cache))
         for judged in cache.glob("*.*.npy"):  # keep the renders, drop the probabilities
@@ -83,7 +85,8 @@ def main() -> None:
     n = args.flights
     print(f"{n} quad_b flights of 30 s, 6 s baseline clips judged too; {args.workers} workers")
     print(f"  {'before (serial, hop by hop)':<34} {n / slow:6.2f} flights/s  1.0x")
-    for label, s in (("after, empty cache", cold), ("after, flights cached", rendered),
+    for label, s in (("after, empty cache, torch model", torch_cold),
+                     ("after, empty cache", cold), ("after, flights cached", rendered),
                      ("after, flights + P(faulty) cached", warm)):
         print(f"  {label:<34} {n / s:6.2f} flights/s  {slow / s:4.1f}x")
     print(f"  largest per-hop |P(faulty) before - after|: {diff:.2e}")

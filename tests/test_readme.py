@@ -17,7 +17,7 @@ CPU_TORCH = "pip install torch==2.13.0 --index-url https://download.pytorch.org/
 
 # Sizes only: the same commands, small enough for a test (regex -> replacement).
 TINY = [(r"--clips-per-cell \d+", "--clips-per-cell 2"), (r"--duration 3\b", "--duration 1.2"),
-        (r"--shots \d+", "--shots 2"),
+        (r"--shots \d+", "--shots 2"), (r"(--stream-windows \S+)", r"\1 --stream-clips 4"),
         (r"--episodes \d+", "--episodes 2 --calibration-episodes 2 --flight-s 4"),
         (r"^(diag (pretrain|finetune) .*)$", r"\1 --epochs 1")]
 
