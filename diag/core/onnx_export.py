@@ -112,12 +112,15 @@ def _trace(loaded: LoadedModel, path: Path) -> None:
     module = _Probabilities(loaded.model.eval())
     # The TorchScript exporter on purpose: it needs no onnxscript, and it warns that it is old.
     # paper_cnn's shape check is a constant in the trace, as it should be (its window is fixed).
-    with torch.enable_grad(), warnings.catch_warnings():  # enable_grad: the layers as built
-        warnings.simplefilter("ignore", DeprecationWarning)
-        warnings.simplefilter("ignore", torch.jit.TracerWarning)
-        torch.onnx.export(module, (example,), str(path), dynamo=False, opset_version=OPSET,
-                          input_names=[INPUT], output_names=[OUTPUT],
-                          dynamic_axes={INPUT: axes, OUTPUT: {0: "batch"}})
+    try:
+        with torch.enable_grad(), warnings.catch_warnings():  # enable_grad: the layers as built
+            warnings.simplefilter("ignore", DeprecationWarning)
+            warnings.simplefilter("ignore", torch.jit.TracerWarning)
+            torch.onnx.export(module, (example,), str(path), dynamo=False, opset_version=OPSET,
+                              input_names=[INPUT], output_names=[OUTPUT],
+                              dynamic_axes={INPUT: axes, OUTPUT: {0: "batch"}})
+    finally:
+        loaded.model.eval()  # the exporter leaves the module in training mode (dropout on)
 
 
 def calibration_windows(loaded: LoadedModel, files) -> list[np.ndarray]:
@@ -219,3 +222,11 @@ def _finish(loaded: LoadedModel, graph: Path, out: Path, precision: str) -> None
     except OSError as exc:
         raise UserError(f"{out}: cannot write the ONNX model: {exc.strerror or exc}") from None
 
+
+def onnx_graph_bytes(loaded: LoadedModel) -> bytes:
+    """The fp32 graph of ``diag export``, in memory (no metadata): for a runtime that judges
+    many windows of a ``.pt`` model, such as ``diag latency``'s replay."""
+    with tempfile.TemporaryDirectory(prefix="diag-graph-") as tmp:
+        path = Path(tmp) / "fp32.onnx"
+        _trace(loaded, path)
+        return path.read_bytes()
