@@ -87,6 +87,7 @@ def test_committed_notebook_has_no_outputs():
     assert check.returncode == 0, check.stderr
 
 
+@pytest.mark.slow
 def test_strip_notebook_script(tmp_path):
     cell = nbformat.v4.new_code_cell("print(1)", execution_count=3,
                                      outputs=[nbformat.v4.new_output("stream", text="1\n")])

@@ -97,6 +97,7 @@ def test_predict_json_and_table(untrained, quad_a_heldout, capsys):
     assert len(capsys.readouterr().out.splitlines()) == 3
 
 
+@pytest.mark.slow
 def test_pretrain_and_finetune_commands(quad_a, quad_b, tmp_path, capsys):
     out = tmp_path / "m.pt"
     assert main(["pretrain", "--data", str(quad_a), "--out", str(out), "--epochs", "1",
@@ -117,6 +118,7 @@ def test_without_model_predict_says_in_one_line_it_used_the_shipped_fleet_model(
     assert "using the shipped fleet model" in captured.err and "propnet_fleet.pt" in captured.err
 
 
+@pytest.mark.slow
 def test_finetune_works_out_of_the_box_from_the_shipped_fleet_model(quad_b, tmp_path, capsys):
     out = tmp_path / "mine.pt"
     assert main(["finetune", "--data", str(quad_b), "--shots", "2", "--out", str(out),

@@ -54,6 +54,7 @@ def test_a_full_disk_is_one_line(monkeypatch, tmp_path, capsys):
             "No space left")
 
 
+@pytest.mark.slow
 def test_an_unwritable_plot_names_the_plot_not_its_temporary_file(untrained, tmp_path, capsys):
     t = np.arange(int(1.5 * 16000)) / 16000
     rng = np.random.default_rng(0)

@@ -11,6 +11,7 @@ from propsim.recipe import sample_recipe
 FLEET = load_family("fleet")
 
 
+@pytest.mark.slow
 def test_the_default_fleet_has_100_airframes_none_like_the_references_or_held_out_ones():
     frames = draw_airframes(FLEET, FLEET.airframes, 0)
     assert len(frames) >= 100 and len({f.name for f in frames}) == len(frames)
@@ -26,6 +27,7 @@ def test_the_default_fleet_has_100_airframes_none_like_the_references_or_held_ou
     assert {f.environment.kind for f in frames} == {"free_field", "room"}
 
 
+@pytest.mark.slow
 def test_mass_and_speed_scale_plausibly_with_the_diameter():
     frames = draw_airframes(FLEET, 100, 1)
     small = [f for f in frames if f.propeller.diameter_in < 5]

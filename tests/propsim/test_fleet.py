@@ -18,6 +18,7 @@ def checksums(folder):
     return {p.name: hashlib.md5(p.read_bytes()).hexdigest() for p in folder.glob("clips/*.wav")}
 
 
+@pytest.mark.slow
 def test_a_fleet_folder_keeps_each_member_and_names_the_airframe_of_every_clip(tmp_path):
     out = generate_fleet(FLEET, tmp_path / "f", 2, 1, 0.25, seed=2)
     rows, _ = read_manifest(out / "manifest.csv")
@@ -31,6 +32,7 @@ def test_a_fleet_folder_keeps_each_member_and_names_the_airframe_of_every_clip(t
     assert {r["label"] for r in rows if r["condition"] != "healthy"} == {"faulty"}
 
 
+@pytest.mark.slow
 def test_a_fleet_folder_is_reused_from_another_checkout(tmp_path):
     """The family file sits elsewhere in another clone; the folder must still be accepted."""
     out = generate_fleet(FLEET, tmp_path / "f", 1, 1, 0.25, seed=2)
@@ -56,6 +58,7 @@ def test_a_fleet_resumes_and_ignores_the_worker_count(tmp_path):
     assert (one / "manifest.csv").read_text() == (two / "manifest.csv").read_text()
 
 
+@pytest.mark.slow
 def test_the_command_line_draws_a_fleet_and_refuses_a_bad_family(tmp_path, capsys):
     assert main(["generate", "fleet", "--airframes", "1", "--clips-per-cell", "1",
                  "--duration", "0.25", "--out", str(tmp_path / "f")]) == 0

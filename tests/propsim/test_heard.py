@@ -1,6 +1,7 @@
 """Is a rotor heard: silence and toneless noise flagged, every drone heard."""
 
 import numpy as np
+import pytest
 import soundfile as sf
 
 from propsim.airframe import AIRFRAMES, load_airframe
@@ -27,6 +28,7 @@ def test_white_pink_and_brown_noise_have_no_rotor():
         assert not heard.heard and heard.tone_db < TONE_DB and "no tone" in heard.reason
 
 
+@pytest.mark.slow
 def test_every_shipped_airframe_is_heard_in_a_second_of_noise():
     for path in sorted(AIRFRAMES.glob("*.yaml")):
         frame = load_airframe(path)

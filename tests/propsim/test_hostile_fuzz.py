@@ -4,6 +4,7 @@ never a traceback, a hang, or a file outside --out."""
 import signal
 
 import numpy as np
+import pytest
 import soundfile as sf
 from hypothesis import HealthCheck, given, seed, settings
 from hypothesis import strategies as st
@@ -31,6 +32,7 @@ def _alarm(*_):
     raise TimeoutError("a mutation hung")
 
 
+@pytest.mark.slow
 @seed(12)
 @settings(max_examples=40, deadline=None,
           suppress_health_check=[HealthCheck.function_scoped_fixture])

@@ -61,6 +61,7 @@ def test_a_failed_generate_leaves_no_dataset_yaml(tmp_path, monkeypatch):
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_stale_temporaries_and_staging_are_cleaned(tmp_path):
     from diag.recordings.importer import import_recordings
 

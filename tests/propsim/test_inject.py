@@ -39,6 +39,7 @@ def test_the_fault_sits_at_the_heard_shaft_rate_of_the_broken_rotor(quad_a, heal
     assert band_db(freqs, after, bpf) == pytest.approx(band_db(freqs, before, bpf), abs=1.0)
 
 
+@pytest.mark.slow
 def test_a_larger_break_is_louder(quad_a, healthy_clip):
     clip, _ = healthy_clip
     quiet = [_injected(quad_a, clip, "prop_b", seed)[2]["signature_db"] for seed in range(4)]

@@ -43,6 +43,7 @@ def test_a_broken_blade_puts_energy_at_shaft_orders_that_are_not_bpf_multiples(
     assert np.all(fault_orders_db(quiet_quad_a, condition, "medium", seed) >= 10)
 
 
+@pytest.mark.slow
 def test_prop_a_breaks_the_symmetry_more_than_prop_b(quiet_quad_a):
     for seed in (1, 2, 3):
         a = fault_orders_db(quiet_quad_a, "prop_a", "medium", seed)

@@ -14,7 +14,10 @@ from propsim.io.schema import load_yaml_file
 from propsim.rpm import estimate_bpf, track_rpm
 
 
-@pytest.mark.parametrize("path", sorted(AIRFRAMES.glob("*.yaml")), ids=lambda p: p.stem)
+# quad_b in the fast tier, every other shipped airframe in the slow one
+@pytest.mark.parametrize("path", [
+    p if p.stem == "quad_b" else pytest.param(p, marks=pytest.mark.slow)
+    for p in sorted(AIRFRAMES.glob("*.yaml"))], ids=lambda p: p.stem)
 def test_within_one_percent_on_every_airframe(path):
     # Seed 3 draws rotors about 5% apart, the case that pulled the old centroid 1.7% off.
     frame = load_airframe(path)

@@ -1,9 +1,12 @@
 """Fine-tuning says so when its classes are far apart in size or nothing was held out."""
 
+import pytest
+
 from diag.core.cautions import training_cautions
 from diag.core.data import load_dataset
 
 
+@pytest.mark.slow
 def test_unbalanced_classes_and_no_validation_are_named(quad_a):
     data = load_dataset(quad_a)  # 12 healthy, 24 faulty
     healthy = [c for c in data.clips if c.label == "healthy"]

@@ -77,6 +77,7 @@ def test_split_counts_is_stratified_disjoint_and_seeded(quad_a):
         split_counts(ds, [10, 10], BINARY, seed=0)
 
 
+@pytest.mark.slow
 def test_split_fraction_holds_out_every_folder_and_class(quad_a, quad_b):
     ds = load_datasets([quad_a, quad_b])
     rest, held = split_fraction(ds, 0.25, BINARY, seed=0)

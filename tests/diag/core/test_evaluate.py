@@ -51,6 +51,7 @@ def test_predict_gives_one_row_per_file(pretrained, quad_a_heldout):
     assert all((r["p_faulty"] >= 0.5) == (r["predicted"] == "faulty") for r in rows)
 
 
+@pytest.mark.slow
 def test_one_class_sets_give_no_f1_and_breakdowns_read_low_to_high(untrained, quad_a_heldout):
     data = load_dataset(quad_a_heldout)
     healthy = data.subset(c for c in data.clips if c.label == "healthy")

@@ -37,6 +37,7 @@ def test_filterbank_scales_peak_near_the_tone(scale):
     assert abs(np.log(centre / 1000.0)) < 0.05
 
 
+@pytest.mark.slow
 def test_recording_gain_does_not_matter():
     rng = np.random.default_rng(0)
     x = (_tone(300) + 0.05 * rng.standard_normal(16000)).astype(np.float32)

@@ -16,6 +16,7 @@ def _saved(tmp_path, name="propnet", **kwargs):
     return path, model
 
 
+@pytest.mark.slow
 def test_round_trip_gives_the_same_outputs(tmp_path):
     path, model = _saved(tmp_path)
     loaded = load_model(path)

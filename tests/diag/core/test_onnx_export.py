@@ -21,6 +21,7 @@ def _windows(quad_b, n=24, frames=28):
     return [s[:, i:i + frames] for s in specs for i in (0, 20)][:n]
 
 
+@pytest.mark.slow
 def test_fp32_matches_torch_and_passes_the_checker(untrained, onnx_models, quad_b):
     onnx.checker.check_model(onnx.load(str(onnx_models[0])), full_check=True)
     windows = _windows(quad_b)

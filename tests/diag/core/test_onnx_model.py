@@ -49,6 +49,7 @@ def test_predict_and_watch_need_no_torch(onnx_models, quad_b):
     assert "alarm_s" in json.loads(watched.stdout)
 
 
+@pytest.mark.slow
 def test_torch_really_is_unimportable_there(untrained, quad_b):
     done = _diag_without_torch("predict", "--model", untrained, _clips(quad_b)[0])
     assert done.returncode != 0 and "torch" in done.stderr
@@ -62,6 +63,7 @@ def test_onnx_predict_agrees_with_torch(untrained, onnx_models, quad_b):
     assert np.abs(np.array(ours) - theirs).max() < 1e-3
 
 
+@pytest.mark.slow
 def test_streaming_detector_on_onnx_hears_what_torch_hears(untrained, onnx_models, quad_b):
     import soundfile as sf
 

@@ -44,6 +44,7 @@ def test_it_heard_nothing_real_and_no_noise_we_may_not_redistribute():
     assert recipe["noise_used"].startswith("synthetic distractors")
 
 
+@pytest.mark.slow
 def test_zero_shot_it_tells_a_broken_blade_on_an_airframe_it_never_heard(quad_b):
     assert evaluate(shipped_model_path(), quad_b)["accuracy"] >= ZERO_SHOT_QUAD_B
 

@@ -48,6 +48,7 @@ def test_head_only_finetuning_leaves_the_body_alone(pretrained, quad_b, tmp_path
     assert not torch.equal(before["head.1.weight"], after["head.1.weight"])
 
 
+@pytest.mark.slow
 def test_training_repeats_bit_for_bit(quad_a, tmp_path):
     cfg = TrainConfig(epochs=1, seed=3, min_epoch_clips=32)
     pretrain([quad_a], tmp_path / "1.pt", cfg)
@@ -56,6 +57,7 @@ def test_training_repeats_bit_for_bit(quad_a, tmp_path):
     assert all(torch.equal(a[k], b[k]) for k in a)
 
 
+@pytest.mark.slow
 def test_paper_cnn_and_three_classes(quad_a, quad_a_heldout, tmp_path):
     result = train_from_scratch(quad_a, tmp_path / "p.pt",
                                 TrainConfig(model="paper_cnn", classes="three", epochs=3,
@@ -68,6 +70,7 @@ def test_paper_cnn_and_three_classes(quad_a, quad_a_heldout, tmp_path):
     assert result["metrics"]["epochs_run"] <= 3
 
 
+@pytest.mark.slow
 def test_a_failed_save_leaves_nothing(quad_a, tmp_path, monkeypatch):
     def broken_save(obj, f):
         open(f, "wb").write(b"half")

@@ -241,6 +241,7 @@ def test_run_file_refuses_a_file_shorter_than_the_window(model_path, tmp_path):
         StreamingDetector(model_path).run_file(wav)
 
 
+@pytest.mark.slow
 def test_run_file_in_blocks_at_another_rate_matches_hop_by_hop(model_path, tmp_path):
     from diag.online.detect import first_alarm_s
     from propsim.io.audio import read_audio, resample

@@ -50,6 +50,7 @@ def known_onset(**kwargs) -> PropFaultEnv:
     return make(fault_probability=1.0, onset_window=(0.5, 0.5), **kwargs)
 
 
+@pytest.mark.slow
 def test_check_env_passes_unwrapped_and_made():
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # gymnasium's checker warns rather than fails

@@ -43,6 +43,7 @@ def result(model, tmp_path_factory):
                            **SHORT)
 
 
+@pytest.mark.slow
 def test_measure_latency_reports_every_key_with_sane_values(result):
     for key in ("episodes", "median_delay_s", "p95_delay_s", "max_delay_s", "missed_rate",
                 "false_alarms_per_hour", "false_alarms_per_hour_upper95", "healthy_hours",
@@ -62,12 +63,14 @@ def test_measure_latency_reports_every_key_with_sane_values(result):
     assert result["plot"].endswith("operating_curve.png")
 
 
+@pytest.mark.slow
 def test_higher_thresholds_alarm_later_and_less(result):
     alarms = [r["true_alarms"] + r["false_alarms"] for r in result["sweep"]]
     assert alarms == sorted(alarms, reverse=True)
     assert alarms[0] > 0  # the most sensitive threshold hears something: the test is not empty
 
 
+@pytest.mark.slow
 def test_threshold_is_chosen_on_calibration_flights_not_the_reported_ones(result):
     ok = [r["threshold"] for r in result["sweep"] if r["calibration_false_alarms_per_hour"] <= 1.0]
     assert result["threshold"] == min(ok)
@@ -76,6 +79,7 @@ def test_threshold_is_chosen_on_calibration_flights_not_the_reported_ones(result
     assert "not on the 5 reported flights" in result["calibration"]["note"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("rule", [Cusum(drift=0.0), KOfN(2, 3)])
 def test_offline_replay_equals_the_online_detector_in_the_env(model, rule):
     env = PropFaultEnv(airframes=("quad_a",), flight_s=4.0)
@@ -135,6 +139,7 @@ def test_latency_stage_names_the_missing_shots(tmp_path):
         latency_stage(exp, {}, tmp_path)
 
 
+@pytest.mark.slow
 def test_latency_section_has_the_table_the_targets_and_the_plot(result, tmp_path):
     lines = latency_section(result, tmp_path)
     text = "\n".join(lines)
@@ -151,6 +156,7 @@ def test_latency_section_has_the_table_the_targets_and_the_plot(result, tmp_path
 
 # ---- command line ----
 
+@pytest.mark.slow
 def test_latency_json_prints_exactly_one_object(model, capsys, tmp_path):
     model = Path(shutil.copy(model, tmp_path / "mine.pt"))  # latency writes beside it
     argv = ["latency", "--model", str(model), "--airframe", "quad_a", "--episodes", "2",
@@ -167,6 +173,7 @@ def test_latency_json_prints_exactly_one_object(model, capsys, tmp_path):
     assert result["detector_file"] == str(tmp_path / "mine.detector.json")
 
 
+@pytest.mark.slow
 def test_watch_uses_what_latency_calibrated_and_says_so(model, capsys, tmp_path):
     model = Path(shutil.copy(model, tmp_path / "mine.pt"))
     wav = tmp_path / "flight.wav"
@@ -221,6 +228,7 @@ def test_cli_refuses_a_file_that_is_not_a_model(capsys, tmp_path):
     assert "not a propdiag model file" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_cusum_drift_is_chosen_on_calibration_flights(result):
     from diag.online.latency import DRIFTS, choose_drift
 
@@ -254,6 +262,7 @@ def test_latency_stage_can_finetune_on_stream_windows_first(model, tmp_path):
     assert (tmp_path / "data" / "stream_quad_a_seed0" / "manifest.csv").is_file()
 
 
+@pytest.mark.slow
 def test_result_carries_the_flight_hour_keys(result):
     assert result["false_alarms_upper_95"] == result["false_alarms_per_hour_upper95"]
     if result["false_alarms"]:
@@ -274,6 +283,7 @@ def test_result_carries_the_flight_hour_keys(result):
     assert result["severity_plot"].endswith("delay_by_severity.png")
 
 
+@pytest.mark.slow
 def test_hours_runs_flights_until_the_healthy_time_is_there(model):
     r = measure_latency(model, ["quad_a"], None, hours=30 / 3600, **SHORT)
     heard = sum(5.0 if f["onset_s"] is None else f["onset_s"] for f in r["flights"])
@@ -289,6 +299,7 @@ def test_hours_must_be_positive(model, hours, capsys):
     assert "--hours" in err and len(err.strip().splitlines()) == 1
 
 
+@pytest.mark.slow
 def test_result_names_the_broken_rotor_at_true_alarms(result):
     heard = [f for f in result["flights"] if f["alarm_s"] is not None
              and f["onset_s"] is not None and f["alarm_s"] > f["onset_s"]]

@@ -44,7 +44,7 @@ def decisions(detector, path, hop_s, block):
 
 
 @pytest.mark.parametrize("name", ["propnet", "paper_cnn"])
-@pytest.mark.parametrize("every", [1, 2])
+@pytest.mark.parametrize("every", [1, pytest.param(2, marks=pytest.mark.slow)])
 def test_blocks_give_the_whole_files_probabilities_and_todays(models, flight48k, name, every):
     detector = StreamingDetector(models[name], rule=Cusum(1e9), every_n_hops=every)
     whole = decisions(detector, flight48k, 0.1, None)

@@ -26,6 +26,7 @@ def _rows(folder):
         return list(csv.DictReader(handle))
 
 
+@pytest.mark.slow
 def test_injected_clips_are_marked_and_replayable(healthy, tmp_path):
     frame = load_airframe(AIRFRAMES / "quad_a.yaml")
     few = healthy.subset(healthy.clips[:3])
@@ -41,6 +42,7 @@ def test_injected_clips_are_marked_and_replayable(healthy, tmp_path):
            [(tmp_path / "b" / r["path"]).read_bytes() for r in _rows(tmp_path / "b")]
 
 
+@pytest.mark.slow
 def test_quiet_faults_can_be_left_out(healthy, tmp_path):
     frame = load_airframe(AIRFRAMES / "quad_a.yaml")
     few = healthy.subset(healthy.clips[:4])
@@ -109,6 +111,7 @@ def test_distracted_copies_keep_label_condition_and_evidence(quad_a, tmp_path):
     assert len(load_dataset(tmp_path / "e")) == 8
 
 
+@pytest.mark.slow
 def test_the_command_says_how_many_faults_it_left_out_and_why(healthy, tmp_path, capsys):
     few = healthy.subset(healthy.clips[:4])
     folder = tmp_path / "few"
