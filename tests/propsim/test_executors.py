@@ -30,6 +30,7 @@ def test_without_ray_the_flag_says_how_to_install_it(tmp_path, capsys, monkeypat
               'pip install "propdiag[ray]"', out)
 
 
+@pytest.mark.slow
 def test_an_address_that_answers_nothing(tmp_path, capsys):
     pytest.importorskip("ray")
     with socket.socket() as probe:  # a port that was free a moment ago: nobody listens there

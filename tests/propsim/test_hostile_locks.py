@@ -2,6 +2,8 @@
 
 import json
 
+import pytest
+
 from propsim.cli import main
 from propsim.io.lock import exclusive_lock
 from tests.propsim.hostile import QUAD_B, refused
@@ -30,6 +32,7 @@ def test_a_staged_folder_is_locked_too(tmp_path):
                 pass
 
 
+@pytest.mark.slow
 def test_resume_refuses_rows_of_another_seed(tmp_path, capsys):
     out = tmp_path / "out"
     assert main(["generate", str(QUAD_B), "--out", str(out), *ARGS]) == 0

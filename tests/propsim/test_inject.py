@@ -70,6 +70,7 @@ def test_only_faults_can_be_injected(quad_a):
         draw_injection(quad_a, "healthy", np.random.default_rng(0))
 
 
+@pytest.mark.slow
 def test_real_bebop_clips_take_a_fault_at_their_own_rpm(realdata):
     """Real healthy Bebop 2 clips (3 blades): the heard rpm is plausible and prop_a is louder."""
 

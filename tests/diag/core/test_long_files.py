@@ -31,6 +31,7 @@ def paper_cnn(tmp_path_factory):
                       "paper_cnn", features, ["healthy", "faulty"], {"window_s": 1.0})
 
 
+@pytest.mark.slow
 def test_short_files_give_exactly_the_whole_clip_figure(untrained, paper_cnn, tmp_path):
     files = [_flight(tmp_path / "a.wav", 3.0), _flight(tmp_path / "b.wav", 2.0, 48000, 1)]
     for model in (untrained, paper_cnn):
@@ -41,6 +42,7 @@ def test_short_files_give_exactly_the_whole_clip_figure(untrained, paper_cnn, tm
     assert set(predict(untrained, files)[0]) == {"path", "p_faulty", "predicted", "tone_db"}
 
 
+@pytest.mark.slow
 def test_a_long_file_is_the_mean_over_the_same_windows(paper_cnn, tmp_path, monkeypatch):
     path = _flight(tmp_path / "long.wav", 12.0, 48000)
     loaded = as_loaded(paper_cnn)

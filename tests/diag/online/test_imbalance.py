@@ -1,6 +1,7 @@
 """The shaft-order imbalance metric: causal, per hop, and louder once a blade has broken."""
 
 import numpy as np
+import pytest
 
 from diag.online.env import PropFaultEnv
 from diag.online.imbalance import cancelled_orders, imbalance_per_hop
@@ -30,6 +31,7 @@ def test_metric_rises_after_a_break_and_never_reads_ahead():
     np.testing.assert_allclose(early[9:30], metric[9:30])
 
 
+@pytest.mark.slow
 def test_metric_up_to_a_hop_does_not_change_when_later_audio_does():
     # After 3 s the flight is replaced by a loud comb at 0.6x its blade-pass frequency, which
     # moves a shaft rate settled on the whole flight's mean spectrum (to 0.6x from the start).

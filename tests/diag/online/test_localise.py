@@ -1,6 +1,7 @@
 """Localisation from ESC rpm: the broken rotor spins up against the others, by how much it broke."""
 
 import numpy as np
+import pytest
 
 from diag.online.env import PropFaultEnv
 from diag.online.localise import (
@@ -12,6 +13,7 @@ from diag.online.localise import (
 )
 
 
+@pytest.mark.slow
 def test_the_rotor_that_broke_is_named_and_a_worse_break_rises_more():
     env = PropFaultEnv(airframes=("quad_a",), flight_s=8.0, fault_probability=1.0,
                        onset_window=(0.6, 0.7))

@@ -21,6 +21,7 @@ def windows(tmp_path_factory):
                                broken_range_s=(0.1, 0.3))
 
 
+@pytest.mark.slow
 def test_folder_is_a_dataset_with_balanced_labels(windows):
     data = load_dataset(windows)
     labels = [c.label for c in data.clips]
