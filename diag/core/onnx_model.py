@@ -63,7 +63,7 @@ def load_onnx_model(path: str | Path, features: FeatureSettings | None = None,
     path = Path(path)
     if not path.is_file():
         raise UserError(f"{path}: no such model file")
-    session = _session(path, threads)
+    session = runtime_session(path, threads)
     record = _metadata(session, path)
     settings = FeatureSettings.from_dict(record["features"])
     if features is not None:
@@ -74,7 +74,9 @@ def load_onnx_model(path: str | Path, features: FeatureSettings | None = None,
                      record.get("version", ""), str(path))
 
 
-def _session(path: Path, threads: int | None):
+def runtime_session(source: Path | bytes, threads: int | None):
+    """An ONNX Runtime session on an ``.onnx`` file or a graph in memory, with the options
+    every propdiag session uses; ``threads``: ORT's intra- and inter-op threads (None: its own)."""
     try:
         import onnxruntime as ort
     except ImportError:
@@ -83,10 +85,12 @@ def _session(path: Path, threads: int | None):
     if threads is not None:
         options.intra_op_num_threads = options.inter_op_num_threads = threads
     try:
-        return ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"],
+        model = source if isinstance(source, bytes) else str(source)
+        return ort.InferenceSession(model, options, providers=["CPUExecutionProvider"],
                                     disabled_optimizers=DISABLED_OPTIMIZERS)
     except Exception:  # ORT raises its own types, with long texts, for a file that is not ONNX
-        raise UserError(f"{path}: not a readable ONNX model") from None
+        where = "the graph" if isinstance(source, bytes) else source
+        raise UserError(f"{where}: not a readable ONNX model") from None
 
 
 def _metadata(session, path: Path) -> dict:

@@ -3,6 +3,7 @@ per-seed cache, statistics over seeds and the names of the model files a run wri
 
 from __future__ import annotations
 
+import hashlib
 import json
 import sys
 import time
@@ -50,6 +51,11 @@ def pretrain_fleet(name: str, fleet: list, training, seed: int, run_dir: Path, k
         batch_size=training.batch_size, progress=progress))
     stamp.write_text(key)
     return out
+
+
+def settings_key(relevant: dict) -> str:
+    """A short hash of the settings that shape a seed's results: the name of its cache."""
+    return hashlib.sha256(json.dumps(relevant, sort_keys=True).encode()).hexdigest()[:16]
 
 
 def cached_seed(name: str, seed: int, run_dir: Path, key: str, what: str, compute) -> dict:

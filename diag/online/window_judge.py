@@ -33,16 +33,13 @@ class OnnxJudge:
     name = "onnxruntime"
 
     def __init__(self, loaded, threads: int | None = None):
-        import onnxruntime as ort
+        # Without ONNX Runtime this raises ImportError, and window_judge falls back to torch.
+        import onnxruntime  # noqa: F401
 
         from diag.core.onnx_export import onnx_graph_bytes
-        from diag.core.onnx_model import INPUT, OUTPUT
+        from diag.core.onnx_model import INPUT, OUTPUT, runtime_session
 
-        options = ort.SessionOptions()
-        if threads is not None:
-            options.intra_op_num_threads = options.inter_op_num_threads = threads
-        self.session = ort.InferenceSession(onnx_graph_bytes(loaded), options,
-                                            providers=["CPUExecutionProvider"])
+        self.session = runtime_session(onnx_graph_bytes(loaded), threads)
         self.input, self.output = INPUT, OUTPUT
 
     def __call__(self, windows: np.ndarray) -> np.ndarray:

@@ -10,8 +10,6 @@ experiment skips it, so an interrupted run loses one seed at most.
 
 from __future__ import annotations
 
-import hashlib
-import json
 import time
 from pathlib import Path
 
@@ -28,6 +26,7 @@ from diag.experiments.common import (
     pretrain_fleet,
     say,
     seed_stats,
+    settings_key,
     tuned_model_name,
 )
 from diag.experiments.config import Experiment, load_experiment
@@ -194,4 +193,4 @@ def _experiment_key(exp: Experiment) -> str:
     relevant = {k: v for k, v in exp.to_dict().items()
                 if k not in ("description", "latency", "source_file")}
     relevant["protocol"] = {k: v for k, v in relevant["protocol"].items() if k != "seeds"}
-    return hashlib.sha256(json.dumps(relevant, sort_keys=True).encode()).hexdigest()[:16]
+    return settings_key(relevant)

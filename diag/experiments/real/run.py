@@ -21,7 +21,6 @@ and skipped by a rerun, as in ``diag.experiments.paper.run``.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import time
 from pathlib import Path
@@ -40,6 +39,7 @@ from diag.experiments.common import (
     pretrain_fleet,
     say,
     seed_stats,
+    settings_key,
 )
 from diag.experiments.config import Generation
 from diag.experiments.real.config import RealExperiment, load_real_experiment
@@ -282,16 +282,12 @@ def _key(exp: RealExperiment) -> str:
     relevant["recordings"] = {k: v for k, v in relevant["recordings"].items() if k != "root"}
     relevant["base"] = Path(exp.base).stem  # the checkout may move
     relevant["fleet"] = [Path(f).stem for f in exp.fleet]
-    return _hash(relevant)
+    return settings_key(relevant)
 
 
 def _fleet_key(exp: RealExperiment) -> str:
     """What shapes the fleet model alone: tuning the rest of the experiment keeps it."""
     d = exp.to_dict()
     training = {k: v for k, v in d["training"].items() if k != "finetune_epochs"}
-    return _hash({"fleet": [Path(f).stem for f in d["fleet"]], "fleet_data": d["fleet_data"],
-                  "training": training})
-
-
-def _hash(data: dict) -> str:
-    return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:16]
+    return settings_key({"fleet": [Path(f).stem for f in d["fleet"]],
+                         "fleet_data": d["fleet_data"], "training": training})

@@ -11,8 +11,6 @@ shaft-order baseline (fitted on the fleet plus the shots). Each finished seed is
 
 from __future__ import annotations
 
-import hashlib
-import json
 import time
 from pathlib import Path
 
@@ -23,7 +21,7 @@ from diag.core.baseline import dataset_features, fit_baseline, order_grid
 from diag.core.data import CLASS_SETS, Dataset, load_dataset, split_counts, targets
 from diag.core.evaluate import evaluate
 from diag.core.train import TrainConfig, finetune, finetune_config, pretrain
-from diag.experiments.common import cached_seed, models_made, say, seed_stats
+from diag.experiments.common import cached_seed, models_made, say, seed_stats, settings_key
 from diag.experiments.transfer.config import TransferExperiment, load_transfer_experiment
 from propsim.airframe import load_airframe
 from propsim.dataset import generate
@@ -215,7 +213,7 @@ def experiment_key(exp: TransferExperiment) -> str:
                 if k not in ("description", "source_file")
                 and not (k == "propnet_order_bpf_hz" and not v)}
     relevant["protocol"] = {k: v for k, v in relevant["protocol"].items() if k != "seeds"}
-    return hashlib.sha256(json.dumps(relevant, sort_keys=True).encode()).hexdigest()[:16]
+    return settings_key(relevant)
 
 
 def _noise(spec: str, snr_db) -> NoiseMix:
