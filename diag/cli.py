@@ -36,6 +36,8 @@ def _pretrain_args(p) -> None:
     p.add_argument("--order-bpf-hz", type=float, default=0.0, metavar="HZ",
                    help="computed order tracking: read every clip at constant blade-pass angle, "
                         "as if its blade-pass tone were HZ (default 0: the plain spectrogram)")
+    _noise_args(p, "also train on a copy of every training clip with this noise mixed in",
+                "none")
     _force_arg(p)
 
 
@@ -51,11 +53,13 @@ def _pretrain(args) -> int:
     check_model_output(args.out, args.data, args.force)
     cfg = TrainConfig(model=args.model, epochs=_positive(args.epochs, "epochs"), seed=args.seed,
                       classes=args.classes,
-                      features={"order_bpf_hz": args.order_bpf_hz} if args.order_bpf_hz else {})
+                      features={"order_bpf_hz": args.order_bpf_hz} if args.order_bpf_hz else {},
+                      **_noise_settings(args))
     result = pretrain(args.data, args.out, cfg)
     m = result["metrics"]
     print(f"wrote {args.out}: {args.model}, {m['n_train']} training clips, best epoch "
           f"{m['best_epoch']}, validation accuracy {m.get('val_accuracy', float('nan')):.4f}")
+    _say_noise(m)
     return 0
 
 
@@ -72,6 +76,8 @@ def _finetune_args(p) -> None:
     p.add_argument("--head-only", action="store_true", help="train the new head alone")
     p.add_argument("--epochs", type=int, default=None, help="epochs (default 20)")
     p.add_argument("--seed", type=int, default=0, help="seed of splits and training (default 0)")
+    _noise_args(p, "also train on a copy of every training clip with this noise mixed in (the "
+                   "clips held out are never mixed)", "none")
     _force_arg(p)
     p.add_argument("--stream-windows", metavar="AIRFRAME.yaml",
                    help="then tune the model further on windows of this airframe (the drone's "
@@ -119,7 +125,8 @@ def _finetune_clips(args) -> int:
 
     check_model_output(args.out, [args.model, *args.data], args.force)
     extra = {} if args.epochs is None else {"epochs": _positive(args.epochs, "epochs")}
-    cfg = finetune_config(head_only=args.head_only, seed=args.seed, **extra)
+    cfg = finetune_config(head_only=args.head_only, seed=args.seed, **extra,
+                          **_noise_settings(args))
     if args.shots is None:
         result = finetune_all(args.model, args.data, args.out, cfg)
         m = result["metrics"]
@@ -133,6 +140,7 @@ def _finetune_clips(args) -> int:
         test = result["metrics"].get("test")
         tail = f"; accuracy on the other {test['n']} clips {test['accuracy']:.4f}" if test else ""
         print(f"wrote {args.out}: fine-tuned on {args.shots} clips per class{tail}")
+    _say_noise(result["metrics"])
     classes = load_model(args.out).classes
     for line in training_cautions(result["train"], result["val"], classes):
         print(line)
@@ -508,12 +516,30 @@ def _distract_args(p) -> None:
     p.add_argument("--out", required=True, metavar="DIR", help="dataset folder to write")
     p.add_argument("--per-clip", type=int, default=4, help="copies per clip (default 4)")
     p.add_argument("--seed", type=int, default=0, help="seed of the sounds added (default 0)")
+    _noise_args(p, "add real noise instead of synthetic sounds", "synthetic sounds")
+
+
+def _noise_args(p, what: str, default: str) -> None:
     p.add_argument("--noise", metavar="DIR|BANK", default=None,
-                   help="add real noise instead of synthetic sounds: a folder of your own, or "
-                        "esc50-train, soundscape, real (../shared/realdata) (default: synthetic "
-                        "sounds)")
+                   help=f"{what}: a folder of your own, or esc50-train, soundscape, real "
+                        f"(../shared/realdata), or synthetic (default: {default})")
     p.add_argument("--noise-snr", metavar="LO,HI", default="-5,20",
                    help="clip-to-noise ratio range, dB (default -5,20)")
+
+
+def _say_noise(metrics: dict) -> None:
+    if "noise_used" in metrics:
+        print(f"noise mixed into a copy of every training clip: {metrics['noise_used']}")
+
+
+def _noise_settings(args) -> dict:
+    """The training config's noise keys from --noise and --noise-snr (the bank is checked when
+    training starts, and a bad folder is refused before any clip is read)."""
+    if args.noise is None:
+        return {}
+    from propsim.noise_bank import parse_snr_range
+
+    return {"noise": args.noise, "noise_snr_db": parse_snr_range(args.noise_snr)}
 
 
 def _distract(args) -> int:

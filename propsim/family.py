@@ -55,6 +55,11 @@ class Family:
     # default. Real props are less even than -45 to -32 dB, and a model that never heard an
     # uneven healthy rotor calls every real one broken.
     residual_imbalance_db: Range | None = spec(None, ge=-200, le=0)
+    # how far a healthy airframe's rotors differ in speed, and how much each wanders (sigma, %),
+    # drawn once per member; None: the airframe's default. A hovering multirotor trims its
+    # rotors several percent apart, so a healthy rotor's lines do not all coincide.
+    rotor_spread_pct: Range | None = spec(None, ge=0, le=10)
+    rpm_wander_pct: Range | None = spec(None, ge=0, le=10)
     damage_kinds: tuple[str, ...] = DAMAGE_KINDS  # besides the paper's prop_a and prop_b
     severity: Severity = field(default_factory=Severity)
     recording: Recording | None = None  # every member's recording chain (propsim/recording.py)
@@ -142,6 +147,7 @@ def airframe_data(family: Family, name: str, rng) -> dict:
     colour = pick(family.background_colour)
     mic_offset = rng.uniform(-1.0, 1.0, 3)
     altitude = rng.uniform(1.0, 3.0)
+    variation = _variation(family, rng)
 
     d_m = diameter * INCH
     arm = clearance * d_m / (2 * math.sin(math.pi / count))
@@ -170,9 +176,21 @@ def airframe_data(family: Family, name: str, rng) -> dict:
         "background": {"snr_db": list(family.snr_db), "colour": colour},
         "severity": {k: list(getattr(family.severity, k)) for k in DAMAGE_KINDS},
         **({} if family.recording is None else {"recording": to_dict(family.recording)}),
-        **({} if family.residual_imbalance_db is None else
-           {"variation": {"residual_imbalance_db": list(family.residual_imbalance_db)}}),
+        **({"variation": variation} if variation else {}),
     }
+
+
+def _variation(family: Family, rng) -> dict:
+    """The member's variation section: the family's blade mismatch range as it is, and a speed
+    spread and wander drawn from theirs (drawn only when given, so older families keep their
+    draws and their bytes)."""
+    variation = {}
+    if family.residual_imbalance_db is not None:
+        variation["residual_imbalance_db"] = list(family.residual_imbalance_db)
+    for key in ("rotor_spread_pct", "rpm_wander_pct"):
+        if getattr(family, key) is not None:
+            variation[key] = round(float(rng.uniform(*getattr(family, key))), 3)
+    return variation
 
 
 def family_conditions(family: Family, clips_per_cell: int) -> dict:

@@ -35,8 +35,10 @@ from diag.core.evaluate import score
 from diag.core.features import FeatureSettings, bin_frequencies, clip_spectrogram
 from diag.core.model_file import check_features, load_model, save_model
 from diag.core.models import build_model, clip_probabilities
+from diag.core.noise_copies import noise_mix, with_noise_copies
 from propsim.io.console import progress_disabled
 from propsim.io.errors import UserError
+from propsim.noise_bank import DEFAULT_SNR_DB
 
 
 @dataclass
@@ -63,6 +65,11 @@ class TrainConfig:
     new_head: bool = True  # replace the last layer (the paper); False keeps the pretrained head
     val_per_class: int = 0  # fine-tuning: validation clips per class taken from the rest
     evaluate_rest: bool = True  # fine-tuning: score the clips not used as the test set
+    # noise mixed into copies of the training clips (diag/core/noise_copies.py): a bank or a
+    # folder (propsim.noise_bank), the SNR range in dB and the copies per clip; None: none
+    noise: str | None = None
+    noise_snr_db: tuple[float, float] = DEFAULT_SNR_DB
+    noise_copies: int = 1
     progress: bool | None = None  # tqdm bars: None means only on a terminal
 
     @classmethod
@@ -199,6 +206,9 @@ def fit(model, groups: list, train: Dataset, val: Dataset, cache: FeatureCache,
     Without validation the last epoch is kept.
     """
     gen = torch.Generator().manual_seed(cfg.seed)
+    mix = noise_mix(cfg.noise, cfg.noise_snr_db)
+    if mix is not None:
+        train = with_noise_copies(train, cache, mix, cfg.noise_copies, cfg.seed)
     specs, labels = cache.specs(train), torch.as_tensor(targets(train, classes))
     val_specs, val_labels = cache.specs(val), torch.as_tensor(targets(val, classes))
     frames = _window_frames(model, cache.settings, cfg, train.clips, specs)
@@ -230,8 +240,9 @@ def fit(model, groups: list, train: Dataset, val: Dataset, cache: FeatureCache,
         model.load_state_dict(best_state)
     model.eval()
     best_row = min(start + history, key=lambda r: r["val_loss"]) if len(val) else history[-1]
+    heard = {} if mix is None else {"noise_used": mix.bank.describe()}
     return {"best_epoch": best_row["epoch"], "epochs_run": len(history),
-            **{k: v for k, v in best_row.items() if k != "epoch"}, "history": history}
+            **{k: v for k, v in best_row.items() if k != "epoch"}, **heard, "history": history}
 
 
 def _train_epoch(model, opt, specs, labels, weight, frames, freqs, cfg, gen) -> float:
@@ -340,6 +351,10 @@ class FeatureCache:
         for clip in bar:
             self._specs[clip.path] = clip_spectrogram(clip.path, self.settings)
         return [self._specs[c.path] for c in dataset.clips]
+
+    def put(self, path: Path, spec) -> None:
+        """A spectrogram made elsewhere (a noise copy) under a name no file has."""
+        self._specs[path] = spec
 
 
 def _window_frames(model, settings, cfg, clips, specs) -> int:

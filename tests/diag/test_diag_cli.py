@@ -182,3 +182,19 @@ def test_finetune_can_tune_on_stream_windows_in_the_same_command(untrained, quad
     assert len(rows) == 1 + 12  # header, 6 healthy and 6 faulty windows
     tuned = load_model(out)
     assert "b.pt.stream_windows" in json.dumps(tuned.train_config)  # the last tuning was on them
+
+
+def test_finetune_noise_names_the_noise_and_refuses_a_bad_folder(untrained, quad_b, tmp_path,
+                                                                 capsys):
+    assert main(["finetune", "--model", str(untrained), "--data", str(quad_b), "--shots", "2",
+                 "--out", str(tmp_path / "b.pt"), "--head-only", "--epochs", "1",
+                 "--noise", "synthetic", "--noise-snr", "0,10"]) == 0
+    assert "noise mixed into a copy of every training clip: synthetic" in capsys.readouterr().out
+    (tmp_path / "empty").mkdir()
+    assert main(["finetune", "--model", str(untrained), "--data", str(quad_b), "--shots", "2",
+                 "--out", str(tmp_path / "c.pt"), "--noise", str(tmp_path / "empty")]) == 2
+    assert "empty" in capsys.readouterr().err and not (tmp_path / "c.pt").exists()
+    assert main(["finetune", "--model", str(untrained), "--data", str(quad_b), "--shots", "2",
+                 "--out", str(tmp_path / "d.pt"), "--noise", "synthetic",
+                 "--noise-snr", "9,1"]) == 2
+    assert "noise-snr" in capsys.readouterr().err

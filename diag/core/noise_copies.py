@@ -1,0 +1,56 @@
+"""Real noise in fine-tuning: copies of every training clip with noise mixed in at a drawn SNR.
+
+A user's few clips of their own drone were all recorded on one day in one place; a detector
+tuned on them alone reads the first gust, engine or bird as a change. So each training clip
+also trains as ``copies`` mixes with files of a noise bank (``propsim.noise_bank``: ESC-50's
+training folds, the soundscape, or any folder of the user's), healthy and faulty alike.
+
+Only the training side gets copies: validation and test clips stay as recorded, and a copy
+never sits on the other side of a split from its clip. The copies live in the feature cache
+under a name of their own (``CLIP#noiseK``), so the training loop treats them as clips. Each
+mix is drawn from the config's seed and the clip's place, and the model file records the
+bank, the SNR range and the copies, so a tuned model says what it heard.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from diag.core.data import Dataset
+from diag.core.features import samples_spectrogram
+from propsim.io.audio import read_audio, resample
+from propsim.noise_bank import NoiseMix, draw_noise_mix, load_noise_bank, mix_noise
+from propsim.seeds import clip_seeds
+
+SEED_OFFSET = 7919  # keeps the mixes' draws apart from the training seed's other streams
+
+
+def noise_mix(spec: str | None, snr_db) -> NoiseMix | None:
+    """The bank a config names (None: no noise), checked now so a bad folder fails first."""
+    if spec is None:
+        return None
+    return NoiseMix(load_noise_bank(spec), tuple(float(v) for v in snr_db))
+
+
+def with_noise_copies(train: Dataset, cache, mix: NoiseMix, copies: int, seed: int) -> Dataset:
+    """``train`` plus ``copies`` noise mixes of each of its clips, their spectrograms put in
+    ``cache`` (a ``train.FeatureCache``)."""
+    seeds = clip_seeds(seed + SEED_OFFSET, len(train) * copies)
+    extra = []
+    for i, clip in enumerate(train.clips):
+        samples, rate = read_audio(clip.path)
+        samples = resample(samples, rate, cache.settings.sample_rate)
+        for k in range(copies):
+            rng = np.random.default_rng(seeds[i * copies + k])
+            step = draw_noise_mix(mix.bank, mix.snr_db, len(samples) / cache.settings.sample_rate,
+                                  rng)
+            mixed = np.clip(mix_noise(samples, step, cache.settings.sample_rate), -1, 1)
+            copy = replace(clip, path=Path(f"{clip.path}#noise{k}"))
+            cache.put(copy.path, samples_spectrogram(mixed.astype(np.float32),
+                                                     cache.settings.sample_rate, cache.settings,
+                                                     clip.path))
+            extra.append(copy)
+    return train.subset(train.clips + tuple(extra))
