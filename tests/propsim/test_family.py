@@ -60,6 +60,8 @@ def test_draws_are_seeded():
     ("wings", 2, "unknown key"),
     ("residual_imbalance_db", [-20.0, -40.0], "min above max"),
     ("residual_imbalance_db", [-30.0, 3.0], "at most 0"),
+    ("rotor_spread_pct", [4.0, 1.0], "min above max"),
+    ("rpm_wander_pct", [0.5, 12.0], "at most 10"),
 ])
 def test_a_bad_family_names_file_key_and_reason(key, value, reason):
     data = load_yaml_file(FLEET.source)
@@ -85,3 +87,18 @@ def test_uneven_healthy_propellers_change_nothing_but_their_mismatch():
         kept = lambda frame: {k: v for k, v in frame.to_dict().items()  # noqa: E731
                               if k not in ("variation", "description", "name")}
         assert kept(a) == kept(b)
+
+
+def test_a_speed_spread_range_is_drawn_per_member_and_moves_nothing_else():
+    data = {**load_yaml_file(FLEET.source), "rotor_spread_pct": [0.5, 5.0],
+            "rpm_wander_pct": [0.3, 2.0]}
+    spread = parse_family(data, "spread.yaml")
+    plain, drawn = draw_airframes(FLEET, 6, 5), draw_airframes(spread, 6, 5)
+    spreads = [f.variation.rotor_spread_pct for f in drawn]
+    assert all(0.5 <= s <= 5.0 for s in spreads) and len(set(spreads)) == 6
+    assert all(0.3 <= f.variation.rpm_wander_pct <= 2.0 for f in drawn)
+    assert all(f.variation.rotor_spread_pct == 1.0 for f in plain)  # the airframe default
+    kept = lambda frame: {k: v for k, v in frame.to_dict().items()  # noqa: E731
+                          if k not in ("variation", "description", "name")}
+    assert [kept(a) for a in plain] == [kept(b) for b in drawn]
+    assert [f.to_dict() for f in drawn] == [f.to_dict() for f in draw_airframes(spread, 6, 5)]
