@@ -57,9 +57,8 @@ class Family:
     residual_imbalance_db: Range | None = spec(None, ge=-200, le=0)
     # how far a healthy airframe's rotors differ in speed, and how much each wanders (sigma, %),
     # drawn once per member; None: the airframe's default. A hovering multirotor trims its
-    # rotors several percent apart, so a healthy rotor's lines do not all coincide. Measured on
-    # fleet_uneven with 0.5-5% and 0.3-2%, 40 members: the model learnt less (validation 60%
-    # against 74%) and called 88% of raw Bebop 2 clips faulty; so no shipped family sets them.
+    # rotors several percent apart, so a healthy rotor's lines do not all coincide. No shipped
+    # family sets them: tried once (with the soundscape mixed in too), the model learnt less.
     rotor_spread_pct: Range | None = spec(None, ge=0, le=10)
     rpm_wander_pct: Range | None = spec(None, ge=0, le=10)
     damage_kinds: tuple[str, ...] = DAMAGE_KINDS  # besides the paper's prop_a and prop_b
