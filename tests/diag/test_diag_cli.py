@@ -184,12 +184,16 @@ def test_finetune_can_tune_on_stream_windows_in_the_same_command(untrained, quad
     assert "b.pt.stream_windows" in json.dumps(tuned.train_config)  # the last tuning was on them
 
 
-def test_finetune_noise_names_the_noise_and_refuses_a_bad_folder(untrained, quad_b, tmp_path,
-                                                                 capsys):
+@pytest.mark.slow
+def test_finetune_noise_names_the_noise_it_mixed(untrained, quad_b, tmp_path, capsys):
     assert main(["finetune", "--model", str(untrained), "--data", str(quad_b), "--shots", "2",
                  "--out", str(tmp_path / "b.pt"), "--head-only", "--epochs", "1",
                  "--noise", "synthetic", "--noise-snr", "0,10"]) == 0
     assert "noise mixed into a copy of every training clip: synthetic" in capsys.readouterr().out
+
+
+def test_finetune_noise_refuses_an_empty_folder_and_a_range_that_is_not_one(untrained, quad_b,
+                                                                            tmp_path, capsys):
     (tmp_path / "empty").mkdir()
     assert main(["finetune", "--model", str(untrained), "--data", str(quad_b), "--shots", "2",
                  "--out", str(tmp_path / "c.pt"), "--noise", str(tmp_path / "empty")]) == 2
