@@ -9,6 +9,7 @@ exactly one JSON value on stdout.
 from __future__ import annotations
 
 import json
+import math
 import os
 import sys
 from collections.abc import Callable
@@ -336,6 +337,12 @@ def _latency_args(p) -> None:
                    help="skip PX4-like, CUSUM and Page-Hinkley on the shaft-order metric")
     p.add_argument("--calibration-episodes", type=int, default=None, metavar="N",
                    help="flights (other seeds) that choose the threshold (default: as --episodes)")
+    p.add_argument("--false-alarms-per-hour", type=float, default=None, metavar="R",
+                   help="false-alarm target the calibration flights must hold (default 1)")
+    p.add_argument("--calibrate-by", choices=("rate", "upper_95"), default="rate",
+                   help="hold the calibration flights' false alarms per hour (rate, default) or "
+                        "their exact Poisson 95%% upper bound (upper_95: needs about 3 / R "
+                        "healthy calibration hours) within the target")
     p.add_argument("--seed", type=int, default=0,
                    help="root seed: flights use seed, seed+1, ... (default 0)")
     p.add_argument("--flight-s", type=float, default=30.0, help="flight length (default 30)")
@@ -360,10 +367,19 @@ def _latency(args) -> int:
                              rule_settings=_rule_settings(args, rule),
                              calibration_episodes=args.calibration_episodes,
                              window_s=args.window_s, every_n_hops=args.every_n_hops,
-                             plots=args.plots)
+                             plots=args.plots, criterion=args.calibrate_by,
+                             **_false_alarm_target(args.false_alarms_per_hour))
     result["detector_file"] = str(write_detector_file(args.model, result))
     print(json.dumps(result) if args.json else _latency_table(result))
     return 0
+
+
+def _false_alarm_target(rate: float | None) -> dict:
+    if rate is None:
+        return {}
+    if not (math.isfinite(rate) and rate > 0):
+        raise UserError(f"--false-alarms-per-hour: a number > 0, got {rate}")
+    return {"target_false_alarms_per_hour": rate}
 
 
 def _latency_table(r: dict) -> str:

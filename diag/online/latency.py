@@ -54,6 +54,13 @@ CALIBRATION_OFFSET = 10_000  # calibration flights use seeds seed + 10_000 + i
 DRIFTS = (-2.0, -1.0, 0.0, 1.0, 2.0, 3.0, 4.0, 5.0)
 TARGETS = {"median_delay_s": 0.5, "p95_delay_s": 1.5, "missed_rate": 0.01,
            "false_alarms_per_hour": 1.0}
+# What the calibration holds within the false-alarm target, per threshold: "rate", the false
+# alarms per hour seen on the calibration flights; "upper_95", their exact Poisson 95% upper
+# bound, so the calibration shows the target is met and a short one cannot pass (a threshold
+# just above the worst healthy excursion of H calibration hours alarms about once per H hours
+# on new flights, whatever the target: the rate criterion cannot pin a rate below 1 / H).
+CRITERIA = {"rate": "calibration_false_alarms_per_hour",
+            "upper_95": "calibration_false_alarms_upper_95"}
 
 
 def measure_latency(model_file, airframe_paths: Sequence, episodes: int | None, seed: int = 0,
@@ -65,14 +72,18 @@ def measure_latency(model_file, airframe_paths: Sequence, episodes: int | None, 
                     baseline_clip_s: float = 6.0, plots: str | Path | None = None,
                     progress: bool | None = None, workers: int = 1,
                     cache_dir: str | Path | None = None, hours: float | None = None,
-                    field_baselines: bool = False) -> dict:
+                    field_baselines: bool = False, criterion: str = "rate") -> dict:
     """Run the flights, sweep the thresholds, pick one on calibration flights; a JSON-able dict.
 
     ``hours``: run enough reported flights for at least that many healthy flight-hours
     (``episodes``, if given, is then a floor); calibration flights default to as many.
     ``field_baselines``: also score the PX4-like, CUSUM and Page-Hinkley detectors on the
     shaft-order metric (``diag latency`` does unless told not to; it costs about as much as
-    the model per flight). ``workers``: replay processes; ``cache_dir``: a ``FlightCache``."""
+    the model per flight). ``workers``: replay processes; ``cache_dir``: a ``FlightCache``.
+    ``criterion``: what of the calibration flights' false alarms must stay within the target
+    (``CRITERIA``), for our threshold and drift and the field baselines' alike."""
+    if criterion not in CRITERIA:
+        raise UserError(f"criterion: one of {', '.join(CRITERIA)}, got {criterion!r}")
     if hours is not None:
         episodes = max(episodes or 0, episodes_for_hours(hours, flight_s, fault_probability))
     if episodes is None or int(episodes) != episodes or episodes < 1:
@@ -106,13 +117,12 @@ def measure_latency(model_file, airframe_paths: Sequence, episodes: int | None, 
     drift_rows = None
     if rule == "cusum" and "drift" not in (rule_settings or {}):
         base_rule, drift_rows = choose_drift(calibration, base_rule, DRIFTS, grid,
-                                             target_false_alarms_per_hour)
+                                             target_false_alarms_per_hour, criterion)
 
     sweep = [{"threshold": float(t),
-              "calibration_false_alarms_per_hour": _score(calibration, base_rule.with_threshold(t))
-              ["false_alarms_per_hour"],
+              **_calibration_false_alarms(calibration, base_rule.with_threshold(t)),
               **_score(reported, base_rule.with_threshold(t))} for t in grid]
-    chosen, reached = _choose(sweep, target_false_alarms_per_hour)
+    chosen, reached = _choose(sweep, target_false_alarms_per_hour, criterion)
     cal = _score(calibration, base_rule.with_threshold(chosen))
     result = {
         "episodes": episodes, "seed": seed, "flight_s": flight_s, "hop_s": env.hop_s,
@@ -124,14 +134,16 @@ def measure_latency(model_file, airframe_paths: Sequence, episodes: int | None, 
             "episodes": n_cal,
             "seeds": f"{seed + CALIBRATION_OFFSET}..{seed + CALIBRATION_OFFSET + n_cal - 1}",
             "target_false_alarms_per_hour": target_false_alarms_per_hour,
-            "target_reached": reached, "healthy_hours": cal["healthy_hours"],
+            "criterion": criterion, "target_reached": reached,
+            "healthy_hours": cal["healthy_hours"],
             "false_alarms_per_hour": cal["false_alarms_per_hour"],
+            "false_alarms_upper_95": cal["false_alarms_upper_95"],
             "note": (f"{'threshold' if drift_rows is None else 'CUSUM drift and threshold'} "
                      f"chosen on {n_cal} calibration flights (seeds from "
                      f"{seed + CALIBRATION_OFFSET}), not on the {episodes} reported flights (seeds "
                      f"{seed}..{seed + episodes - 1})" if reached else
-                     "no threshold of the sweep met the false-alarm target on the calibration "
-                     "flights; the least sensitive one is reported")},
+                     f"no threshold of the sweep met the false-alarm target ({criterion}) on the "
+                     "calibration flights; the least sensitive one is reported")},
         "hours_asked": hours,
         "by_condition": by_condition(reported, alarm_times(reported,
                                                            base_rule.with_threshold(chosen))),
@@ -154,7 +166,7 @@ def measure_latency(model_file, airframe_paths: Sequence, episodes: int | None, 
     result["baselines"] = {f"paper_clips_{baseline_clip_s:g}s": result["baseline"]}
     if field_baselines:
         result["baselines"].update(field_baseline_scores(calibration, reported,
-                                                         target_false_alarms_per_hour))
+                                                         target_false_alarms_per_hour, criterion))
     if plots is not None:
         result["plot"] = str(plot_operating_curve(result, Path(plots) / "operating_curve.png"))
         result["severity_plot"] = str(plot_delay_by_severity(
@@ -230,7 +242,8 @@ def _imbalance_measure(detector, flight, samples, hop) -> dict:
                                               flight.recipe["blades"], hop)}
 
 
-def field_baseline_scores(calibration: list, reported: list, target: float) -> dict:
+def field_baseline_scores(calibration: list, reported: list, target: float,
+                          criterion: str = "rate") -> dict:
     """Each field baseline (diag/online/field_rules.py) at the most sensitive threshold whose
     false alarms on the calibration flights stay within ``target``, scored on the reported
     flights like ours."""
@@ -239,10 +252,10 @@ def field_baseline_scores(calibration: list, reported: list, target: float) -> d
     for name in field_rules.RULES:
         cal = [field_rules.statistics(name, f, scale) for f in calibration]
         rep = [field_rules.statistics(name, f, scale) for f in reported]
-        sweep = [{"threshold": float(t), "calibration_false_alarms_per_hour": outcome_metrics(
-            calibration, field_rules.alarm_times(calibration, cal, t))
-            ["false_alarms_per_hour"]} for t in field_rules.threshold_grid(cal)]
-        threshold, reached = _choose(sweep, target)
+        sweep = [{"threshold": float(t), **_calibration_keys(outcome_metrics(
+            calibration, field_rules.alarm_times(calibration, cal, t)))}
+            for t in field_rules.threshold_grid(cal)]
+        threshold, reached = _choose(sweep, target, criterion)
         out[name] = {"threshold": threshold, "calibration_target_reached": reached,
                      **outcome_metrics(reported,
                                        field_rules.alarm_times(reported, rep, threshold))}
@@ -279,6 +292,16 @@ def alarm_times(flights: list, rule) -> list:
 
 def _score(flights: list, rule) -> dict:
     return outcome_metrics(flights, alarm_times(flights, rule))
+
+
+def _calibration_false_alarms(calibration: list, rule) -> dict:
+    return _calibration_keys(_score(calibration, rule))
+
+
+def _calibration_keys(metrics: dict) -> dict:
+    """A sweep row's calibration false alarms, one key per criterion (``CRITERIA``)."""
+    return {"calibration_false_alarms_per_hour": metrics["false_alarms_per_hour"],
+            "calibration_false_alarms_upper_95": metrics["false_alarms_upper_95"]}
 
 
 def _baseline_score(flights: list, clip_s: float) -> dict:
@@ -364,7 +387,8 @@ def healthy_hours_heard(flights: list) -> float:
     return outcome_metrics(flights, [None] * len(flights))["healthy_hours"]
 
 
-def choose_drift(calibration: list, rule, drifts, grid, target: float):
+def choose_drift(calibration: list, rule, drifts, grid, target: float,
+                 criterion: str = "rate"):
     """The CUSUM drift (and rule) that, at its own threshold chosen by ``_choose`` on the
     calibration flights, misses fewest breaks there, then has the lowest p95 and median delay;
     only drifts that meet the false-alarm target compete while any does. Returns the rule (its
@@ -372,10 +396,10 @@ def choose_drift(calibration: list, rule, drifts, grid, target: float):
     rows = []
     for drift in drifts:
         candidate = replace(rule, drift=float(drift))
-        sweep = [{"threshold": float(t), "calibration_false_alarms_per_hour":
-                  _score(calibration, candidate.with_threshold(t))["false_alarms_per_hour"]}
+        sweep = [{"threshold": float(t),
+                  **_calibration_false_alarms(calibration, candidate.with_threshold(t))}
                  for t in grid]
-        threshold, reached = _choose(sweep, target)
+        threshold, reached = _choose(sweep, target, criterion)
         m = _score(calibration, candidate.with_threshold(threshold))
         rows.append({"drift": float(drift), "threshold": threshold, "target_reached": reached,
                      **{f"calibration_{k}": m[k]
@@ -390,12 +414,13 @@ def choose_drift(calibration: list, rule, drifts, grid, target: float):
     return replace(rule, drift=best["drift"]), rows
 
 
-def _choose(sweep: list, target: float) -> tuple[float, bool]:
+def _choose(sweep: list, target: float, criterion: str = "rate") -> tuple[float, bool]:
     """The most sensitive threshold (lowest: higher thresholds only alarm later) whose
-    calibration false alarms per hour are at most ``target``; else the least sensitive."""
+    calibration false alarms (per hour, or their upper bound: ``CRITERIA``) are at most
+    ``target``; else the least sensitive."""
+    key = CRITERIA[criterion]
     ok = [row["threshold"] for row in sweep
-          if row["calibration_false_alarms_per_hour"] is not None
-          and row["calibration_false_alarms_per_hour"] <= target]
+          if row[key] is not None and row[key] <= target]
     if ok:
         return min(ok), True
     return max(row["threshold"] for row in sweep), False

@@ -19,10 +19,12 @@ from diag.online.detect import StreamingDetector
 from diag.online.env import PropFaultEnv
 from diag.online.latency import (
     CALIBRATION_OFFSET,
+    _choose,
     alarm_times,
     measure_latency,
     outcome_metrics,
     run_flights,
+    upper_95,
 )
 from diag.online.rules import Cusum, KOfN
 from propsim.io.errors import UserError
@@ -212,6 +214,8 @@ def test_watch_says_when_or_that_it_never_would(model, capsys, tmp_path):
     (["latency", "--airframe", "quad_a", "--episodes", "0"], "episodes"),
     (["latency", "--airframe", "quad_a", "--episodes", "1", "--rule", "k_of_n", "--k", "9"],
      "k <= n"),
+    (["latency", "--airframe", "quad_a", "--episodes", "1", "--false-alarms-per-hour", "0"],
+     "--false-alarms-per-hour"),
     (["watch", "missing.wav"], "cannot read audio"),
     (["watch", "missing.wav", "--window-s", "0.01"], "shorter than one STFT frame"),
 ])
@@ -308,3 +312,25 @@ def test_result_names_the_broken_rotor_at_true_alarms(result):
         assert 0 <= f["named_rotor"] < 4
     if heard:
         assert 0.0 <= result["localisation_accuracy"] <= 1.0
+
+
+def _sweep_row(threshold: float, false_alarms: int, hours: float) -> dict:
+    return {"threshold": threshold, "calibration_false_alarms_per_hour": false_alarms / hours,
+            "calibration_false_alarms_upper_95": upper_95(false_alarms, hours)}
+
+
+def test_the_upper_bound_criterion_needs_the_calibration_to_show_the_target():
+    # Ten calibration hours: 0, 1, 2 and 5 false alarms as the threshold falls.
+    sweep = [_sweep_row(t, k, 10.0) for t, k in ((40.0, 0), (30.0, 1), (20.0, 2), (10.0, 5))]
+    assert _choose(sweep, 0.5, "rate") == (10.0, True)  # 5 in 10 h is 0.5 per hour
+    # 1 in 10 h bounds the rate at 0.47 per hour, 2 in 10 h only at 0.63: 30 is the last
+    assert _choose(sweep, 0.5, "upper_95") == (30.0, True)
+    # half an hour of calibration cannot show 0.5 per hour even with no false alarm (6 / h)
+    short = [_sweep_row(t, 0, 0.5) for t in (40.0, 30.0)]
+    assert _choose(short, 0.5, "rate") == (30.0, True)
+    assert _choose(short, 0.5, "upper_95") == (40.0, False)
+
+
+def test_an_unknown_criterion_is_refused(model):
+    with pytest.raises(UserError, match="criterion"):
+        measure_latency(model, ["quad_a"], 1, criterion="median", **SHORT)
