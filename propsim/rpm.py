@@ -202,7 +202,7 @@ def _mean_of_rotors(bpf: float, freqs: np.ndarray, power: np.ndarray, fs: int) -
         centre = h * bpf
         if centre * (1 + PLATEAU) > min(TOP_HZ, 0.45 * fs):
             break
-        band = (freqs > centre * (1 - PLATEAU)) & (freqs < centre * (1 + PLATEAU))
+        band = _plateau(freqs, centre)
         k = int(round(SMOOTHING * centre / df))
         level = np.convolve(power[band], np.ones(2 * k + 1) / (2 * k + 1), mode="same")
         above = 10 * np.log10(level / _floor(bpf, h, freqs, power) + 1e-30)
@@ -213,10 +213,27 @@ def _mean_of_rotors(bpf: float, freqs: np.ndarray, power: np.ndarray, fs: int) -
     return float(np.average(estimates, weights=weights)) if estimates else float(bpf)
 
 
+def _plateau(freqs: np.ndarray, centre: float) -> slice:
+    """The bins strictly within PLATEAU of ``centre`` in the ascending ``freqs``: the bins of
+    ``(freqs > lo) & (freqs < hi)``, as a slice (a mask over the whole spectrum per harmonic
+    and frame was most of the tracker's time)."""
+    lo = int(np.searchsorted(freqs, centre * (1 - PLATEAU), side="right"))
+    return slice(lo, max(lo, int(np.searchsorted(freqs, centre * (1 + PLATEAU)))))
+
+
 def _floor(bpf: float, h: int, freqs: np.ndarray, power: np.ndarray) -> float:
     """Median power half-way to the neighbouring harmonics: noise, not tones."""
-    gaps = [(h - 0.5) * bpf, (h + 0.5) * bpf]
-    between = np.zeros(len(freqs), bool)
-    for g in gaps:
-        between |= (freqs > g * (1 - PLATEAU)) & (freqs < g * (1 + PLATEAU))
-    return float(np.median(power[between])) + 1e-30 if between.any() else 1e-30
+    below, above = _plateau(freqs, (h - 0.5) * bpf), _plateau(freqs, (h + 0.5) * bpf)
+    if above.start < below.stop:  # the two bands overlap: their union is one run of bins
+        between = power[below.start:max(below.stop, above.stop)]
+    else:
+        between = np.concatenate([power[below], power[above]])
+    return _median(between) + 1e-30 if len(between) else 1e-30
+
+
+def _median(values: np.ndarray) -> float:
+    """``np.median`` of a 1-D float array, bit for bit, without its per-call overhead."""
+    n = len(values)
+    middle = np.partition(values, [(n - 1) // 2, n // 2])
+    return float((middle[(n - 1) // 2] + middle[n // 2]) / 2) if n % 2 == 0 \
+        else float(middle[n // 2])

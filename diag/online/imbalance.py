@@ -51,17 +51,28 @@ def imbalance_per_hop(samples: np.ndarray, fs: int, blades: int, hop: int) -> np
     freqs = np.fft.rfftfreq(n_fft, 1 / fs)
     taper = np.hanning(size)
     odd, even = cancelled_orders(blades), np.arange(1, 5) * blades
+    bins = _bins_needed(freqs, shaft, max(odd.max(), even.max()))
     for lo in range(0, len(starts), CHUNK):
         rows = np.flatnonzero(keep[lo:lo + CHUNK]) + lo
         if not len(rows):
             continue
         frames = x[starts[rows, None] + np.arange(size)]
         frames = frames - frames.mean(axis=1, keepdims=True)
-        power = np.abs(np.fft.rfft(frames * taper, n_fft, axis=1)) ** 2
+        power = np.abs(np.fft.rfft(frames * taper, n_fft, axis=1)[:, :bins]) ** 2
         cum = np.concatenate([np.zeros((len(rows), 1)), np.cumsum(power, axis=1)], axis=1)
-        out[hops[rows]] = (_band_db(cum, freqs, shaft[rows], odd)
-                           - _band_db(cum, freqs, shaft[rows], even))
+        out[hops[rows]] = (_band_db(cum, freqs[:bins], shaft[rows], odd)
+                           - _band_db(cum, freqs[:bins], shaft[rows], even))
     return out
+
+
+def _bins_needed(freqs: np.ndarray, shaft: np.ndarray, top_order: int) -> int:
+    """How many low bins hold every band the metric sums: the bands end at a quarter order
+    above the top order, far below the Nyquist bin, and the spectrum above them is never read
+    (the band edges found in the shorter spectrum are the same)."""
+    top = np.max(shaft) * (top_order + 0.25) if len(shaft) else np.inf
+    if not np.isfinite(top):
+        return len(freqs)
+    return min(len(freqs), int(np.searchsorted(freqs, top, side="right")) + 1)
 
 
 def _band_db(cum: np.ndarray, freqs: np.ndarray, shaft: np.ndarray, orders) -> np.ndarray:
