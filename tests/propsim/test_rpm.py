@@ -7,6 +7,7 @@ import pytest
 import soundfile as sf
 
 from diag.cli import main
+from propsim import rpm
 from propsim.airframe import AIRFRAMES, THRUST_LEVELS, load_airframe, parse_airframe
 from propsim.dataset import render_clip
 from propsim.io.audio import read_audio
@@ -109,3 +110,23 @@ def test_causal_track_never_reads_audio_after_its_frame():
     assert np.all(np.abs(causal[past] / truth - 1) < 0.01)
     whole = track_rpm(changed, fs, blades).rpm[past]
     assert np.all(np.abs(whole / truth - 1) > 0.3)  # what the whole-clip mean does instead
+
+
+def test_plateau_slices_and_median_are_the_masks_and_np_median_bit_for_bit():
+    # The tracker's plateau and floor bands are slices and its median a partition: the rpm a
+    # user reads must stay what the boolean masks and np.median gave.
+    freqs = np.fft.rfftfreq(32768, 1 / 16000)
+    rng = np.random.default_rng(0)
+    for centre in rng.uniform(50, 4000, 200):
+        lo, hi = centre * (1 - rpm.PLATEAU), centre * (1 + rpm.PLATEAU)
+        mask = (freqs > lo) & (freqs < hi)
+        assert np.array_equal(freqs[rpm._plateau(freqs, centre)], freqs[mask])
+    for n in (1, 2, 7, 60, 61):
+        values = rng.exponential(size=n)
+        assert rpm._median(values) == np.median(values)
+    power = rng.exponential(size=len(freqs))
+    for bpf, h in ((150.0, 3), (150.0, 10), (80.0, 10), (400.0, 1)):
+        between = np.zeros(len(freqs), bool)
+        for g in ((h - 0.5) * bpf, (h + 0.5) * bpf):
+            between |= (freqs > g * (1 - rpm.PLATEAU)) & (freqs < g * (1 + rpm.PLATEAU))
+        assert rpm._floor(bpf, h, freqs, power) == float(np.median(power[between])) + 1e-30

@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from diag.online import imbalance
 from diag.online.env import PropFaultEnv
 from diag.online.imbalance import cancelled_orders, imbalance_per_hop
 from propsim.rpm import estimate_bpf
@@ -49,3 +50,16 @@ def test_metric_up_to_a_hop_does_not_change_when_later_audio_does():
     metric, changed = (imbalance_per_hop(a, fs, blades, hop) for a in (x, other))
     np.testing.assert_array_equal(changed[: cut_hop + 1], metric[: cut_hop + 1])
     assert not np.allclose(changed[cut_hop + 12:], metric[cut_hop + 12:])
+
+
+def test_the_spectrum_cut_above_the_bands_changes_no_value(monkeypatch):
+    env = PropFaultEnv(airframes=("quad_a",), flight_s=4.0, fault_probability=1.0,
+                       onset_window=(0.5, 0.6))
+    env.reset(seed=5)
+    flight = env.unwrapped.flight
+    x, fs, blades = np.clip(flight.samples, -1, 1), flight.sample_rate, flight.recipe["blades"]
+    cut = imbalance_per_hop(x, fs, blades, env.hop_samples)
+    monkeypatch.setattr(imbalance, "_bins_needed", lambda freqs, shaft, top: len(freqs))
+    whole = imbalance_per_hop(x, fs, blades, env.hop_samples)
+    assert np.isfinite(cut[9:]).all()
+    np.testing.assert_array_equal(cut, whole)  # bit for bit, not merely close
