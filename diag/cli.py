@@ -343,6 +343,9 @@ def _latency_args(p) -> None:
                    help="hold the calibration flights' false alarms per hour (rate, default) or "
                         "their exact Poisson 95%% upper bound (upper_95: needs about 3 / R "
                         "healthy calibration hours) within the target")
+    p.add_argument("--drift-by", choices=("misses", "targets"), default="misses",
+                   help="CUSUM drift chosen on calibration flights for fewest misses (default) "
+                        "or, among those within the delay and miss targets, the fastest")
     p.add_argument("--seed", type=int, default=0,
                    help="root seed: flights use seed, seed+1, ... (default 0)")
     p.add_argument("--flight-s", type=float, default=30.0, help="flight length (default 30)")
@@ -368,6 +371,7 @@ def _latency(args) -> int:
                              calibration_episodes=args.calibration_episodes,
                              window_s=args.window_s, every_n_hops=args.every_n_hops,
                              plots=args.plots, criterion=args.calibrate_by,
+                             drift_by=args.drift_by,
                              **_false_alarm_target(args.false_alarms_per_hour))
     result["detector_file"] = str(write_detector_file(args.model, result))
     print(json.dumps(result) if args.json else _latency_table(result))

@@ -61,6 +61,10 @@ TARGETS = {"median_delay_s": 0.5, "p95_delay_s": 1.5, "missed_rate": 0.01,
 # on new flights, whatever the target: the rate criterion cannot pin a rate below 1 / H).
 CRITERIA = {"rate": "calibration_false_alarms_per_hour",
             "upper_95": "calibration_false_alarms_upper_95"}
+# How choose_drift ranks the drifts that meet the false-alarm target: "misses", fewest
+# calibration misses first; "targets", those within every delay and miss target first (a drift
+# that misses none may buy it with a slow median, as a low drift needs a high threshold).
+DRIFT_CHOICES = ("misses", "targets")
 
 
 def measure_latency(model_file, airframe_paths: Sequence, episodes: int | None, seed: int = 0,
@@ -72,7 +76,8 @@ def measure_latency(model_file, airframe_paths: Sequence, episodes: int | None, 
                     baseline_clip_s: float = 6.0, plots: str | Path | None = None,
                     progress: bool | None = None, workers: int = 1,
                     cache_dir: str | Path | None = None, hours: float | None = None,
-                    field_baselines: bool = False, criterion: str = "rate") -> dict:
+                    field_baselines: bool = False, criterion: str = "rate",
+                    drift_by: str = "misses") -> dict:
     """Run the flights, sweep the thresholds, pick one on calibration flights; a JSON-able dict.
 
     ``hours``: run enough reported flights for at least that many healthy flight-hours
@@ -81,9 +86,12 @@ def measure_latency(model_file, airframe_paths: Sequence, episodes: int | None, 
     shaft-order metric (``diag latency`` does unless told not to; it costs about as much as
     the model per flight). ``workers``: replay processes; ``cache_dir``: a ``FlightCache``.
     ``criterion``: what of the calibration flights' false alarms must stay within the target
-    (``CRITERIA``), for our threshold and drift and the field baselines' alike."""
+    (``CRITERIA``), for our threshold and drift and the field baselines' alike. ``drift_by``:
+    how the CUSUM drift is ranked on the calibration flights (``DRIFT_CHOICES``)."""
     if criterion not in CRITERIA:
         raise UserError(f"criterion: one of {', '.join(CRITERIA)}, got {criterion!r}")
+    if drift_by not in DRIFT_CHOICES:
+        raise UserError(f"drift_by: one of {', '.join(DRIFT_CHOICES)}, got {drift_by!r}")
     if hours is not None:
         episodes = max(episodes or 0, episodes_for_hours(hours, flight_s, fault_probability))
     if episodes is None or int(episodes) != episodes or episodes < 1:
@@ -117,7 +125,7 @@ def measure_latency(model_file, airframe_paths: Sequence, episodes: int | None, 
     drift_rows = None
     if rule == "cusum" and "drift" not in (rule_settings or {}):
         base_rule, drift_rows = choose_drift(calibration, base_rule, DRIFTS, grid,
-                                             target_false_alarms_per_hour, criterion)
+                                             target_false_alarms_per_hour, criterion, drift_by)
 
     sweep = [{"threshold": float(t),
               **_calibration_false_alarms(calibration, base_rule.with_threshold(t)),
@@ -388,7 +396,7 @@ def healthy_hours_heard(flights: list) -> float:
 
 
 def choose_drift(calibration: list, rule, drifts, grid, target: float,
-                 criterion: str = "rate"):
+                 criterion: str = "rate", drift_by: str = "misses"):
     """The CUSUM drift (and rule) that, at its own threshold chosen by ``_choose`` on the
     calibration flights, misses fewest breaks there, then has the lowest p95 and median delay;
     only drifts that meet the false-alarm target compete while any does. Returns the rule (its
@@ -405,13 +413,27 @@ def choose_drift(calibration: list, rule, drifts, grid, target: float,
                      **{f"calibration_{k}": m[k]
                         for k in ("median_delay_s", "p95_delay_s",
                                   "missed_rate", "false_alarms_per_hour")}})
-    inf = float("inf")
-    key = lambda r: (not r["target_reached"], r["calibration_missed_rate"] or 0.0,  # noqa: E731
-                     inf if r["calibration_p95_delay_s"] is None else r["calibration_p95_delay_s"],
-                     inf if r["calibration_median_delay_s"] is None
-                     else r["calibration_median_delay_s"])
-    best = min(rows, key=key)
+    best = min(rows, key=partial(_drift_rank, drift_by=drift_by))
     return replace(rule, drift=best["drift"]), rows
+
+
+def _within_targets(row: dict) -> bool:
+    """A drift row's calibration delays and misses all within ``TARGETS``."""
+    return all(row[f"calibration_{k}"] is not None and row[f"calibration_{k}"] <= TARGETS[k]
+               for k in ("median_delay_s", "p95_delay_s", "missed_rate"))
+
+
+def _drift_rank(row: dict, drift_by: str) -> tuple:
+    """Lower is better: meets the false-alarm target; then (``targets``) within the delay and
+    miss targets, the fastest among those, not the surest; then fewest misses, lowest p95 and
+    median delay."""
+    inf = float("inf")
+    p95, median = (inf if row[f"calibration_{k}"] is None else row[f"calibration_{k}"]
+                   for k in ("p95_delay_s", "median_delay_s"))
+    if drift_by == "targets" and _within_targets(row):
+        return (not row["target_reached"], 0, 0.0, p95, median)
+    return (not row["target_reached"], int(drift_by == "targets"),
+            row["calibration_missed_rate"] or 0.0, p95, median)
 
 
 def _choose(sweep: list, target: float, criterion: str = "rate") -> tuple[float, bool]:

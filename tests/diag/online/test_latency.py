@@ -20,6 +20,7 @@ from diag.online.env import PropFaultEnv
 from diag.online.latency import (
     CALIBRATION_OFFSET,
     _choose,
+    _drift_rank,
     alarm_times,
     measure_latency,
     outcome_metrics,
@@ -334,3 +335,21 @@ def test_the_upper_bound_criterion_needs_the_calibration_to_show_the_target():
 def test_an_unknown_criterion_is_refused(model):
     with pytest.raises(UserError, match="criterion"):
         measure_latency(model, ["quad_a"], 1, criterion="median", **SHORT)
+
+
+def _drift_row(drift: float, missed: float, median: float, p95: float) -> dict:
+    return {"drift": drift, "target_reached": True, "calibration_missed_rate": missed,
+            "calibration_median_delay_s": median, "calibration_p95_delay_s": p95}
+
+
+def test_drift_by_targets_takes_the_fastest_drift_within_the_targets():
+    # What 1000 calibration flights gave: drift 0 misses none but is slow, drift 2 misses one
+    # break in 520 (within 1%) and is fast, drift 4 is fast but misses 1.3%.
+    rows = [_drift_row(0.0, 0.0, 0.57, 1.11), _drift_row(2.0, 0.0019, 0.41, 0.86),
+            _drift_row(4.0, 0.0135, 0.37, 1.38)]
+    pick = lambda by: min(rows, key=lambda r: _drift_rank(r, by))["drift"]  # noqa: E731
+    assert pick("misses") == 0.0
+    assert pick("targets") == 2.0
+    # with no drift within the targets, "targets" falls back to fewest misses
+    slow = [_drift_row(0.0, 0.0, 0.9, 2.0), _drift_row(4.0, 0.02, 0.4, 1.0)]
+    assert min(slow, key=lambda r: _drift_rank(r, "targets"))["drift"] == 0.0
