@@ -162,18 +162,40 @@ def split_counts(dataset: Dataset, counts: Sequence[int | None], classes: Sequen
 
 
 def split_fraction(dataset: Dataset, fraction: float, classes: Sequence[str],
-                   seed: int) -> tuple[Dataset, Dataset]:
-    """(rest, held out): ``fraction`` of each (folder, class) group held out, at least one."""
+                   seed: int, whole_airframes: bool = False) -> tuple[Dataset, Dataset]:
+    """(rest, held out): ``fraction`` of each (folder, class) group held out, at least one.
+
+    ``whole_airframes``: in a folder of several airframes (a fleet), ``fraction`` of its
+    airframes are held out whole instead, so validation hears airframes training never did."""
     if not 0 < fraction < 1:
         raise UserError(f"validation fraction must lie between 0 and 1, got {fraction}")
     rng = np.random.default_rng(seed)
     kept, held = [], []
-    for _, members in _groups(dataset, classes, by_source=True):
+    groups = _groups(dataset, classes, by_source=True)
+    if whole_airframes:
+        groups = _airframe_groups(dataset, groups, fraction, rng, kept, held)
+    for _, members in groups:
         order = [members[i] for i in rng.permutation(len(members))]
         n = max(1, int(round(fraction * len(order)))) if len(order) > 1 else 0
         held.extend(order[:n])
         kept.extend(order[n:])
     return _in_order(dataset, kept), _in_order(dataset, held)
+
+
+def _airframe_groups(dataset: Dataset, groups: list, fraction: float, rng, kept: list,
+                     held: list) -> list:
+    """Split every folder of at least three airframes by airframe, into ``kept`` and ``held``;
+    return the groups of the other folders, which split clip by clip as before."""
+    by_folder: dict = {}
+    for i, clip in enumerate(dataset.clips):
+        by_folder.setdefault(clip.source, {}).setdefault(clip.airframe, []).append(i)
+    fleets = {folder for folder, frames in by_folder.items() if len(frames) >= 3}
+    for folder in sorted(fleets):
+        names = sorted(by_folder[folder], key=str)
+        n = max(1, int(round(fraction * len(names))))
+        for rank, i in enumerate(rng.permutation(len(names))):
+            (held if rank < n else kept).extend(by_folder[folder][names[i]])
+    return [(key, members) for key, members in groups if key[0] not in fleets]
 
 
 def select_shots(dataset: Dataset, shots: int, classes: Sequence[str],

@@ -56,6 +56,9 @@ class TrainConfig:
     weight_decay: float = 1e-2
     patience: int = 8  # epochs without a better validation loss before stopping
     val_fraction: float = 0.2  # pretraining: held out of each (folder, class) group
+    # pretraining on a fleet: hold out whole airframes instead, so early stopping picks the
+    # epoch that does best on airframes it never trained on
+    val_whole_airframes: bool = False
     seed: int = 0
     window_s: float = 1.0  # training crop; paper_cnn's fixed input length
     freq_stretch: float = 0.1  # up to +/-10% frequency stretch per crop, as an rpm change would
@@ -103,7 +106,8 @@ def pretrain(datasets: Sequence, out: str | Path, config: TrainConfig | None = N
     data = load_datasets(list(datasets))
     check_classes(data, classes)
     if val is None:
-        train, val = split_fraction(data, cfg.val_fraction, classes, cfg.seed)
+        train, val = split_fraction(data, cfg.val_fraction, classes, cfg.seed,
+                                    cfg.val_whole_airframes)
     else:
         train, val = data, load_datasets([val])
     settings = FeatureSettings(**cfg.features)

@@ -1,10 +1,13 @@
 import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from diag.core.data import (
     CLASS_SETS,
+    Clip,
+    Dataset,
     check_classes,
     load_dataset,
     load_datasets,
@@ -85,6 +88,33 @@ def test_split_fraction_holds_out_every_folder_and_class(quad_a, quad_b):
     for source in {c.source for c in ds.clips}:
         labels = [c.label for c in held.clips if c.source == source]
         assert labels.count("healthy") == 3 and labels.count("faulty") == 6
+
+
+def _fleet_and_drone() -> Dataset:
+    """Clips (no files needed to split) of a ten-member fleet folder and a one-airframe one."""
+    clips = [Clip(Path(f"/fleet/{a}_{label}_{i}.wav"), label, airframe=f"member_{a}",
+                  source="/fleet") for a in range(10) for label in BINARY for i in range(3)]
+    clips += [Clip(Path(f"/drone/{label}_{i}.wav"), label, airframe="mine", source="/drone")
+              for label in BINARY for i in range(5)]
+    return Dataset("both", tuple(clips), ("airframe",))
+
+
+def test_whole_airframe_validation_never_shares_a_fleet_member_with_training():
+    data = _fleet_and_drone()
+    rest, held = split_fraction(data, 0.2, BINARY, seed=4, whole_airframes=True)
+    members = lambda part: {c.airframe for c in part.clips if c.source == "/fleet"}  # noqa: E731
+    assert len(members(held)) == 2 and not members(held) & members(rest)
+    assert len(rest) + len(held) == len(data)
+    # a folder of one airframe still holds out a fifth of each class, clip by clip
+    assert sorted(c.label for c in held.clips if c.source == "/drone") == [
+        "faulty", "healthy"]
+    assert split_fraction(data, 0.2, BINARY, 4, True) == (rest, held)  # seeded
+    assert members(split_fraction(data, 0.2, BINARY, 5, True)[1]) != members(held)
+
+
+def test_whole_airframe_validation_changes_nothing_without_a_fleet(quad_a, quad_b):
+    ds = load_datasets([quad_a, quad_b])
+    assert split_fraction(ds, 0.25, BINARY, 0, True) == split_fraction(ds, 0.25, BINARY, 0)
 
 
 def test_k_shots_per_class(quad_a):
