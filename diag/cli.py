@@ -37,6 +37,9 @@ def _pretrain_args(p) -> None:
     p.add_argument("--order-bpf-hz", type=float, default=0.0, metavar="HZ",
                    help="computed order tracking: read every clip at constant blade-pass angle, "
                         "as if its blade-pass tone were HZ (default 0: the plain spectrogram)")
+    p.add_argument("--val-whole-airframes", action="store_true",
+                   help="in a fleet folder (3 or more airframes), validate on whole airframes "
+                        "held out of training rather than on clips of the same airframes")
     _noise_args(p, "also train on a copy of every training clip with this noise mixed in",
                 "none")
     _force_arg(p)
@@ -55,7 +58,7 @@ def _pretrain(args) -> int:
     cfg = TrainConfig(model=args.model, epochs=_positive(args.epochs, "epochs"), seed=args.seed,
                       classes=args.classes,
                       features={"order_bpf_hz": args.order_bpf_hz} if args.order_bpf_hz else {},
-                      **_noise_settings(args))
+                      val_whole_airframes=args.val_whole_airframes, **_noise_settings(args))
     result = pretrain(args.data, args.out, cfg)
     m = result["metrics"]
     print(f"wrote {args.out}: {args.model}, {m['n_train']} training clips, best epoch "
