@@ -570,9 +570,9 @@ def _distract(args) -> int:
 
     noise = None
     if args.noise is not None:
-        from propsim.noise_bank import NoiseMix, load_noise_bank, parse_snr_range
+        from propsim.noise_bank import noise_mix
 
-        noise = NoiseMix(load_noise_bank(args.noise), parse_snr_range(args.noise_snr))
+        noise = noise_mix(args.noise, args.noise_snr)
         print(f"noise: {noise.bank.describe()}")
     made = distract_dataset(args.data, args.out, _positive(args.per_clip, "per-clip"), args.seed,
                             noise=noise)

@@ -94,14 +94,14 @@ def main(argv=None) -> int:
 
 def _noise(args):
     """The noise mix of --noise and --noise-snr, or None."""
-    from propsim.noise_bank import DEFAULT_SNR_DB, NoiseMix, load_noise_bank, parse_snr_range
+    from propsim.noise_bank import DEFAULT_SNR_DB, noise_mix
 
     if args.noise is None:
         if args.noise_snr is not None:
             raise UserError("noise-snr: needs --noise (which noise to mix)")
         return None
-    snr = DEFAULT_SNR_DB if args.noise_snr is None else parse_snr_range(args.noise_snr)
-    mix = NoiseMix(load_noise_bank(args.noise), snr)
+    mix = noise_mix(args.noise, DEFAULT_SNR_DB if args.noise_snr is None else args.noise_snr)
+    snr = mix.snr_db
     print(f"noise: {mix.bank.describe()} at {snr[0]:g} to {snr[1]:g} dB SNR")
     return mix
 

@@ -109,6 +109,13 @@ def load_noise_bank(spec: str, announce: bool = True) -> NoiseBank:
     return _user_folder(Path(spec))
 
 
+def noise_mix(spec: str, snr_db=DEFAULT_SNR_DB) -> NoiseMix:
+    """The mix a bank spec and an SNR range name ('LO,HI' or a pair): the range checked first,
+    then the bank (a user's folder file by file)."""
+    snr = parse_snr_range(snr_db)
+    return NoiseMix(load_noise_bank(spec), snr)
+
+
 def parse_snr_range(text) -> tuple[float, float]:
     """'LO,HI' (dB) or a two-item list, LO <= HI."""
     try:

@@ -22,17 +22,10 @@ import numpy as np
 from diag.core.data import Dataset
 from diag.core.features import samples_spectrogram
 from propsim.io.audio import read_audio, resample
-from propsim.noise_bank import NoiseMix, draw_noise_mix, load_noise_bank, mix_noise
+from propsim.noise_bank import NoiseMix, draw_noise_mix, mix_noise
 from propsim.seeds import clip_seeds
 
 SEED_OFFSET = 7919  # keeps the mixes' draws apart from the training seed's other streams
-
-
-def noise_mix(spec: str | None, snr_db) -> NoiseMix | None:
-    """The bank a config names (None: no noise), checked now so a bad folder fails first."""
-    if spec is None:
-        return None
-    return NoiseMix(load_noise_bank(spec), tuple(float(v) for v in snr_db))
 
 
 def with_noise_copies(train: Dataset, cache, mix: NoiseMix, copies: int, seed: int) -> Dataset:

@@ -35,10 +35,10 @@ from diag.core.evaluate import score
 from diag.core.features import FeatureSettings, bin_frequencies, clip_spectrogram
 from diag.core.model_file import check_features, load_model, save_model
 from diag.core.models import build_model, clip_probabilities
-from diag.core.noise_copies import noise_mix, with_noise_copies
+from diag.core.noise_copies import with_noise_copies
 from propsim.io.console import progress_disabled
 from propsim.io.errors import UserError
-from propsim.noise_bank import DEFAULT_SNR_DB
+from propsim.noise_bank import DEFAULT_SNR_DB, noise_mix
 
 
 @dataclass
@@ -210,7 +210,8 @@ def fit(model, groups: list, train: Dataset, val: Dataset, cache: FeatureCache,
     Without validation the last epoch is kept.
     """
     gen = torch.Generator().manual_seed(cfg.seed)
-    mix = noise_mix(cfg.noise, cfg.noise_snr_db)
+    # checked before any clip is read, so a bad noise folder fails first
+    mix = None if cfg.noise is None else noise_mix(cfg.noise, cfg.noise_snr_db)
     if mix is not None:
         train = with_noise_copies(train, cache, mix, cfg.noise_copies, cfg.seed)
     specs, labels = cache.specs(train), torch.as_tensor(targets(train, classes))

@@ -18,7 +18,7 @@ from diag.core.train import TrainConfig, pretrain
 from propsim.family import load_family
 from propsim.fleet import generate_fleet
 from propsim.io.errors import UserError
-from propsim.noise_bank import NoiseMix, load_noise_bank
+from propsim.noise_bank import NoiseMix, noise_mix
 
 NOT_REDISTRIBUTABLE = {"esc50-train": "ESC-50 is CC BY-NC", "esc50-test": "ESC-50 is CC BY-NC",
                        "real": "it holds ESC-50 (CC BY-NC)"}
@@ -54,7 +54,7 @@ def build_fleet_model(recipe: FleetModelRecipe, work_dir: str | Path, out: str |
                         f"{NOT_REDISTRIBUTABLE[recipe.noise]}; use synthetic, soundscape or a "
                         f"folder of noise you may redistribute")
     family = load_family(recipe.family)
-    noise = NoiseMix(load_noise_bank(recipe.noise), tuple(recipe.noise_snr_db))
+    noise = noise_mix(recipe.noise, recipe.noise_snr_db)
     fleet = generate_fleet(family, Path(work_dir) / recipe.fleet_folder(), recipe.airframes,
                            recipe.clips_per_cell, recipe.duration_s, recipe.fleet_seed, workers,
                            progress, noise=noise)

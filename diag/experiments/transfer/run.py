@@ -28,7 +28,7 @@ from propsim.dataset import generate
 from propsim.family import load_family
 from propsim.fleet import generate_fleet
 from propsim.io.files import write_json
-from propsim.noise_bank import NoiseMix, load_noise_bank, parse_snr_range
+from propsim.noise_bank import noise_mix
 
 CLASSES = CLASS_SETS["binary"]
 NETWORKS = ("propnet", "paper_cnn")
@@ -65,7 +65,7 @@ def prepare_data(exp: TransferExperiment, progress=None) -> dict:
     """The fleet's folder and each held-out airframe's pool and test folders."""
     f, t = exp.fleet, exp.target_data
     family = load_family(f.family)
-    fleet_noise = _noise(f.noise, f.noise_snr_db)
+    fleet_noise = noise_mix(f.noise, f.noise_snr_db)
     fleet = generate_fleet(family, Path(exp.data_dir) / _fleet_name(exp), f.airframes,
                            f.clips_per_cell, f.duration_s, f.seed, exp.workers, progress,
                            noise=fleet_noise)
@@ -80,7 +80,7 @@ def prepare_data(exp: TransferExperiment, progress=None) -> dict:
         for part, clips, seed, noise, snr in (
                 ("pool", t.pool, t.pool_seed, t.pool_noise, t.pool_snr_db),
                 ("test", t.test, t.test_seed, t.test_noise, t.test_snr_db)):
-            mix = _noise(noise, snr)
+            mix = noise_mix(noise, snr)
             counts = clips.as_counts()
             name = (f"{frame.name}_{t.duration_s:g}s_{part}_"
                     f"{'-'.join(str(counts[c]) for c in counts)}_{_slug(noise)}_seed{seed}")
@@ -214,10 +214,6 @@ def experiment_key(exp: TransferExperiment) -> str:
                 and not (k == "propnet_order_bpf_hz" and not v)}
     relevant["protocol"] = {k: v for k, v in relevant["protocol"].items() if k != "seeds"}
     return settings_key(relevant)
-
-
-def _noise(spec: str, snr_db) -> NoiseMix:
-    return NoiseMix(load_noise_bank(spec), parse_snr_range(list(snr_db)))
 
 
 def _fleet_name(exp: TransferExperiment) -> str:

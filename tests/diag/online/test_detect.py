@@ -15,8 +15,7 @@ from diag.core.models import build_model
 from diag.online.detect import FrameRing, StreamingDetector, hop_probabilities
 from diag.online.rules import Cusum, KOfN, log_odds, make_rule, replay
 from propsim.io.errors import UserError
-
-FS = 16000
+from tests.diag.online.signals import FS, flight_like
 
 
 def p_of(logit):
@@ -99,15 +98,6 @@ def test_bad_rule_settings_raise_user_error(make, message):
 
 
 # ---- incremental frames ----
-
-def flight_like(seconds, seed=0):
-    """Tones, noise and a loudness that changes, so the window's RMS matters."""
-    rng = np.random.default_rng(seed)
-    t = np.arange(int(seconds * FS)) / FS
-    x = sum(0.1 * np.sin(2 * np.pi * f * t + rng.uniform(0, 6)) for f in (80, 160, 320, 1170))
-    x = x * (1 + 0.5 * np.sin(2 * np.pi * 0.3 * t)) + 0.02 * rng.standard_normal(len(t))
-    return (x / np.abs(x).max() * 0.8).astype(np.float32)
-
 
 # eps = 1: so large that the window's RMS (the unit-RMS scaling before the log) shows in every
 # bin; with the default eps the mean removal cancels it almost exactly.

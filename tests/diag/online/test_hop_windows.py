@@ -8,17 +8,7 @@ import pytest
 from diag.core.features import FeatureSettings
 from diag.online.detect import FrameRing
 from diag.online.hop_windows import hop_batches
-
-FS = 16000
-
-
-def tones(seconds, seed=0):
-    """Tones, noise and a loudness that changes, so each window's RMS matters."""
-    rng = np.random.default_rng(seed)
-    t = np.arange(int(seconds * FS)) / FS
-    x = sum(0.1 * np.sin(2 * np.pi * f * t + rng.uniform(0, 6)) for f in (80, 160, 320, 1170))
-    x = x * (1 + 0.5 * np.sin(2 * np.pi * 0.3 * t)) + 0.02 * rng.standard_normal(len(t))
-    return (x / np.abs(x).max() * 0.8).astype(np.float32)
+from tests.diag.online.signals import flight_like
 
 
 def detector_like(settings, n_frames, every, backend):
@@ -64,7 +54,7 @@ def blocked_windows(detector, x, hop, block, batch):
 def test_windows_equal_the_rings_hop_by_hop(backend, hop, every, block, batch):
     settings = FeatureSettings()
     detector = detector_like(settings, settings.frames_for_seconds(1.0), every, backend)
-    x = tones(3.3)
+    x = flight_like(3.3)
     online, blocked = ring_windows(detector, x, hop), blocked_windows(detector, x, hop, block,
                                                                        batch)
     assert sorted(blocked) == sorted(online) and len(online) >= 6
@@ -75,6 +65,6 @@ def test_windows_equal_the_rings_hop_by_hop(backend, hop, every, block, batch):
 def test_a_file_shorter_than_the_window_gives_hops_but_no_window():
     settings = FeatureSettings()
     detector = detector_like(settings, 28, 1, "torch")
-    batches = list(hop_batches(detector, [tones(0.5)], 1600))
+    batches = list(hop_batches(detector, [flight_like(0.5)], 1600))
     assert sum(len(b.ends) for b in batches) == 5
     assert all(b.windows is None and not b.judged.any() for b in batches)

@@ -12,7 +12,7 @@ from diag.online.detect import StreamingDetector, hop_probabilities
 from diag.online.recording import hop_decisions, recording_samples, watchable
 from diag.online.rules import Cusum, KOfN
 from propsim.io.errors import UserError
-from tests.diag.online.test_hop_windows import tones
+from tests.diag.online.signals import flight_like
 
 FS = 16000
 
@@ -34,7 +34,7 @@ def models(tmp_path_factory):
 def flight48k(tmp_path_factory):
     """4 s at 48 kHz: resampled in blocks, it spans many of them."""
     path = tmp_path_factory.mktemp("flight") / "flight48k.wav"
-    sf.write(path, np.repeat(tones(4.0, seed=1), 3), 48000, subtype="FLOAT")
+    sf.write(path, np.repeat(flight_like(4.0, seed=1), 3), 48000, subtype="FLOAT")
     return path
 
 
@@ -76,7 +76,7 @@ def test_blocks_refuse_what_a_whole_read_refuses(models, tmp_path):
         with pytest.raises(UserError, match="no rotor heard"):
             watchable(noise, detector, 0.1, block)
     short = tmp_path / "short.wav"
-    sf.write(short, tones(0.5), FS)
+    sf.write(short, flight_like(0.5), FS)
     for block in (None, 4000):
         with pytest.raises(UserError, match="shorter than the detector's window"):
             watchable(short, detector, 0.1, block)
