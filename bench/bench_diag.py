@@ -25,8 +25,8 @@ sys.path.insert(0, str(ROOT))
 
 from diag.core.features import FeatureSettings, spectrogram  # noqa: E402
 from diag.core.models import build_model, count_parameters  # noqa: E402
-from propsim.airframe import load_airframe  # noqa: E402
-from propsim.dataset import render_clip  # noqa: E402
+from propsim.datasets.airframe import load_airframe  # noqa: E402
+from propsim.datasets.dataset import render_clip  # noqa: E402
 
 TARGET_MS = 5.0
 

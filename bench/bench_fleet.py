@@ -6,7 +6,7 @@
 Generates AIRFRAMES members (default 6) of the built-in fleet family, 2 healthy clips per thrust
 level each and about as many faulty, DURATION_S seconds (default 1), into a fresh temporary
 folder per worker count. With --noise, every clip is mixed with that noise bank too
-(propsim/noise_bank.py). Target: >= 150x real time on 2 workers.
+(propsim/datasets/noise_bank.py). Target: >= 150x real time on 2 workers.
 
 --against TREE: the same generation in a fresh process whose propdiag is TREE's (another
 checkout, e.g. ``git worktree add --detach ../base HEAD~3``), then this tree's, in turn,
@@ -35,9 +35,9 @@ sys.path.insert(0, os.environ.get("BENCH_TREE", str(ROOT)))
 
 from trees import commit, tree_env  # noqa: E402
 
-from propsim.family import load_family  # noqa: E402
-from propsim.fleet import generate_fleet  # noqa: E402
-from propsim.noise_bank import NoiseMix, load_noise_bank  # noqa: E402
+from propsim.datasets.family import load_family  # noqa: E402
+from propsim.datasets.fleet import generate_fleet  # noqa: E402
+from propsim.datasets.noise_bank import NoiseMix, load_noise_bank  # noqa: E402
 
 WORKERS = (1, 2)
 

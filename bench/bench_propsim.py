@@ -27,11 +27,11 @@ import numpy as np  # noqa: E402
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from propsim import synth  # noqa: E402
-from propsim.airframe import load_airframe, parse_airframe  # noqa: E402
-from propsim.dataset import generate  # noqa: E402
+from propsim.datasets.airframe import load_airframe, parse_airframe  # noqa: E402
+from propsim.datasets.dataset import generate  # noqa: E402
+from propsim.datasets.recipe import sample_recipe  # noqa: E402
 from propsim.io.schema import load_yaml_file  # noqa: E402
-from propsim.recipe import sample_recipe  # noqa: E402
+from propsim.physics import synth  # noqa: E402
 
 QUAD_A = ROOT / "propsim" / "configs" / "airframes" / "quad_a.yaml"
 DURATION = 6.0

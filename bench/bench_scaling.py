@@ -21,9 +21,9 @@ from pathlib import Path
 os.environ.setdefault("PROPDIAG_QUIET", "1")
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from propsim.airframe import load_airframe  # noqa: E402
-from propsim.dataset import generate  # noqa: E402
-from propsim.executors import RayExecutor  # noqa: E402
+from propsim.datasets.airframe import load_airframe  # noqa: E402
+from propsim.datasets.dataset import generate  # noqa: E402
+from propsim.datasets.executors import RayExecutor  # noqa: E402
 
 
 def contents(folder: Path) -> dict:

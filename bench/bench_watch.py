@@ -54,7 +54,7 @@ def before_run_file(detector, path, hop_s: float) -> None:
     """What ``run_file`` did before blocks, for a rule that never fires."""
     from diag.core.verdict import p_faulty
     from diag.online.recording import hop_samples, recording_samples
-    from propsim.heard import rotor_heard
+    from propsim.listening.heard import rotor_heard
 
     samples = recording_samples(path, detector)
     rate = detector.features.sample_rate

@@ -185,7 +185,7 @@ def _inject(args) -> int:
     import yaml
 
     from diag.recordings.inject import inject_dataset
-    from propsim.airframe import load_airframe
+    from propsim.datasets.airframe import load_airframe
 
     made = inject_dataset(args.data, load_airframe(args.airframe), args.out,
                           _positive(args.per_clip, "per-clip"), args.seed,
@@ -567,7 +567,7 @@ def _noise_settings(args) -> dict:
     training starts, and a bad folder is refused before any clip is read)."""
     if args.noise is None:
         return {}
-    from propsim.noise_bank import parse_snr_range
+    from propsim.datasets.noise_bank import parse_snr_range
 
     return {"noise": args.noise, "noise_snr_db": parse_snr_range(args.noise_snr)}
 
@@ -577,7 +577,7 @@ def _distract(args) -> int:
 
     noise = None
     if args.noise is not None:
-        from propsim.noise_bank import noise_mix
+        from propsim.datasets.noise_bank import noise_mix
 
         noise = noise_mix(args.noise, args.noise_snr)
         print(f"noise: {noise.bank.describe()}")
@@ -600,10 +600,10 @@ def _rpm_args(p) -> None:
 
 def _rpm(args) -> int:
     from diag.core.long_files import is_long
-    from propsim.heard import rotor_heard
     from propsim.io.audio import read_audio
-    from propsim.rpm import track_rpm
-    from propsim.rpm_file import track_rpm_file
+    from propsim.listening.heard import rotor_heard
+    from propsim.listening.rpm import track_rpm
+    from propsim.listening.rpm_file import track_rpm_file
 
     _positive(args.blades, "blades")
     if not 0 < args.fmin < args.fmax:

@@ -9,10 +9,10 @@ import argparse
 import sys
 from pathlib import Path
 
-from propsim.airframe import CONDITIONS, THRUST_LEVELS, load_airframe
-from propsim.damage import DAMAGE_KINDS
+from propsim.datasets.airframe import CONDITIONS, THRUST_LEVELS, load_airframe
 from propsim.io.console import OneLineParser, run_reporting_errors
 from propsim.io.errors import UserError
+from propsim.physics.damage import DAMAGE_KINDS
 
 DESCRIPTION = ("Synthesise multirotor noise from physics: labelled dataset folders, single clips, "
                "and synthetic twins of real drones.")
@@ -94,7 +94,7 @@ def main(argv=None) -> int:
 
 def _noise(args):
     """The noise mix of --noise and --noise-snr, or None."""
-    from propsim.noise_bank import DEFAULT_SNR_DB, noise_mix
+    from propsim.datasets.noise_bank import DEFAULT_SNR_DB, noise_mix
 
     if args.noise is None:
         if args.noise_snr is not None:
@@ -109,15 +109,15 @@ def _noise(args):
 def _generate(args) -> None:
     from contextlib import nullcontext
 
-    from propsim.dataset import generate
-    from propsim.executors import make_executor
-    from propsim.family import is_family_file, load_family
+    from propsim.datasets.dataset import generate
+    from propsim.datasets.executors import make_executor
+    from propsim.datasets.family import is_family_file, load_family
 
     noise = _noise(args)
     executor = make_executor(args.executor, args.address, args.workers)
     with executor or nullcontext():  # connected before anything is written
         if args.airframes is not None or is_family_file(args.airframe):
-            from propsim.fleet import generate_fleet
+            from propsim.datasets.fleet import generate_fleet
 
             if not isinstance(args.clips_per_cell, int):
                 raise UserError("clips-per-cell: a family takes one number (healthy clips per "
@@ -133,7 +133,7 @@ def _generate(args) -> None:
 
 
 def _render(args) -> None:
-    from propsim.dataset import render_clip
+    from propsim.datasets.dataset import render_clip
     from propsim.io.audio import write_wav
     from propsim.io.files import write_json
 
@@ -154,7 +154,7 @@ def _render(args) -> None:
 
 
 def _fit(args) -> None:
-    from propsim.fit import fit_twin, write_twin
+    from propsim.listening.fit import fit_twin, write_twin
 
     out = Path(args.out)
     if out.suffix.lower() not in (".yaml", ".yml"):

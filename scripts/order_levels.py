@@ -24,10 +24,10 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from diag.core.baseline import SAMPLE_RATE, off_blade_order_db  # noqa: E402
-from propsim.airframe import AIRFRAMES, CONDITIONS, load_airframe  # noqa: E402
-from propsim.damage import DAMAGE_KINDS  # noqa: E402
-from propsim.dataset import render_clip  # noqa: E402
+from propsim.datasets.airframe import AIRFRAMES, CONDITIONS, load_airframe  # noqa: E402
+from propsim.datasets.dataset import render_clip  # noqa: E402
 from propsim.io.audio import load_audio  # noqa: E402
+from propsim.physics.damage import DAMAGE_KINDS  # noqa: E402
 
 REAL = {"bebop": ("alemadi/bebop", 3), "mambo": ("alemadi/membo", 2)}
 SYNTHETIC = ("quad_6in_3blade", "micro_3in", "quad_b", "hexa_12in")

@@ -18,8 +18,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from scipy import signal  # noqa: E402
 
-from propsim.airframe import load_airframe  # noqa: E402
-from propsim.dataset import render_clip  # noqa: E402
+from propsim.datasets.airframe import load_airframe  # noqa: E402
+from propsim.datasets.dataset import render_clip  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 

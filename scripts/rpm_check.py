@@ -1,5 +1,5 @@
-"""Print how well ``propsim.rpm`` hears the rpm: synthetic clips of every shipped airframe at
-every thrust against the simulator's truth, then the real Bebop 2 and Mambo clips (if present).
+"""Print how well ``propsim.listening.rpm`` hears the rpm: synthetic clips of every shipped airframe
+at every thrust against the simulator's truth, then the real Bebop 2 and Mambo clips (if present).
 
     python scripts/rpm_check.py [--seeds N] [--realdata DIR]
 """
@@ -13,10 +13,10 @@ from pathlib import Path
 
 import numpy as np
 
-from propsim.airframe import THRUST_LEVELS, load_airframe
-from propsim.dataset import render_clip
+from propsim.datasets.airframe import THRUST_LEVELS, load_airframe
+from propsim.datasets.dataset import render_clip
 from propsim.io.audio import read_audio
-from propsim.rpm import track_rpm
+from propsim.listening.rpm import track_rpm
 
 ROOT = Path(__file__).resolve().parents[1]
 REAL = {"bebop": 3, "membo": 2}  # folder: blades (Bebop 2 three-blade, Mambo two-blade props)

@@ -1,8 +1,8 @@
 """Print how much closer a fitted twin sounds to the real drones than its base airframe.
 
 For the Bebop 2 and the Mambo of ../shared/realdata (or PROPDIAG_REALDATA): fit a twin with
-``propsim.fit`` to the first 20 raw clips, then the log-spectral distance (dB) between the mean
-spectrum of the other raw clips and that of 12 clips of the base and of the twin.
+``propsim.listening.fit`` to the first 20 raw clips, then the log-spectral distance (dB) between the
+mean spectrum of the other raw clips and that of 12 clips of the base and of the twin.
 
     python scripts/twin_check.py [--fit-clips 20] [--out DIR]
 """
@@ -13,8 +13,8 @@ import argparse
 import os
 from pathlib import Path
 
-from propsim.airframe import load_airframe
-from propsim.fit import (
+from propsim.datasets.airframe import load_airframe
+from propsim.listening.fit import (
     _spectrum,
     fit_twin,
     load_recordings,

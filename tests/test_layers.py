@@ -10,13 +10,15 @@ ROOT = Path(__file__).resolve().parents[1]
 # Lowest first. Prefixes in one tuple are siblings: neither may import the other.
 LAYERS = [
     ("propsim.io",),  # plumbing: errors, files, audio, console, dataset folder, YAML schema
-    ("propsim",),  # the simulator and its tools
+    ("propsim.physics",),  # one clip's sound from a recipe
+    ("propsim.datasets",),  # airframes, recipes, noise banks, families, fleets, generation
+    ("propsim.listening",),  # rpm, heard orders, the twin's fit, injection into recordings
     ("diag.core",),  # dataset, features, models, model file, training, evaluation, baseline
     ("diag.online", "diag.recordings"),  # streaming detection; datasets from recordings
     ("diag.experiments.common", "diag.experiments.config"),
     ("diag.experiments.paper", "diag.experiments.real", "diag.experiments.transfer",
      "diag.experiments.fleet_model"),
-    ("diag.cli",),
+    ("propsim.cli", "diag.cli"),  # the two command lines, over everything
 ]
 PACKAGES = ("propsim", "diag")  # their __init__ holds only the version (and the env's registration)
 
@@ -92,8 +94,14 @@ def test_every_module_belongs_to_a_layer():
 @pytest.mark.parametrize("module, source, edge", [
     ("diag.core.train", "from diag.online.detect import StreamingDetector", "diag.online.detect"),
     ("diag.core.train", "def f():\n    from diag.cli import main\n", "diag.cli"),
-    ("propsim.synth", "import diag.core.models", "diag.core.models"),
-    ("propsim.io.files", "from propsim.recipe import sample_recipe", "propsim.recipe"),
+    ("propsim.physics.synth", "import diag.core.models", "diag.core.models"),
+    ("propsim.io.files", "from propsim.datasets.recipe import sample_recipe",
+     "propsim.datasets.recipe"),
+    ("propsim.physics.synth", "from propsim.datasets.noise_bank import NoiseMix",
+     "propsim.datasets.noise_bank"),
+    ("propsim.datasets.fleet", "from propsim.listening.fit import fit", "propsim.listening.fit"),
+    ("propsim.listening.rpm", "from propsim.cli import main", "propsim.cli"),
+    ("diag.core.train", "import propsim.cli", "propsim.cli"),
     ("diag.online.env", "from diag.recordings import inject", "diag.recordings"),  # sibling
     ("diag.experiments.real.run", "from ..paper.run import say", "diag.experiments.paper.run"),
 ])

@@ -8,7 +8,7 @@ import zipfile
 import pytest
 
 from diag.experiments.config import EXPERIMENTS
-from propsim.airframe import AIRFRAMES
+from propsim.datasets.airframe import AIRFRAMES
 
 ROOT = AIRFRAMES.parents[2]
 
@@ -30,7 +30,7 @@ def test_the_wheel_ships_the_configs_and_they_load_outside_a_checkout(tmp_path):
     probe = ("import gymnasium, diag, propsim\n"
              f"assert propsim.__file__.startswith({str(site)!r}), propsim.__file__\n"
              "from diag.experiments.config import load_experiment\n"
-             "from propsim.airframe import load_airframe\n"
+             "from propsim.datasets.airframe import load_airframe\n"
              "exp = load_experiment()\n"
              "assert load_airframe(exp.target).name == 'quad_b'\n"
              "from diag.core.shipped_model import shipped_model_path\n"

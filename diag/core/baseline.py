@@ -1,10 +1,10 @@
 """The classical baseline: shaft-order and sideband levels from the spectrum, logistic regression.
 
-What a vibration engineer would try first. Hear the blade-pass frequency (``propsim.rpm``),
-divide it by the blade count to get the shaft rate f1, and read the log power of the spectrum
-on a grid of shaft orders (0.5x to just past the fourth blade-pass harmonic, in quarter orders),
-relative to the blade-pass tone. Expressed in orders, the features mean the same on any
-airframe, so a model fitted on one fleet applies to another; scikit-learn does the rest.
+What a vibration engineer would try first. Hear the blade-pass frequency
+(``propsim.listening.rpm``), divide it by the blade count to get the shaft rate f1, and read the log
+power of the spectrum on a grid of shaft orders (0.5x to just past the fourth blade-pass harmonic,
+in quarter orders), relative to the blade-pass tone. Expressed in orders, the features mean the same
+on any airframe, so a model fitted on one fleet applies to another; scikit-learn does the rest.
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ from sklearn.preprocessing import StandardScaler
 
 from diag.core.data import Dataset, targets
 from propsim.io.audio import load_audio
-from propsim.rpm import estimate_bpf
+from propsim.listening.rpm import estimate_bpf
 
 ORDER_STEP = 0.25
 SAMPLE_RATE = 16000

@@ -18,11 +18,11 @@ from diag.core.features import samples_spectrogram
 from diag.core.long_files import in_file_order, is_long, long_file_probabilities
 from diag.core.model_file import LoadedModel, as_loaded, p_faulty
 from diag.core.models import clip_probabilities
-from propsim.airframe import CONDITIONS, THRUST_LEVELS
-from propsim.heard import rotor_heard
+from propsim.datasets.airframe import CONDITIONS, THRUST_LEVELS
 from propsim.io.audio import read_audio
 from propsim.io.errors import UserError
 from propsim.io.files import write_figure
+from propsim.listening.heard import rotor_heard
 
 
 def evaluate(model_file: str | Path | LoadedModel, dataset,

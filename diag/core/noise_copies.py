@@ -2,8 +2,8 @@
 
 A user's few clips of their own drone were all recorded on one day in one place; a detector
 tuned on them alone reads the first gust, engine or bird as a change. So each training clip
-also trains as ``copies`` mixes with files of a noise bank (``propsim.noise_bank``: ESC-50's
-training folds, the soundscape, or any folder of the user's), healthy and faulty alike.
+also trains as ``copies`` mixes with files of a noise bank (``propsim.datasets.noise_bank``:
+ESC-50's training folds, the soundscape, or any folder of the user's), healthy and faulty alike.
 
 Only the training side gets copies: validation and test clips stay as recorded, and a copy
 never sits on the other side of a split from its clip. The copies live in the feature cache
@@ -21,9 +21,10 @@ import numpy as np
 
 from diag.core.data import Dataset
 from diag.core.features import samples_spectrogram
+from propsim.datasets.noise_bank import NoiseMix, draw_noise_mix
+from propsim.datasets.seeds import clip_seeds
 from propsim.io.audio import read_audio, resample
-from propsim.noise_bank import NoiseMix, draw_noise_mix, mix_noise
-from propsim.seeds import clip_seeds
+from propsim.physics.noise_mix import mix_noise
 
 SEED_OFFSET = 7919  # keeps the mixes' draws apart from the training seed's other streams
 

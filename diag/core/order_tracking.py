@@ -1,7 +1,7 @@
 """Computed order tracking: a clip resampled to constant blade-pass angle, so that every shaft
 order sits on one spectrogram bin whatever the rotor's speed.
 
-The blade-pass frequency is heard as ``diag rpm`` hears it (``propsim.rpm.track_rpm``: 1 s
+The blade-pass frequency is heard as ``diag rpm`` hears it (``propsim.listening.rpm.track_rpm``: 1 s
 frames every 0.5 s, the whole clip if shorter), drawn linearly between frame centres and
 integrated into the blade-pass phase. The clip is then read at equal steps of that phase, as if
 its blade-pass tone stood at ``reference_hz`` throughout: after the usual STFT a row at
@@ -11,8 +11,8 @@ upsampled four times (polyphase, anti-aliased), so the 4 kHz band loses under 0.
 rotor is slower than the reference, the phase steps are wider than the samples, so the clip is
 low-passed first to the band that survives.
 
-Fallback: a clip in which no rotor is heard (``propsim.heard``: silence, toneless noise) has no
-shaft to follow and is returned as it is, on its time axis. ``diag predict`` and
+Fallback: a clip in which no rotor is heard (``propsim.listening.heard``: silence, toneless noise)
+has no shaft to follow and is returned as it is, on its time axis. ``diag predict`` and
 ``diag evaluate`` already say "no rotor heard" beside such files.
 
 numpy and scipy only: the torch features and the numpy features of the ONNX Runtime path call
@@ -24,8 +24,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.signal import butter, resample_poly, sosfiltfilt
 
-from propsim.heard import rotor_heard
-from propsim.rpm import track_rpm
+from propsim.listening.heard import rotor_heard
+from propsim.listening.rpm import track_rpm
 
 UPSAMPLE = 4  # linear interpolation at 4x the rate is flat to 0.1 dB up to rate / 4
 ANTI_ALIAS = 0.95  # low-pass edge, as a fraction of the band the slowest phase step keeps

@@ -36,9 +36,9 @@ from diag.core.features import FeatureSettings, bin_frequencies, clip_spectrogra
 from diag.core.model_file import check_features, load_model, save_model
 from diag.core.models import build_model, clip_probabilities
 from diag.core.noise_copies import with_noise_copies
+from propsim.datasets.noise_bank import DEFAULT_SNR_DB, noise_mix
 from propsim.io.console import progress_disabled
 from propsim.io.errors import UserError
-from propsim.noise_bank import DEFAULT_SNR_DB, noise_mix
 
 
 @dataclass
@@ -69,7 +69,7 @@ class TrainConfig:
     val_per_class: int = 0  # fine-tuning: validation clips per class taken from the rest
     evaluate_rest: bool = True  # fine-tuning: score the clips not used as the test set
     # noise mixed into copies of the training clips (diag/core/noise_copies.py): a bank or a
-    # folder (propsim.noise_bank), the SNR range in dB and the copies per clip; None: none
+    # folder (propsim.datasets.noise_bank), the SNR range in dB and the copies per clip; None: none
     noise: str | None = None
     noise_snr_db: tuple[float, float] = DEFAULT_SNR_DB
     noise_copies: int = 1

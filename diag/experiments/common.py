@@ -13,19 +13,19 @@ import numpy as np
 
 from diag.core.data import Dataset
 from diag.core.train import TrainConfig, pretrain
-from propsim.airframe import Airframe, load_airframe
-from propsim.dataset import generate
-from propsim.inject import recipe_signature_db
+from propsim.datasets.airframe import Airframe, load_airframe
+from propsim.datasets.dataset import generate
 from propsim.io.dataset_folder import manifest_column
 from propsim.io.files import write_json
+from propsim.listening.inject import recipe_signature_db
 
 FLEET_MODEL = "propnet_fleet.pt"
 
 
 def audible(data: Dataset, min_signature_db: float) -> Dataset:
     """The synthetic clips of ``data`` less the faults quieter than ``min_signature_db``
-    against the same clip without the fault (``propsim.inject.recipe_signature_db``): a label
-    that nobody could hear says more than the audio does."""
+    against the same clip without the fault (``propsim.listening.inject.recipe_signature_db``): a
+    label that nobody could hear says more than the audio does."""
     recipes = manifest_column(Path(data.name), "recipe")
     return data.subset(c for c in data.clips if c.label == "healthy"
                        or recipe_signature_db(json.loads(recipes[c.path])) >= min_signature_db)

@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from propsim.airframe import find_airframe
+from propsim.datasets.airframe import find_airframe
 from propsim.io.errors import UserError
 from propsim.io.schema import build, builtin_folder, find_yaml, load_yaml_file, spec, to_dict
 
@@ -120,8 +120,8 @@ def find_experiment(name: str | Path) -> Path:
 
 
 def resolve_path(name: str, experiment_file: Path) -> Path:
-    """An airframe file or built-in name (``propsim.airframe.find_airframe``), else a file beside
-    the experiment file."""
+    """An airframe file or built-in name (``propsim.datasets.airframe.find_airframe``), else a file
+    beside the experiment file."""
     try:
         return find_airframe(name).resolve()
     except UserError:

@@ -12,10 +12,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from propsim.airframe import THRUST_LEVELS, Airframe, load_airframe
+from propsim.datasets.airframe import THRUST_LEVELS, Airframe, load_airframe
+from propsim.datasets.recipe import sample_recipe
 from propsim.io.errors import UserError
-from propsim.recipe import sample_recipe
-from propsim.synth import render
+from propsim.physics.synth import render
 
 DEFAULT_AIRFRAMES = ("quad_a", "quad_b")  # built-in airframes (propsim/configs/airframes)
 FAULT_CONDITIONS = ("prop_a", "prop_b")

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from propsim.io.errors import UserError
-from propsim.synth import render
+from propsim.physics.synth import render
 
 
 def recipe_key(recipe: dict) -> str:

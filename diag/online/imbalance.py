@@ -6,8 +6,8 @@ B f1 and its harmonics only. A broken blade brings back the once-per-turn line f
 orders (docs/ARCHITECTURE.md, "A broken blade"). The metric is the energy at the orders that a
 healthy rotor cancels, relative to the energy at the blade-pass harmonics, in dB, over the
 detector's 1 s window after every hop. The shaft rate comes from the audio itself
-(``propsim.rpm.track_rpm`` with ``causal=True``: the blade-pass frequency of each window, held
-for a second, searched near the tone of the mean spectrum heard so far, so no value reads audio
+(``propsim.listening.rpm.track_rpm`` with ``causal=True``: the blade-pass frequency of each window,
+held for a second, searched near the tone of the mean spectrum heard so far, so no value reads audio
 after its own window).
 
 It feeds the field baselines of ``diag/online/field_baselines.py``: PX4's imbalanced-propeller
@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from propsim.rpm import track_rpm
+from propsim.listening.rpm import track_rpm
 
 WINDOW_S = 1.0
 TRACK_EVERY = 10  # hops between shaft-rate estimates (1 s, the cost of the metric): held between

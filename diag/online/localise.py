@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from propsim.synth import render_grid, shaft_speeds
+from propsim.physics.synth import render_grid, shaft_speeds
 
 RECENT_HOPS = 3  # the speeds at the alarm: its last 0.3 s
 BEFORE_HOPS = (40, 15)  # the reference: from 4 s to 1.5 s before the alarm

@@ -20,7 +20,6 @@ from tqdm import tqdm
 from diag.core.feature_settings import check_rate
 from diag.core.verdict import p_faulty
 from diag.online.hop_windows import hop_batches
-from propsim.heard import Heard, rotor_heard, rotor_heard_in_blocks
 from propsim.io import audio_blocks
 from propsim.io.audio import check_level, check_rms_peak, read_audio, resample
 from propsim.io.audio_blocks import (
@@ -31,6 +30,7 @@ from propsim.io.audio_blocks import (
 )
 from propsim.io.console import progress_disabled
 from propsim.io.errors import UserError
+from propsim.listening.heard import Heard, rotor_heard, rotor_heard_in_blocks
 
 
 class Recording(NamedTuple):

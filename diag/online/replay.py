@@ -32,7 +32,7 @@ from diag.online.detect import StreamingDetector
 from diag.online.flight import Flight, FlightSettings, draw_flight, load_airframes
 from diag.online.flight_cache import FlightCache, judge_key
 from diag.online.window_judge import TorchJudge, window_judge
-from propsim.synth import render
+from propsim.physics.synth import render
 
 BATCH = 32  # windows per forward pass: on one core, 16 to 32 beat 64 and more (cache size)
 

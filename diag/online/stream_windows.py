@@ -37,14 +37,14 @@ from pathlib import Path
 import numpy as np
 
 from diag.online.flight import BASE_THRUST, FAULT_CONDITIONS, draw_thrust_profile
-from propsim.airframe import Airframe, load_airframe
+from propsim.datasets.airframe import Airframe, load_airframe
+from propsim.datasets.recipe import sample_recipe
+from propsim.datasets.seeds import clip_seeds
 from propsim.io.audio import write_wav
 from propsim.io.dataset_folder import generated_row, write_manifest
 from propsim.io.errors import UserError
 from propsim.io.files import write_text, yaml_text
-from propsim.recipe import sample_recipe
-from propsim.seeds import clip_seeds
-from propsim.synth import render_with_rpm
+from propsim.physics.synth import render_with_rpm
 
 LEAD_S = 1.0  # rendered before the excerpt (and before a break): the gain reference, reverb
 

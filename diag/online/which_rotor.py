@@ -15,7 +15,7 @@ from propsim.io.audio_blocks import (
     resampled_length,
 )
 from propsim.io.errors import UserError
-from propsim.rpm import track_rpm
+from propsim.listening.rpm import track_rpm
 
 HEARD_S = 1.0  # audio before the alarm whose blade-pass frequency gives the shaft rate
 

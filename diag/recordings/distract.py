@@ -1,4 +1,5 @@
-"""Copies of a dataset's clips with a sound that is not the drone added (``propsim.distractor``).
+"""Copies of a dataset's clips with a sound that is not the drone added
+(``propsim.physics.distractor``).
 
 Label, condition and evidence stay those of the clip the copy came from: a voice over a
 healthy drone is still a healthy drone. Used by the real-recordings experiment so that the
@@ -15,12 +16,13 @@ from tqdm import tqdm
 
 from diag.core.data import Dataset, load_dataset
 from diag.core.features import FeatureSettings
-from propsim.distractor import add, draw_distractor
+from propsim.datasets.noise_bank import NoiseMix, draw_noise_mix
+from propsim.datasets.seeds import clip_seeds
 from propsim.io.audio import load_audio, write_wav
 from propsim.io.console import progress_disabled
 from propsim.io.dataset_folder import new_dataset_folder, write_manifest
-from propsim.noise_bank import NoiseMix, draw_noise_mix, mix_noise
-from propsim.seeds import clip_seeds
+from propsim.physics.distractor import add, draw_distractor
+from propsim.physics.noise_mix import mix_noise
 
 SAMPLE_RATE = FeatureSettings().sample_rate
 

@@ -1,7 +1,7 @@
 """`diag inject`: faulty stand-ins made from the healthy clips of a real dataset.
 
-Each healthy clip gives ``per_clip`` faulty clips: ``propsim.inject`` adds one rotor with a
-broken blade (prop_a or prop_b of ``airframe``, taken in turn) at the rpm heard in that clip.
+Each healthy clip gives ``per_clip`` faulty clips: ``propsim.listening.inject`` adds one rotor with
+a broken blade (prop_a or prop_b of ``airframe``, taken in turn) at the rpm heard in that clip.
 The rows say ``evidence: injected`` and name the clip they came from, so that nobody mistakes
 them for recorded breaks, and a split can keep a clip and its injected copies on one side.
 Clips with no audible blade-pass tone are listed and skipped. The folder is built under a
@@ -18,14 +18,14 @@ import numpy as np
 from tqdm import tqdm
 
 from diag.core.data import Dataset, load_dataset
-from propsim.airframe import Airframe
-from propsim.inject import draw_injection, inject
+from propsim.datasets.airframe import Airframe
+from propsim.datasets.seeds import clip_seeds
 from propsim.io.audio import load_audio, write_wav
 from propsim.io.console import progress_disabled
 from propsim.io.dataset_folder import new_dataset_folder, write_manifest
 from propsim.io.errors import UserError
 from propsim.io.files import write_text, yaml_text
-from propsim.seeds import clip_seeds
+from propsim.listening.inject import draw_injection, inject
 
 FAULTS = ("prop_a", "prop_b")
 
@@ -37,8 +37,8 @@ def inject_dataset(data: Dataset | str | Path, frame: Airframe, out: str | Path,
     """Write the injected dataset ``out`` from the healthy clips of ``data``; return it.
 
     With ``min_signature_db``, a fault quieter than that against the clip's own noise
-    (``propsim.inject.signature_db``) is left out: a training label on a fault nobody could
-    hear teaches the model noise. What was left out, and why, is counted in ``dataset.yaml``
+    (``propsim.listening.inject.signature_db``) is left out: a training label on a fault nobody
+    could hear teaches the model noise. What was left out, and why, is counted in ``dataset.yaml``
     (``drops``); ``log``, if given, also gets a line per skipped clip.
     """
     data = data if isinstance(data, Dataset) else load_dataset(data)

@@ -1,8 +1,8 @@
 """Audio in and out: any file soundfile reads, mixed to mono, resampled; WAVs written exactly.
 
 Every read failure is a ``propsim.io.errors.UserError`` that names the file, so the command
-line turns it into one line on stderr instead of a traceback. ``diag`` and ``propsim.fit`` both
-read recordings through here.
+line turns it into one line on stderr instead of a traceback. ``diag`` and ``propsim.listening.fit``
+both read recordings through here.
 """
 
 from __future__ import annotations

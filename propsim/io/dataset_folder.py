@@ -66,14 +66,14 @@ def generated_row(sidecar: dict, path: str) -> dict:
 
 
 def _noise_columns(step: dict | None) -> dict:
-    """Which noise a clip was mixed with (propsim/noise_bank.py), and at what SNR."""
+    """Which noise a clip was mixed with (propsim/datasets/noise_bank.py), and at what SNR."""
     if step is None:
         return {"noise_file": "", "noise_snr_db": ""}
     return {"noise_file": step.get("file", step["bank"]), "noise_snr_db": round(step["snr_db"], 3)}
 
 
 def _severity(fault: dict, diameter_in: float) -> float:
-    """How bad the damage is: a kind's own severity (propsim/damage.py), or for the paper's
+    """How bad the damage is: a kind's own severity (propsim/physics/damage.py), or for the paper's
     blade broken short, the fraction of its radius gone."""
     if "severity" in fault:
         return fault["severity"]

@@ -8,8 +8,8 @@ from diag.core.features import FeatureSettings
 from diag.core.model_file import save_model
 from diag.core.models import build_model
 from diag.core.train import TrainConfig, pretrain
-from propsim.airframe import AIRFRAMES, load_airframe
-from propsim.dataset import generate
+from propsim.datasets.airframe import AIRFRAMES, load_airframe
+from propsim.datasets.dataset import generate
 
 
 @pytest.fixture(autouse=True, scope="session")

@@ -2,7 +2,7 @@ import copy
 
 import pytest
 
-from propsim.airframe import AIRFRAMES, load_airframe, parse_airframe
+from propsim.datasets.airframe import AIRFRAMES, load_airframe, parse_airframe
 from propsim.io.errors import UserError
 from propsim.io.schema import load_yaml_file
 

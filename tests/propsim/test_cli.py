@@ -3,8 +3,8 @@ import json
 import pytest
 import soundfile as sf
 
-from propsim.airframe import AIRFRAMES
 from propsim.cli import main
+from propsim.datasets.airframe import AIRFRAMES
 
 QUAD_A = str(AIRFRAMES / "quad_a.yaml")
 

@@ -5,11 +5,11 @@ import numpy as np
 import pytest
 from spectrum import band_db, power_spectrum
 
-from propsim.airframe import AIRFRAMES, load_airframe, parse_airframe
-from propsim.dataset import render_clip
+from propsim.datasets.airframe import AIRFRAMES, load_airframe, parse_airframe
+from propsim.datasets.dataset import render_clip
+from propsim.datasets.recipe import coaxial_pairs, rotor_positions, sample_recipe
 from propsim.io.errors import UserError
 from propsim.io.schema import load_yaml_file
-from propsim.recipe import coaxial_pairs, rotor_positions, sample_recipe
 
 FS = 16000
 

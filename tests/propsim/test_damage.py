@@ -1,5 +1,5 @@
-"""The kinds of damage of propsim/damage.py, checked by FFT: which shaft orders of the damaged
-rotor rise, by how much, and what does not change."""
+"""The kinds of damage of propsim/physics/damage.py, checked by FFT: which shaft orders of the
+damaged rotor rise, by how much, and what does not change."""
 
 import copy
 
@@ -7,13 +7,13 @@ import numpy as np
 import pytest
 from spectrum import band_db, power_spectrum
 
-from propsim.airframe import AIRFRAMES, parse_airframe
-from propsim.dataset import generate, render_clip
+from propsim.datasets.airframe import AIRFRAMES, parse_airframe
+from propsim.datasets.dataset import generate, render_clip
+from propsim.datasets.recipe import sample_recipe
 from propsim.io.dataset_folder import read_manifest
 from propsim.io.errors import UserError
 from propsim.io.schema import load_yaml_file
-from propsim.recipe import sample_recipe
-from propsim.synth import mean_shaft_rpm, render
+from propsim.physics.synth import mean_shaft_rpm, render
 
 FS = 16000
 SEEDS = (1, 2)
@@ -121,7 +121,7 @@ def test_every_kind_is_labelled_faulty_with_its_severity_in_the_manifest(tmp_pat
 
 
 def test_a_paper_only_dataset_plans_no_new_kinds(tmp_path):
-    from propsim.dataset import cell_counts
+    from propsim.datasets.dataset import cell_counts
 
     assert list(cell_counts(2)) == ["healthy", "prop_a", "prop_b"]
     assert list(cell_counts({"healthy": 1, "bent_blade": 0})) == ["healthy", "prop_a", "prop_b"]

@@ -4,11 +4,11 @@ import json
 import pytest
 import soundfile as sf
 
-from propsim.dataset import generate
+from propsim.datasets.dataset import generate
+from propsim.datasets.recipe import sample_recipe
 from propsim.io.dataset_folder import COLUMNS
 from propsim.io.errors import UserError
-from propsim.recipe import sample_recipe
-from propsim.synth import render
+from propsim.physics.synth import render
 
 
 def read_manifest(folder):

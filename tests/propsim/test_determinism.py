@@ -2,8 +2,8 @@ import json
 
 import numpy as np
 
-from propsim.recipe import sample_recipe
-from propsim.synth import render
+from propsim.datasets.recipe import sample_recipe
+from propsim.physics.synth import render
 
 
 def test_the_same_recipe_gives_the_same_bits_even_after_a_json_round_trip(quad_a):
@@ -23,7 +23,7 @@ def test_seeds_change_the_clip_and_conditions_share_the_rest_of_the_draw(quad_a)
 
 
 def test_rooms_render_deterministically_too():
-    from propsim.airframe import AIRFRAMES, load_airframe
+    from propsim.datasets.airframe import AIRFRAMES, load_airframe
     frame = load_airframe(AIRFRAMES / "quad_b.yaml")
     recipe = sample_recipe(frame, "healthy", "medium", 3, duration_s=1.0)
     assert recipe["room"] is not None

@@ -1,4 +1,4 @@
-"""propsim.distractor: sounds that are not the drone, drawn into a dict and added purely."""
+"""propsim.physics.distractor: sounds that are not the drone, drawn into a dict and added purely."""
 
 import json
 
@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from spectrum import band_db, power_spectrum
 
-from propsim.distractor import add, draw_distractor
+from propsim.physics.distractor import add, draw_distractor
 
 FS = 16000
 

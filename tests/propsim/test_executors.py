@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from propsim.cli import main
-from propsim.dataset import generate
+from propsim.datasets.dataset import generate
 
 
 def _files(folder: Path) -> dict:
@@ -64,7 +64,7 @@ def test_address_needs_the_ray_executor(tmp_path, capsys):
 @pytest.mark.slow
 def test_ray_writes_the_local_bytes_resumes_and_reports_each_clip(tmp_path, quad_a):
     pytest.importorskip("ray")
-    from propsim.executors import RayExecutor
+    from propsim.datasets.executors import RayExecutor
 
     local = generate(quad_a, tmp_path / "local", 1, 0.5, 7, workers=1, progress=False)
     expected = _files(local)

@@ -2,11 +2,11 @@
 
 import pytest
 
-from propsim.airframe import load_airframe
-from propsim.family import draw_airframes, load_family, parse_family
+from propsim.datasets.airframe import load_airframe
+from propsim.datasets.family import draw_airframes, load_family, parse_family
+from propsim.datasets.recipe import sample_recipe
 from propsim.io.errors import UserError
 from propsim.io.schema import load_yaml_file
-from propsim.recipe import sample_recipe
 
 FLEET = load_family("fleet")
 

@@ -1,13 +1,13 @@
 """The renderer's own filter designs and sums, against the scipy and numpy functions they stand
-in for (propsim/filters.py, propsim/recording.py, propsim/room.py)."""
+in for (propsim/physics/filters.py, propsim/physics/recording.py, propsim/physics/room.py)."""
 
 import numpy as np
 import pytest
 from scipy import signal
 
-from propsim.filters import ZeroPhase, butterworth_sos
-from propsim.recording import moving_mean
-from propsim.room import summed_convolution
+from propsim.physics.filters import ZeroPhase, butterworth_sos
+from propsim.physics.recording import moving_mean
+from propsim.physics.room import summed_convolution
 
 FS = 16000
 

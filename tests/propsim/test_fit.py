@@ -4,14 +4,21 @@ import numpy as np
 import pytest
 import soundfile as sf
 
-from propsim.airframe import AIRFRAMES, load_airframe, parse_airframe
 from propsim.cli import main
-from propsim.dataset import render_clip
-from propsim.fit import _spectrum, fit_twin, load_recordings, log_spectral_distance, mean_spectrum
+from propsim.datasets.airframe import AIRFRAMES, load_airframe, parse_airframe
+from propsim.datasets.dataset import render_clip
 from propsim.io.schema import load_yaml_file
+from propsim.listening.fit import (
+    _spectrum,
+    fit_twin,
+    load_recordings,
+    log_spectral_distance,
+    mean_spectrum,
+)
 
 # Real drone: (folder, base airframe with its blade count). Bebop 2 props have three blades,
-# the Mambo's two (propsim.rpm hears the shaft orders between blade-pass tones accordingly).
+# the Mambo's two (propsim.listening.rpm hears the shaft orders between blade-pass tones
+# accordingly).
 REAL = [("bebop", "quad_9in_3blade"), ("membo", "micro_3in")]
 
 

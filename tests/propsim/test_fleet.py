@@ -5,10 +5,10 @@ from pathlib import Path
 
 import pytest
 
-from propsim.airframe import load_airframe
 from propsim.cli import main
-from propsim.family import draw_airframes, load_family
-from propsim.fleet import generate_fleet
+from propsim.datasets.airframe import load_airframe
+from propsim.datasets.family import draw_airframes, load_family
+from propsim.datasets.fleet import generate_fleet
 from propsim.io.dataset_folder import read_manifest
 
 FLEET = load_family("fleet")

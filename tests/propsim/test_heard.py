@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 import soundfile as sf
 
-from propsim.airframe import AIRFRAMES, load_airframe
-from propsim.heard import TONE_DB, rotor_heard, rotor_heard_in_blocks
-from propsim.recipe import sample_recipe
-from propsim.synth import render
+from propsim.datasets.airframe import AIRFRAMES, load_airframe
+from propsim.datasets.recipe import sample_recipe
+from propsim.listening.heard import TONE_DB, rotor_heard, rotor_heard_in_blocks
+from propsim.physics.synth import render
 
 FS = 16000
 

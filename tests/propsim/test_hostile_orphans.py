@@ -49,7 +49,7 @@ def test_kill_9_of_generate_leaves_no_worker(tmp_path):
 
 
 def test_a_failed_generate_leaves_no_dataset_yaml(tmp_path, monkeypatch):
-    import propsim.dataset as dataset
+    import propsim.datasets.dataset as dataset
 
     def broken(*args, **kwargs):
         raise OSError(28, "No space left on device")

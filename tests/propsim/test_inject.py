@@ -1,4 +1,4 @@
-"""propsim.inject: a broken rotor added at the rpm heard in a clip, checked by FFT."""
+"""propsim.listening.inject: a broken rotor added at the rpm heard in a clip, checked by FFT."""
 
 import json
 
@@ -7,10 +7,10 @@ import pytest
 import soundfile as sf
 from spectrum import band_db, power_spectrum
 
-from propsim.inject import draw_injection, inject
+from propsim.datasets.recipe import sample_recipe
 from propsim.io.errors import UserError
-from propsim.recipe import sample_recipe
-from propsim.synth import mean_shaft_rpm, render
+from propsim.listening.inject import draw_injection, inject
+from propsim.physics.synth import mean_shaft_rpm, render
 
 
 @pytest.fixture(scope="module")
@@ -74,7 +74,7 @@ def test_only_faults_can_be_injected(quad_a):
 def test_real_bebop_clips_take_a_fault_at_their_own_rpm(realdata):
     """Real healthy Bebop 2 clips (3 blades): the heard rpm is plausible and prop_a is louder."""
 
-    from propsim.airframe import load_airframe
+    from propsim.datasets.airframe import load_airframe
 
     frame = load_airframe("quad_6in_3blade")
     files = sorted(p for p in (realdata / "alemadi" / "bebop").glob("B_*.wav"))[:12:3]

@@ -6,10 +6,11 @@ import pytest
 import soundfile as sf
 
 from propsim.cli import main as propsim_main
-from propsim.dataset import generate
+from propsim.datasets.dataset import generate
+from propsim.datasets.noise_bank import NoiseMix, load_noise_bank, parse_snr_range
 from propsim.io.errors import UserError
-from propsim.noise_bank import SYNTHETIC, NoiseMix, load_noise_bank, mix_noise, parse_snr_range
-from propsim.synth import render
+from propsim.physics.noise_mix import SYNTHETIC, mix_noise
+from propsim.physics.synth import render
 
 
 @pytest.fixture
@@ -55,7 +56,7 @@ def test_the_noise_changes_the_clip_and_is_absent_without_a_bank(quad_a, noise_f
 
 
 def test_healthy_and_faulty_clips_of_one_seed_hear_the_same_noise(quad_a, noise_folder):
-    from propsim.recipe import sample_recipe
+    from propsim.datasets.recipe import sample_recipe
 
     mix = NoiseMix(load_noise_bank(str(noise_folder)))
     a = sample_recipe(quad_a, "healthy", "medium", 11, 0.5, noise=mix)["noise_mix"]
@@ -81,7 +82,7 @@ def test_a_short_file_is_looped_to_the_clip(noise_folder):
 
 
 def test_synthetic_bank_mixes_distractors_at_the_snr(quad_a):
-    from propsim.recipe import sample_recipe
+    from propsim.datasets.recipe import sample_recipe
 
     recipe = sample_recipe(quad_a, "healthy", "low", 2, 0.5,
                            noise=NoiseMix(load_noise_bank(SYNTHETIC), (3.0, 3.0)))

@@ -5,7 +5,7 @@ import pytest
 from scipy import signal
 from spectrum import band_db, power_spectrum
 
-from propsim.dataset import render_clip
+from propsim.datasets.dataset import render_clip
 
 FS = 16000
 
@@ -106,8 +106,8 @@ def test_a_fault_onset_changes_the_sound_only_after_the_onset(quiet_quad_a):
 
 
 def test_nothing_before_the_break_depends_on_what_comes_after(quiet_quad_a):
-    from propsim.recipe import sample_recipe
-    from propsim.synth import render
+    from propsim.datasets.recipe import sample_recipe
+    from propsim.physics.synth import render
     early = render(sample_recipe(quiet_quad_a, "prop_a", "low", 8, 3.0, fault_onset_s=1.0))
     late = render(sample_recipe(quiet_quad_a, "prop_a", "low", 8, 3.0, fault_onset_s=2.0))
     assert np.array_equal(early[:FS], late[:FS])

@@ -1,4 +1,4 @@
-"""The recording chain of propsim/recording.py, checked by FFT on rendered clips."""
+"""The recording chain of propsim/physics/recording.py, checked by FFT on rendered clips."""
 
 import copy
 
@@ -7,12 +7,12 @@ import pytest
 from scipy import signal
 from spectrum import power_spectrum
 
-from propsim.airframe import AIRFRAMES, parse_airframe
+from propsim.datasets.airframe import AIRFRAMES, parse_airframe
+from propsim.datasets.recipe import sample_recipe
 from propsim.io.errors import UserError
 from propsim.io.schema import load_yaml_file
-from propsim.recipe import sample_recipe
-from propsim.recording import CODEC_FRAME, codec, overlap_added, short_time_spectra
-from propsim.synth import render
+from propsim.physics.recording import CODEC_FRAME, codec, overlap_added, short_time_spectra
+from propsim.physics.synth import render
 
 FS = 16000
 OFF = {"highpass_hz": [1.0, 1.0], "resonance_db": [0.0, 0.0], "lowpass_hz": [7900.0, 7900.0],

@@ -1,10 +1,10 @@
-"""propsim.room.room_mix is pyroomacoustics' own ShoeBox simulation, to rounding."""
+"""propsim.physics.room.room_mix is pyroomacoustics' own ShoeBox simulation, to rounding."""
 
 import numpy as np
 import pyroomacoustics as pra
 import pytest
 
-from propsim.room import room_mix
+from propsim.physics.room import room_mix
 
 FS = 16000
 ROOM = {"size_m": [6.0, 5.0, 3.0], "rt60_s": 0.4, "max_order": 8}

@@ -1,6 +1,6 @@
 import numpy as np
 
-from propsim.rotor import (
+from propsim.physics.rotor import (
     GRAVITY,
     blade_radii,
     damaged_rpm_factor,

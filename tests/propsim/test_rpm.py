@@ -1,4 +1,5 @@
-"""propsim.rpm hears the mean shaft rpm of the rotors, not the loudest one's, and `diag rpm`."""
+"""propsim.listening.rpm hears the mean shaft rpm of the rotors, not the loudest one's, and `diag
+rpm`."""
 
 import json
 
@@ -7,12 +8,12 @@ import pytest
 import soundfile as sf
 
 from diag.cli import main
-from propsim import rpm
-from propsim.airframe import AIRFRAMES, THRUST_LEVELS, load_airframe, parse_airframe
-from propsim.dataset import render_clip
+from propsim.datasets.airframe import AIRFRAMES, THRUST_LEVELS, load_airframe, parse_airframe
+from propsim.datasets.dataset import render_clip
 from propsim.io.audio import read_audio
 from propsim.io.schema import load_yaml_file
-from propsim.rpm import estimate_bpf, track_rpm
+from propsim.listening import rpm
+from propsim.listening.rpm import estimate_bpf, track_rpm
 
 
 # quad_b in the fast tier, every other shipped airframe in the slow one

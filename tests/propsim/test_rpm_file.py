@@ -7,8 +7,8 @@ import soundfile as sf
 from propsim.io import audio_blocks
 from propsim.io.audio import read_audio
 from propsim.io.errors import UserError
-from propsim.rpm import track_rpm
-from propsim.rpm_file import track_rpm_file
+from propsim.listening.rpm import track_rpm
+from propsim.listening.rpm_file import track_rpm_file
 
 
 def _rotor(path, seconds, fs=16000):

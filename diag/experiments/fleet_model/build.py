@@ -15,10 +15,10 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from diag.core.train import TrainConfig, pretrain
-from propsim.family import load_family
-from propsim.fleet import generate_fleet
+from propsim.datasets.family import load_family
+from propsim.datasets.fleet import generate_fleet
+from propsim.datasets.noise_bank import NoiseMix, noise_mix
 from propsim.io.errors import UserError
-from propsim.noise_bank import NoiseMix, noise_mix
 
 NOT_REDISTRIBUTABLE = {"esc50-train": "ESC-50 is CC BY-NC", "esc50-test": "ESC-50 is CC BY-NC",
                        "real": "it holds ESC-50 (CC BY-NC)"}

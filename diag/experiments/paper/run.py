@@ -30,7 +30,7 @@ from diag.experiments.common import (
     tuned_model_name,
 )
 from diag.experiments.config import Experiment, load_experiment
-from propsim.airframe import load_airframe
+from propsim.datasets.airframe import load_airframe
 from propsim.io.files import write_json
 from propsim.io.lock import exclusive_lock
 

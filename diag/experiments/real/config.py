@@ -50,8 +50,8 @@ class RealExperiment:
     # training keeps faults (injected or twin) at least this loud against the clip's own noise
     min_signature_db: float = 0.0
     distracted_per_clip: int = spec(4, ge=1)  # copies of each real clip with a sound added
-    # what those copies hear: a noise bank (propsim/noise_bank.py, e.g. esc50-train or real) at
-    # a drawn SNR, or "" for the synthetic distractors (propsim.distractor)
+    # what those copies hear: a noise bank (propsim/datasets/noise_bank.py, e.g. esc50-train or
+    # real) at a drawn SNR, or "" for the synthetic distractors (propsim.physics.distractor)
     train_noise: str = ""
     train_noise_snr_db: Range = (-5.0, 20.0)
     # a further held-out set: the drone's raw held-out clips mixed with this bank (e.g.

@@ -2,15 +2,15 @@
 
 Per seed: the drone's clips are split by recording (clips of one recording never sit on both
 sides), at most ``train_clips`` of them are the user's clips, the rest are held out. A twin is
-fitted to the user's clips (``propsim.fit``), faults are injected into them
-(``propsim.inject``), and the fleet-pretrained propnet is fine-tuned on all three kinds of
+fitted to the user's clips (``propsim.listening.fit``), faults are injected into them
+(``propsim.listening.inject``), and the fleet-pretrained propnet is fine-tuned on all three kinds of
 evidence. Four models are scored on the same held-out sets:
 
 - ``naive``: the fleet-pretrained model as shipped (no twin, no real clip);
 - ``twin``: fine-tuned on the twin's clips alone, all of them;
 - ``real``: fine-tuned on the real clips and the faults injected into them, each also with
-  sounds that are not the drone added (``propsim.distractor``, or files of the ``train_noise``
-  bank), no twin;
+  sounds that are not the drone added (``propsim.physics.distractor``, or files of the
+  ``train_noise`` bank), no twin;
 - ``full``: all of ``real`` and the twin's clips, less the twin's faults that are quieter
   than ``min_signature_db`` against the same clip without the fault.
 
@@ -49,13 +49,13 @@ from diag.experiments.real.config import RealExperiment, load_real_experiment
 from diag.recordings.distract import distract_dataset
 from diag.recordings.importer import Settings, audio_files, import_recordings
 from diag.recordings.inject import inject_dataset
-from propsim.airframe import load_airframe
-from propsim.fit import fit_twin, write_twin
+from propsim.datasets.airframe import load_airframe
+from propsim.datasets.noise_bank import NoiseMix, noise_mix
 from propsim.io.dataset_folder import manifest_column
 from propsim.io.drops import drops_line
 from propsim.io.files import write_json
 from propsim.io.lock import exclusive_lock
-from propsim.noise_bank import NoiseMix, noise_mix
+from propsim.listening.fit import fit_twin, write_twin
 
 PIPELINES = ("naive", "twin", "real", "full")
 AUDIBLE_DB = 0.0  # an injected fault at least this loud against the clip's noise (signature_db)

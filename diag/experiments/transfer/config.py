@@ -23,7 +23,7 @@ class FleetData:
     clips_per_cell: int = spec(2, ge=1)  # healthy per thrust level; as many faulty (fleet.py)
     duration_s: float = spec(2.0, gt=0)
     seed: int = 0
-    noise: str = "real"  # propsim/noise_bank.py: ESC-50 folds 1-3 and the soundscape
+    noise: str = "real"  # propsim/datasets/noise_bank.py: ESC-50 folds 1-3 and the soundscape
     noise_snr_db: Range = (-5.0, 20.0)
 
 
@@ -63,7 +63,7 @@ class Protocol:
     val_per_class: int = spec(4, ge=1)  # from the pool, beside the shots
     seeds: tuple[int, ...] = (0, 1, 2)
     # the test set is also scored on its healthy clips and the faults at least this loud
-    # against the same clip without the fault (``propsim.inject.recipe_signature_db``)
+    # against the same clip without the fault (``propsim.listening.inject.recipe_signature_db``)
     audible_db: float = spec(0.0, ge=-60, le=60)
     # each target also scored by networks pretrained (and the baseline fitted) on the fleet plus
     # every other target's pool, never its own: does hearing other real-like airframes help?

@@ -71,8 +71,9 @@ def _audible(audible: dict, shots: list[str]) -> list[str]:
     heard = "; ".join(f"{a}: {n}" for a, n in audible["faults_heard"].items())
     return ["## Healthy clips and the faults one could hear", "",
             f"The same test sets, less the faults under {audible['min_signature_db']:g} dB "
-            "against the same clip without the fault (`propsim.inject.recipe_signature_db`: "
-            "the added power at the broken rotor's own shaft orders over the clip's). Faults "
+            "against the same clip without the fault "
+            "(`propsim.listening.inject.recipe_signature_db`: the added power at the broken "
+            "rotor's own shaft orders over the clip's). Faults "
             f"left: {heard}.", "", *_table(audible["learning_curve"], shots), ""]
 
 

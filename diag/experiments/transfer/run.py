@@ -34,12 +34,12 @@ from diag.experiments.common import (
 )
 from diag.experiments.transfer.config import TransferExperiment, load_transfer_experiment
 from diag.experiments.transfer.leave_one_out import FLEET, left_out, pretraining_sets
-from propsim.airframe import load_airframe
-from propsim.dataset import generate
-from propsim.family import load_family
-from propsim.fleet import generate_fleet
+from propsim.datasets.airframe import load_airframe
+from propsim.datasets.dataset import generate
+from propsim.datasets.family import load_family
+from propsim.datasets.fleet import generate_fleet
+from propsim.datasets.noise_bank import noise_mix
 from propsim.io.files import write_json
-from propsim.noise_bank import noise_mix
 
 CLASSES = CLASS_SETS["binary"]
 NETWORKS = ("propnet", "paper_cnn")

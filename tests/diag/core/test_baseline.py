@@ -3,8 +3,8 @@
 import numpy as np
 
 from diag.core.baseline import off_blade_order_db, order_features, order_grid
-from propsim.airframe import AIRFRAMES, load_airframe
-from propsim.dataset import render_clip
+from propsim.datasets.airframe import AIRFRAMES, load_airframe
+from propsim.datasets.dataset import render_clip
 
 
 def test_order_features_light_up_the_once_per_turn_order_of_a_broken_blade():

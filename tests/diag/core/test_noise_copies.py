@@ -11,8 +11,8 @@ from diag.core.features import FeatureSettings, bin_frequencies
 from diag.core.model_file import load_model
 from diag.core.noise_copies import with_noise_copies
 from diag.core.train import FeatureCache, finetune, finetune_config
+from propsim.datasets.noise_bank import noise_mix
 from propsim.io.errors import UserError
-from propsim.noise_bank import noise_mix
 
 RATE = 16000
 

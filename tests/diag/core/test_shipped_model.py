@@ -11,7 +11,7 @@ from diag.core.evaluate import evaluate
 from diag.core.model_file import load_model
 from diag.core.shipped_model import describe_shipped, shipped_model_path
 from diag.experiments.fleet_model.build import NOT_REDISTRIBUTABLE, FleetModelRecipe
-from propsim.family import FAMILIES
+from propsim.datasets.family import FAMILIES
 from propsim.io.errors import UserError
 
 SHIPPED = load_model(shipped_model_path())

@@ -13,10 +13,10 @@ import yaml
 from diag.cli import main
 from diag.experiments.config import EXPERIMENTS
 from diag.experiments.real.run import split_by_recording
-from propsim.airframe import AIRFRAMES, load_airframe
+from propsim.datasets.airframe import AIRFRAMES, load_airframe
+from propsim.datasets.recipe import sample_recipe
 from propsim.io.errors import UserError
-from propsim.recipe import sample_recipe
-from propsim.synth import render
+from propsim.physics.synth import render
 
 REAL_BEBOP = EXPERIMENTS / "real_bebop.yaml"
 

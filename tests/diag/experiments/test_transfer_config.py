@@ -2,8 +2,8 @@ import pytest
 
 from diag.cli import main
 from diag.experiments.transfer.config import is_transfer_experiment, load_transfer_experiment
-from propsim.airframe import load_airframe
-from propsim.family import load_family, resembles
+from propsim.datasets.airframe import load_airframe
+from propsim.datasets.family import load_family, resembles
 from propsim.io.errors import UserError
 
 

@@ -14,8 +14,8 @@ from diag.core.data import load_dataset
 from diag.experiments.common import audible
 from diag.experiments.transfer.config import load_transfer_experiment
 from diag.experiments.transfer.run import experiment_key, pretraining_key
-from propsim.airframe import AIRFRAMES, load_airframe
-from propsim.dataset import generate
+from propsim.datasets.airframe import AIRFRAMES, load_airframe
+from propsim.datasets.dataset import generate
 
 METHODS = ("propnet", "paper_cnn", "baseline")
 

@@ -171,7 +171,7 @@ def test_observations_are_copies_inside_the_box():
 
 
 def test_flight_rerenders_from_its_recipe_and_uses_the_whole_profile():
-    from propsim.synth import render
+    from propsim.physics.synth import render
     flight = draw_flight(FlightSettings(flight_s=FLIGHT_S, fault_probability=1.0),
                          np.random.default_rng(0))
     assert np.array_equal(render(flight.recipe), flight.samples)

@@ -6,7 +6,7 @@ import pytest
 from diag.online import imbalance
 from diag.online.env import PropFaultEnv
 from diag.online.imbalance import cancelled_orders, imbalance_per_hop
-from propsim.rpm import estimate_bpf
+from propsim.listening.rpm import estimate_bpf
 
 
 def test_cancelled_orders_are_those_not_a_multiple_of_the_blade_count():

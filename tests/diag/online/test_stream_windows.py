@@ -11,7 +11,7 @@ from diag.core.data import load_dataset
 from diag.online.stream_windows import make_stream_dataset
 from propsim.io.audio import read_audio
 from propsim.io.errors import UserError
-from propsim.synth import render
+from propsim.physics.synth import render
 
 
 @pytest.fixture(scope="module")

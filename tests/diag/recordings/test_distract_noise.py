@@ -5,9 +5,9 @@ import numpy as np
 import soundfile as sf
 
 from diag.recordings.distract import distract_dataset
-from propsim.airframe import load_airframe
-from propsim.dataset import generate
-from propsim.noise_bank import NoiseMix, load_noise_bank
+from propsim.datasets.airframe import load_airframe
+from propsim.datasets.dataset import generate
+from propsim.datasets.noise_bank import NoiseMix, load_noise_bank
 
 
 def test_real_noise_copies_keep_labels_and_name_their_file(tmp_path):

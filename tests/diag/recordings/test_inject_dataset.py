@@ -11,7 +11,7 @@ from diag.cli import main
 from diag.core.data import load_dataset
 from diag.core.train import balance_weights, finetune_all, finetune_config
 from diag.recordings.inject import inject_dataset
-from propsim.airframe import AIRFRAMES, load_airframe
+from propsim.datasets.airframe import AIRFRAMES, load_airframe
 from propsim.io.errors import UserError
 
 

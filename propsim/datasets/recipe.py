@@ -14,12 +14,12 @@ import math
 import numpy as np
 
 from propsim import __version__
-from propsim.airframe import CONDITIONS, THRUST_LEVELS, Airframe
-from propsim.damage import DAMAGE_KINDS, damage_fault
+from propsim.datasets.airframe import CONDITIONS, THRUST_LEVELS, Airframe
+from propsim.datasets.noise_bank import NoiseMix, draw_noise_mix
 from propsim.io.errors import UserError
-from propsim.noise_bank import NoiseMix, draw_noise_mix
-from propsim.recording import draw_chain
-from propsim.rotor import (
+from propsim.physics.damage import DAMAGE_KINDS, damage_fault
+from propsim.physics.recording import draw_chain
+from propsim.physics.rotor import (
     GRAVITY,
     INCH,
     blade_radii,
@@ -69,7 +69,7 @@ def sample_recipe(frame: Airframe, condition: str, thrust: str, seed: int,
     ``(time_s, level)`` breakpoints, level a name from THRUST_LEVELS, with linear ramps between
     them and holds before the first and after the last. ``thrust`` is then the level that the
     recipe's nominal rpm refers to. ``noise`` mixes a real (or synthetic) noise file into the
-    clip at a drawn SNR (propsim/noise_bank.py).
+    clip at a drawn SNR (propsim/datasets/noise_bank.py).
     """
     _check_request(frame, condition, thrust, duration_s, fault_onset_s, damaged_length_in)
     rpm_profile = _rpm_profile(frame, thrust, thrust_profile)
@@ -169,7 +169,7 @@ def step_rng(seed: int, stream: int) -> np.random.Generator:
 
 
 def _damage(frame: Airframe, kind: str, rotor: int, onset_s: float | None, seed: int) -> dict:
-    """One of propsim.damage's kinds, its severity drawn from the airframe's range."""
+    """One of propsim.physics.damage's kinds, its severity drawn from the airframe's range."""
     rng = step_rng(seed, DAMAGE_STREAM)
     severity = rng.uniform(*getattr(frame.severity, kind))
     return damage_fault(frame, kind, severity, rotor, onset_s, rng)

@@ -22,12 +22,12 @@ from pathlib import Path
 
 import numpy as np
 
-from propsim.airframe import Airframe, load_airframe, parse_airframe
-from propsim.damage import DAMAGE_KINDS, PAPER_FAULTS, Severity
+from propsim.datasets.airframe import Airframe, load_airframe, parse_airframe
 from propsim.io.errors import UserError
 from propsim.io.schema import Range, build, builtin_folder, find_yaml, load_yaml_file, spec, to_dict
-from propsim.recording import Recording
-from propsim.rotor import GRAVITY, INCH
+from propsim.physics.damage import DAMAGE_KINDS, PAPER_FAULTS, Severity
+from propsim.physics.recording import Recording
+from propsim.physics.rotor import GRAVITY, INCH
 
 FAMILIES = builtin_folder("propsim", "configs", "families")
 SIMILAR_DIAMETER = 0.15  # a draw this close to an excluded airframe (same rotors and blades) is
@@ -66,7 +66,7 @@ class Family:
     coaxial_share: float = spec(0.0, ge=0, le=1)
     damage_kinds: tuple[str, ...] = DAMAGE_KINDS  # besides the paper's prop_a and prop_b
     severity: Severity = field(default_factory=Severity)
-    recording: Recording | None = None  # every member's recording chain (propsim/recording.py)
+    recording: Recording | None = None  # every member's (propsim.physics.recording)
     exclude: tuple[str, ...] = ("quad_a", "quad_b")  # airframes a draw must not resemble
     airframes: int = spec(100, ge=1)  # how many to draw unless told otherwise
     sample_rate: int = spec(16000, ge=4000)

@@ -5,7 +5,8 @@ blade. Mixing real recordings of such sounds into training clips, healthy and fa
 drawn signal-to-noise ratio, teaches it that they say nothing about the propellers.
 
 The step is drawn into the recipe (``draw_noise_mix``: which file, where in it, at what SNR) and
-applied purely at render (``mix_noise``), so a mixed clip re-renders from its recipe alone,
+applied purely at render (``propsim.physics.noise_mix``), so a mixed clip re-renders from its recipe
+alone,
 given the same noise folder. A bank is named by a spec:
 
 - ``esc50-train``: ESC-50 folds 1 to 3 of the shared real data (never fold 4);
@@ -13,7 +14,7 @@ given the same noise folder. A bank is named by a spec:
 - ``soundscape``: the 24 h outdoor soundscape of the shared real data;
 - ``real``: ``esc50-train`` and ``soundscape`` together, the default for training;
 - any folder of the user's own noise (every audio file under it);
-- ``synthetic``: propsim.distractor's stand-ins (voices, birds, engines, wind).
+- ``synthetic``: propsim.physics.distractor's stand-ins (voices, birds, engines, wind).
 
 Built-in names are resolved against $PROPDIAG_REALDATA, else ``../shared/realdata`` (from the
 working folder, then from the repository), at draw and at render time: the recipe stores
@@ -24,7 +25,6 @@ shared data a built-in bank falls back to the synthetic distractors and says so 
 from __future__ import annotations
 
 import csv
-import os
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -32,22 +32,15 @@ from pathlib import Path
 import numpy as np
 import soundfile as sf
 
-from propsim.distractor import add as add_distractor
-from propsim.distractor import draw_distractor
-from propsim.io.array_cache import ArrayCache
-from propsim.io.audio import read_audio, resample
+from propsim.io.audio import read_audio
 from propsim.io.errors import UserError
+from propsim.physics.distractor import draw_distractor
+from propsim.physics.noise_mix import REALDATA, REALDATA_VARIABLE, SYNTHETIC, realdata_root, rms
 
-REALDATA_VARIABLE = "PROPDIAG_REALDATA"
-REALDATA = "realdata"  # the bank name a recipe stores for files of the shared real data
-SYNTHETIC = "synthetic"
 BUILT_IN = ("esc50-train", "esc50-test", "soundscape", "real")
 DEFAULT_SNR_DB = (-5.0, 20.0)  # drone re noise; low end: noise as loud as a far drone
 SILENT_RMS = 1e-4  # about -80 dBFS: a file this quiet adds nothing but its own hiss
 AUDIO_SUFFIXES = (".wav", ".flac", ".ogg", ".aiff", ".aif")
-# Per process: at 16 kHz ESC-50 folds 1 to 3 and the whole soundscape (about 210 MB) fit, so a
-# generation run reads each file once per worker; one file longer than that is kept alone.
-NOISE_CACHE_BYTES = 256 * 2**20
 
 
 @dataclass(frozen=True)
@@ -66,7 +59,7 @@ class NoiseBank:
 
     def describe(self) -> str:
         if self.synthetic:
-            return "synthetic distractors (propsim.distractor)"
+            return "synthetic distractors (propsim.physics.distractor)"
         return f"{self.spec} ({len(self.files)} files)"
 
 
@@ -81,18 +74,6 @@ class NoiseMix:
         """What dataset.yaml records, so a resumed folder mixes the same noise."""
         return {"noise": self.bank.describe(), "noise_root": self.bank.root,
                 "noise_snr_db": list(self.snr_db)}
-
-
-def realdata_root() -> Path | None:
-    """The shared real data folder, or None when it is not on this machine."""
-    chosen = os.environ.get(REALDATA_VARIABLE)
-    candidates = [Path(chosen)] if chosen else [
-        Path.cwd().parent / "shared" / "realdata",
-        Path(__file__).resolve().parents[1].parent / "shared" / "realdata"]
-    for folder in candidates:
-        if (folder / "esc50").is_dir() or (folder / "soundscapes").is_dir():
-            return folder.resolve()
-    return None
 
 
 def load_noise_bank(spec: str, announce: bool = True) -> NoiseBank:
@@ -144,52 +125,6 @@ def draw_noise_mix(bank: NoiseBank, snr_db: tuple[float, float], duration_s: flo
             "offset_s": float(rng.uniform(0.0, spare)), "snr_db": snr}
 
 
-def mix_noise(mix: np.ndarray, step: dict, fs: int) -> np.ndarray:
-    """``mix`` with the step's noise added at its SNR re ``mix``'s RMS (float64 out)."""
-    if step["bank"] == SYNTHETIC:
-        # The distractor's level is re the clip; the step's SNR is the drone re the noise.
-        drawn = {**step["distractor"], "level_db": -step["snr_db"]}
-        return add_distractor(mix, fs, drawn).astype(np.float64)
-    noise = noise_excerpt(step, len(mix), fs)
-    scale = _rms(mix) / _rms(noise) * 10 ** (-step["snr_db"] / 20)
-    return mix + noise * scale
-
-
-def noise_excerpt(step: dict, length: int, fs: int) -> np.ndarray:
-    """``length`` samples of the step's file from its offset, looped when the file is shorter
-    (a read-only view of the cached file when it is not)."""
-    samples = _noise_file(_resolve(step), fs)
-    start = int(round(step["offset_s"] * fs)) % len(samples)
-    if start + length <= len(samples):
-        return samples[start:start + length]
-    return np.take(samples, np.arange(start, start + length), mode="wrap")  # the file, looped
-
-
-_NOISE_FILES = ArrayCache(NOISE_CACHE_BYTES)
-
-
-def _noise_file(path: str, fs: int) -> np.ndarray:
-    """A noise file at ``fs``, its mean removed (a recorder's DC offset is not noise); read once
-    per process while it fits the cache (a bank draws a file per clip)."""
-    return _NOISE_FILES((path, fs), lambda: _read_noise_file(path, fs))
-
-
-def _read_noise_file(path: str, fs: int) -> np.ndarray:
-    samples, rate = read_audio(path, "float64")
-    samples = resample(samples, rate, fs)
-    return samples - samples.mean()
-
-
-def _resolve(step: dict) -> str:
-    if step["bank"] != REALDATA:
-        return str(Path(step["bank"]) / step["file"])
-    root = realdata_root()
-    if root is None:
-        raise UserError(f"noise: the recipe mixes {step['file']} of the shared real data, which "
-                        f"is not here (../shared/realdata or ${REALDATA_VARIABLE})")
-    return str(root / step["file"])
-
-
 def _built_in(spec: str, root: Path) -> NoiseBank:
     parts = {"real": ("esc50-train", "soundscape")}.get(spec, (spec,))
     files, durations = [], []
@@ -229,13 +164,9 @@ def _user_folder(folder: Path) -> NoiseBank:
     files, durations = [], []
     for path in paths:
         samples, rate = read_audio(path, "float64")  # an unreadable file is refused here
-        if _rms(samples - samples.mean()) > SILENT_RMS:
+        if rms(samples - samples.mean()) > SILENT_RMS:
             files.append(str(path.relative_to(folder)))
             durations.append(len(samples) / rate)
     if not files:
         raise UserError(f"{folder}: every noise file is silent (RMS under {SILENT_RMS})")
     return NoiseBank(str(folder), str(folder.resolve()), tuple(files), tuple(durations))
-
-
-def _rms(x: np.ndarray) -> float:
-    return float(np.sqrt(np.mean(np.square(x)))) + 1e-12

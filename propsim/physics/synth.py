@@ -12,12 +12,12 @@ import functools
 
 import numpy as np
 
-from propsim.damage import FLUTTER_BANDWIDTH
-from propsim.noise import coloured_noise, fast_broadband, ornstein_uhlenbeck, speed_jumps
-from propsim.noise_bank import mix_noise
-from propsim.recording import apply_chain
-from propsim.room import SPEED_OF_SOUND, distances, room_mix
-from propsim.rotor import blade_thrust_share, shaft_order_spectrum
+from propsim.physics.damage import FLUTTER_BANDWIDTH
+from propsim.physics.noise import coloured_noise, fast_broadband, ornstein_uhlenbeck, speed_jumps
+from propsim.physics.noise_mix import mix_noise
+from propsim.physics.recording import apply_chain
+from propsim.physics.room import SPEED_OF_SOUND, distances, room_mix
+from propsim.physics.rotor import blade_thrust_share, shaft_order_spectrum
 
 TABLE_SIZE = 4096  # samples per revolution, a power of two; >= 25 per cycle of the highest order
 assert TABLE_SIZE & (TABLE_SIZE - 1) == 0, "RevolutionLookup wraps its index with a mask"
@@ -63,10 +63,10 @@ def render_with_rpm(recipe: dict) -> tuple[np.ndarray, list[float]]:
     reference = _rms(_before_the_break(recipe, mix))
     mix = mix + background * (reference * 10 ** (-recipe["snr_db"] / 20))
     mix *= 10 ** (recipe["level_dbfs"] / 20) / _rms(_before_the_break(recipe, mix))
-    if recipe.get("noise_mix"):  # real noise in the air around the drone (propsim/noise_bank.py)
+    if recipe.get("noise_mix"):  # real noise around the drone (noise_mix.py)
         mix = mix_noise(mix, recipe["noise_mix"], recipe["sample_rate"])
         mix *= 10 ** (recipe["level_dbfs"] / 20) / _rms(_before_the_break(recipe, mix))
-    if recipe.get("recording"):  # the drone's microphone and recorder (propsim/recording.py)
+    if recipe.get("recording"):  # the drone's microphone and recorder (recording.py)
         mix = apply_chain(mix, recipe["recording"], fs)
     return np.clip(mix, -1.0, 1.0).astype(np.float32), _mean_rpm(speeds, grid)
 
@@ -303,7 +303,7 @@ def _blade_table(recipe, gains, orders, phases, jitter) -> np.ndarray:
 
 def flutter_signal(flutter: dict, length: int, fs: int) -> np.ndarray:
     """A cracked blade's loading fluctuation: narrowband noise around its bending mode,
-    RMS ``depth`` (propsim/damage.py)."""
+    RMS ``depth`` (propsim/physics/damage.py)."""
     rng = np.random.default_rng(flutter["seed"])
     spectrum = np.fft.rfft(rng.standard_normal(length))
     freqs = np.fft.rfftfreq(length, 1 / fs)

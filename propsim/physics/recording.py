@@ -24,8 +24,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import signal
 
-from propsim.filters import butterworth_sos, peaking_biquad
 from propsim.io.schema import Range, spec
+from propsim.physics.filters import butterworth_sos, peaking_biquad
 
 
 @dataclass(frozen=True)

@@ -22,8 +22,10 @@ import yaml
 from tqdm import tqdm
 
 from propsim import __version__
-from propsim.airframe import CONDITIONS, THRUST_LEVELS, Airframe
-from propsim.damage import DAMAGE_KINDS
+from propsim.datasets.airframe import CONDITIONS, THRUST_LEVELS, Airframe
+from propsim.datasets.noise_bank import NoiseMix
+from propsim.datasets.recipe import sample_recipe
+from propsim.datasets.seeds import clip_seeds
 from propsim.io.audio import write_wav
 from propsim.io.console import progress_disabled
 from propsim.io.dataset_folder import generated_row, write_manifest
@@ -38,10 +40,8 @@ from propsim.io.limits import (
 from propsim.io.lock import exclusive_lock
 from propsim.io.processes import die_with_parent
 from propsim.io.schema import parse_yaml, read_yaml_text
-from propsim.noise_bank import NoiseMix
-from propsim.recipe import sample_recipe
-from propsim.seeds import clip_seeds
-from propsim.synth import render_with_rpm
+from propsim.physics.damage import DAMAGE_KINDS
+from propsim.physics.synth import render_with_rpm
 
 MAX_CHUNK = 8  # a clip takes tens of ms to render; a hand-off well under one
 MIN_DURATION_S = 0.1  # shorter clips hold no full spectrogram frame
@@ -54,8 +54,8 @@ LOCK_FILE = ".propsim.lock"
 
 def cell_counts(clips_per_cell: int | dict) -> dict:
     """Clips per (condition, thrust) cell for each condition: one number for the paper's
-    conditions, or a mapping that may also name propsim.damage's kinds (kept only when above 0,
-    so the settings of a paper-only dataset stay as they were)."""
+    conditions, or a mapping that may also name propsim.physics.damage's kinds (kept only when above
+    0, so the settings of a paper-only dataset stay as they were)."""
     counts = clips_per_cell if isinstance(clips_per_cell, dict) else dict.fromkeys(
         CONDITIONS, clips_per_cell)
     known = CONDITIONS + DAMAGE_KINDS
@@ -134,7 +134,7 @@ def generate(frame: Airframe, out: str | Path, clips_per_cell: int | dict = 20,
     condition to that number (e.g. ``{"healthy": 2, "prop_a": 1, "prop_b": 1}`` for balanced
     healthy/faulty classes). ``noise`` mixes a noise bank into every clip (a recipe step).
     ``executor``: None renders in this machine's processes (``workers`` of them); a
-    ``propsim.executors.RayExecutor`` renders on Ray. The bytes are the same either way.
+    ``propsim.datasets.executors.RayExecutor`` renders on Ray. The bytes are the same either way.
     """
     clips_per_cell = cell_counts(clips_per_cell)
     check_run(workers, duration_s, frame.sample_rate)

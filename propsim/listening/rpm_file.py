@@ -17,7 +17,7 @@ from propsim.io.audio import read_audio
 from propsim.io.audio_blocks import file_info, mono_blocks, scan_audio, spans
 from propsim.io.console import progress_disabled
 from propsim.io.errors import UserError
-from propsim.rpm import RpmTrack, bpf_of_frames, frame_power, track_rpm
+from propsim.listening.rpm import RpmTrack, bpf_of_frames, frame_power, track_rpm
 
 FRAME_S, HOP_S = 1.0, 0.5  # track_rpm's defaults
 BATCH = 32  # frames per spectrum batch: ~20 MB at 48 kHz

@@ -8,7 +8,7 @@ import functools
 import numpy as np
 from scipy import fft
 
-from propsim.filters import ZeroPhase
+from propsim.physics.filters import ZeroPhase
 
 SPEED_OF_SOUND = 343.0  # m/s at 20 C
 

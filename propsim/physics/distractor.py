@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.signal import butter, sosfilt
 
-from propsim.noise import coloured_noise
+from propsim.physics.noise import coloured_noise
 
 LEVEL_DB = (-20.0, 0.0)  # distractor RMS re the clip's RMS
 PITCH_HZ = (80.0, 1500.0)

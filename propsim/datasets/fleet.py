@@ -3,15 +3,15 @@
 The folder is a dataset folder (docs/ARCHITECTURE.md) whose manifest names every clip's
 airframe, plus ``airframes/<name>.yaml``, the resolved YAML of each drawn airframe, so any
 member can be generated, rendered or fitted again on its own. Resume and worker invariance are
-those of ``propsim.dataset``: each clip and its row file are written atomically, the manifest
-last.
+those of ``propsim.datasets.dataset``: each clip and its row file are written atomically, the
+manifest last.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
-from propsim.dataset import (
+from propsim.datasets.dataset import (
     cell_counts,
     check_run,
     clip_plan,
@@ -19,11 +19,11 @@ from propsim.dataset import (
     render_plan,
     writing_folder,
 )
-from propsim.family import Family, draw_airframes, family_conditions
+from propsim.datasets.family import Family, draw_airframes, family_conditions
+from propsim.datasets.noise_bank import NoiseMix
+from propsim.datasets.seeds import clip_seeds
 from propsim.io.errors import UserError
 from propsim.io.files import write_text, yaml_text
-from propsim.noise_bank import NoiseMix
-from propsim.seeds import clip_seeds
 
 
 def generate_fleet(family: Family, out: str | Path, airframes: int | None = None,

@@ -15,8 +15,8 @@ import socket
 from collections.abc import Callable
 from pathlib import Path
 
-from propsim.airframe import Airframe
-from propsim.dataset import rendered_job, write_clip
+from propsim.datasets.airframe import Airframe
+from propsim.datasets.dataset import rendered_job, write_clip
 from propsim.io.errors import UserError
 
 INSTALL_HINT = ("--executor ray needs Ray, which is not installed: pip install \"propdiag[ray]\" "

@@ -1,7 +1,8 @@
 """A broken blade's sound added to a real recording of a healthy drone.
 
 Most users own healthy recordings only. This module gives them faulty stand-ins: the rpm is
-heard in the recording (``propsim.rpm``), and the tones of one rotor with a broken blade are
+heard in the recording (``propsim.listening.rpm``), and the tones of one rotor with a broken blade
+are
 added at that rate, with the same physics that ``synth`` renders (``recipe.fault_physics``:
 the faster spin, the unequal blade loading, the once-per-turn imbalance). The added rotor is
 as loud as one rotor of the recording at its blade-pass tone (times ``level_db``), louder by
@@ -21,12 +22,12 @@ from __future__ import annotations
 import numpy as np
 from scipy.signal import welch
 
-from propsim.airframe import Airframe
+from propsim.datasets.airframe import Airframe
+from propsim.datasets.recipe import fault_physics
 from propsim.io.errors import UserError
-from propsim.recipe import fault_physics
-from propsim.rotor import GRAVITY, blade_thrust_share, hover_rpm
-from propsim.rpm import track_rpm
-from propsim.synth import HIGHEST_TONE, TABLE_SIZE, RevolutionLookup, render, tone_table
+from propsim.listening.rpm import track_rpm
+from propsim.physics.rotor import GRAVITY, blade_thrust_share, hover_rpm
+from propsim.physics.synth import HIGHEST_TONE, TABLE_SIZE, RevolutionLookup, render, tone_table
 
 LEVEL_DB = (-6.0, 3.0)  # the broken rotor's tones re one rotor's tones heard in the clip
 TRACK_FRAME_S, TRACK_HOP_S = 0.5, 0.1  # the heard rpm follows the clip at this resolution

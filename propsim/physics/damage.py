@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from propsim.io.schema import Range, spec
-from propsim.rotor import blade_radii, damaged_rpm_factor, imbalance_moment
+from propsim.physics.rotor import blade_radii, damaged_rpm_factor, imbalance_moment
 
 PAPER_FAULTS = ("prop_a", "prop_b")  # the paper's broken blades, lengths in the airframe
 DAMAGE_KINDS = ("chipped_tip", "bent_blade", "added_mass", "cracked_blade")

@@ -10,7 +10,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from propsim.damage import Severity
 from propsim.io.schema import (
     Range,
     Vec3,
@@ -21,7 +20,8 @@ from propsim.io.schema import (
     spec,
     to_dict,
 )
-from propsim.recording import Recording
+from propsim.physics.damage import Severity
+from propsim.physics.recording import Recording
 
 AIRFRAMES = builtin_folder("propsim", "configs", "airframes")  # the shipped airframe files
 CONDITIONS = ("healthy", "prop_a", "prop_b")
@@ -158,8 +158,8 @@ class Airframe:
     environment: Environment = field(default_factory=Environment)
     background: Background = field(default_factory=Background)
     variation: Variation = field(default_factory=Variation)
-    severity: Severity = field(default_factory=Severity)  # of propsim.damage's kinds
-    recording: Recording | None = None  # the recording chain (propsim/recording.py), off if absent
+    severity: Severity = field(default_factory=Severity)  # of propsim.physics.damage's kinds
+    recording: Recording | None = None  # propsim.physics.recording's chain; off if absent
     source: str | None = None  # the file it came from, for error messages
 
     def problem(self):

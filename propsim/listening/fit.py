@@ -2,7 +2,7 @@
 
 What is measured directly:
 
-- **rpm** (``propsim.rpm``, per recording): the mass is scaled so that the base's medium
+- **rpm** (``propsim.listening.rpm``, per recording): the mass is scaled so that the base's medium
   thrust level spins at the median rpm heard (rpm grows as sqrt(thrust)), and the low and high
   levels are set to the thrust of the 10th and 90th percentile rpm;
 - **harmonic envelope**: the blade-pass harmonics' levels above the floor between them, fitted
@@ -28,13 +28,13 @@ import numpy as np
 import soundfile as sf
 from scipy.signal import resample_poly, welch
 
-from propsim.airframe import THRUST_LEVELS, Airframe, parse_airframe
+from propsim.datasets.airframe import THRUST_LEVELS, Airframe, parse_airframe
+from propsim.datasets.recipe import sample_recipe
 from propsim.io.errors import UserError
 from propsim.io.files import write_text, yaml_text
-from propsim.recipe import sample_recipe
-from propsim.rotor import GRAVITY, hover_rpm
-from propsim.rpm import track_rpm
-from propsim.synth import render
+from propsim.listening.rpm import track_rpm
+from propsim.physics.rotor import GRAVITY, hover_rpm
+from propsim.physics.synth import render
 
 SPECTRUM_FFT = 2048  # the diag features' window: distances are measured at their resolution
 BAND_HZ = (50.0, 4000.0)  # the band diag's features see (less the hum below 50 Hz)

@@ -1,0 +1,91 @@
+"""Real noise at render time: the noise step a recipe drew (which file, where in it, at what
+SNR), added to a clip. Drawing that step from a bank of files is propsim.datasets.noise_bank's
+job; here the step is only applied, so a mixed clip re-renders from its recipe alone, given the
+same noise folder.
+
+Files of the shared real data are stored in a recipe as ``realdata`` and their path inside it,
+resolved against $PROPDIAG_REALDATA, else ``../shared/realdata`` (from the working folder, then
+from the repository), so a recipe does not depend on where the data sits.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+from propsim.io.array_cache import ArrayCache
+from propsim.io.audio import read_audio, resample
+from propsim.io.errors import UserError
+from propsim.physics.distractor import add as add_distractor
+
+REALDATA_VARIABLE = "PROPDIAG_REALDATA"
+REALDATA = "realdata"  # the bank name a recipe stores for files of the shared real data
+SYNTHETIC = "synthetic"
+# Per process: at 16 kHz ESC-50 folds 1 to 3 and the whole soundscape (about 210 MB) fit, so a
+# generation run reads each file once per worker; one file longer than that is kept alone.
+NOISE_CACHE_BYTES = 256 * 2**20
+
+
+def realdata_root() -> Path | None:
+    """The shared real data folder, or None when it is not on this machine."""
+    chosen = os.environ.get(REALDATA_VARIABLE)
+    candidates = [Path(chosen)] if chosen else [
+        Path.cwd().parent / "shared" / "realdata",
+        Path(__file__).resolve().parents[2].parent / "shared" / "realdata"]
+    for folder in candidates:
+        if (folder / "esc50").is_dir() or (folder / "soundscapes").is_dir():
+            return folder.resolve()
+    return None
+
+
+
+def mix_noise(mix: np.ndarray, step: dict, fs: int) -> np.ndarray:
+    """``mix`` with the step's noise added at its SNR re ``mix``'s RMS (float64 out)."""
+    if step["bank"] == SYNTHETIC:
+        # The distractor's level is re the clip; the step's SNR is the drone re the noise.
+        drawn = {**step["distractor"], "level_db": -step["snr_db"]}
+        return add_distractor(mix, fs, drawn).astype(np.float64)
+    noise = noise_excerpt(step, len(mix), fs)
+    scale = rms(mix) / rms(noise) * 10 ** (-step["snr_db"] / 20)
+    return mix + noise * scale
+
+
+def noise_excerpt(step: dict, length: int, fs: int) -> np.ndarray:
+    """``length`` samples of the step's file from its offset, looped when the file is shorter
+    (a read-only view of the cached file when it is not)."""
+    samples = _noise_file(_resolve(step), fs)
+    start = int(round(step["offset_s"] * fs)) % len(samples)
+    if start + length <= len(samples):
+        return samples[start:start + length]
+    return np.take(samples, np.arange(start, start + length), mode="wrap")  # the file, looped
+
+
+_NOISE_FILES = ArrayCache(NOISE_CACHE_BYTES)
+
+
+def _noise_file(path: str, fs: int) -> np.ndarray:
+    """A noise file at ``fs``, its mean removed (a recorder's DC offset is not noise); read once
+    per process while it fits the cache (a bank draws a file per clip)."""
+    return _NOISE_FILES((path, fs), lambda: _read_noise_file(path, fs))
+
+
+def _read_noise_file(path: str, fs: int) -> np.ndarray:
+    samples, rate = read_audio(path, "float64")
+    samples = resample(samples, rate, fs)
+    return samples - samples.mean()
+
+
+def _resolve(step: dict) -> str:
+    if step["bank"] != REALDATA:
+        return str(Path(step["bank"]) / step["file"])
+    root = realdata_root()
+    if root is None:
+        raise UserError(f"noise: the recipe mixes {step['file']} of the shared real data, which "
+                        f"is not here (../shared/realdata or ${REALDATA_VARIABLE})")
+    return str(root / step["file"])
+
+
+def rms(x: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(np.square(x)))) + 1e-12
