@@ -49,7 +49,8 @@ MAX_DURATION_S = 3600.0
 MAX_CLIPS = 1_000_000
 RENDER_BYTES_PER_SAMPLE = 100  # peak memory of render(), measured at about 86
 ROW_BYTES = 4000  # a clip's row file and manifest row, recipe inside
-LOCK_FILE = ".propsim.lock"
+# Releases before 0.1.1 left this lock file in the folder; a resume removes it.
+OLD_LOCK_FILE = ".propsim.lock"
 
 
 def cell_counts(clips_per_cell: int | dict) -> dict:
@@ -168,7 +169,8 @@ def writing_folder(out: str | Path):
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise UserError(f"{out}: cannot write the output folder: {exc.strerror or exc}") from None
-    with exclusive_lock(out / LOCK_FILE, str(out)):
+    with exclusive_lock(out, str(out)):
+        (out / OLD_LOCK_FILE).unlink(missing_ok=True)
         try:
             yield out
         except BaseException:
@@ -194,7 +196,7 @@ def _refuse_foreign_folder(out: Path) -> None:
     """Only an empty folder or one of our own (it has dataset.yaml) is written into."""
     if out.exists() and not out.is_dir():
         raise UserError(f"{out}: exists and is not a folder; --out names a dataset folder")
-    ours = {LOCK_FILE, "clips"}  # what a run killed before dataset.yaml can leave
+    ours = {OLD_LOCK_FILE, "clips"}  # what a run killed before dataset.yaml can leave
     if (out.is_dir() and any(p.name not in ours for p in out.iterdir())
             and not (out / "dataset.yaml").is_file()):
         raise UserError(f"{out}: holds files but no dataset.yaml, so it is not a propsim "

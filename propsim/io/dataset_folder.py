@@ -146,19 +146,26 @@ def clip_path(root: Path, path: str, line: int, manifest: Path) -> Path:
 @contextmanager
 def new_dataset_folder(out: Path):
     """Yield an empty staging folder (with ``clips/``) beside ``out`` to build a dataset in;
-    when the block ends without an error it is renamed to ``out``, else removed: ``out`` is
-    either the whole dataset or absent. An ``out`` that holds files is refused."""
+    when the block ends without an error it replaces ``out``, else it is removed: ``out`` is
+    either the whole dataset or absent (or empty, as it was). An ``out`` that holds files is
+    refused. The empty ``out`` itself is what is locked while the dataset is made."""
     out = Path(out)
     if out.exists() and (not out.is_dir() or any(out.iterdir())):
         raise UserError(f"{out}: already exists and is not empty; use another --out folder")
+    created = not out.exists()
     try:
-        out.parent.mkdir(parents=True, exist_ok=True)
+        out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise UserError(f"{out}: cannot write the output folder: {exc.strerror or exc}") from None
-    with exclusive_lock(out.parent / f".{out.name}.lock", str(out)):
-        _remove_stale_staging(out)
-        with _staged(out) as staging:
-            yield staging
+    try:
+        with exclusive_lock(out, str(out)):
+            _remove_stale_staging(out)
+            with _staged(out) as staging:
+                yield staging
+    except BaseException:
+        if created and out.is_dir() and not any(out.iterdir()):
+            out.rmdir()  # what this run made and could not fill goes again
+        raise
 
 
 def _remove_stale_staging(out: Path) -> None:
@@ -178,8 +185,6 @@ def _staged(out: Path):
     try:
         (staging / "clips").mkdir()
         yield staging
-        if out.exists():
-            out.rmdir()  # empty, checked above
-        os.replace(staging, out)
+        os.replace(staging, out)  # over the empty, locked ``out``: one atomic step
     finally:
         shutil.rmtree(staging, ignore_errors=True)

@@ -1,7 +1,9 @@
 """Exclusive folder locks: one writer per output folder, a second one refused with one line.
 
-``flock`` on a lock file; the kernel drops the lock when the holder dies (even by kill -9), so
-a lock is never stale and the next run may clean up whatever a dead holder left behind.
+``flock`` on the folder itself, through a descriptor of the directory: nothing is written to
+disk, so a finished folder holds only what its contract names, and the kernel drops the lock
+when the holder dies (even by kill -9), so a lock is never stale and the next run may clean up
+whatever a dead holder left behind.
 """
 
 from __future__ import annotations
@@ -15,14 +17,14 @@ from propsim.io.errors import UserError
 
 
 @contextmanager
-def exclusive_lock(lock_file: Path, what: str):
-    """Hold an exclusive lock on ``lock_file`` (created if missing) for the block; ``what``
-    names the guarded folder in the refusal."""
-    lock_file = Path(lock_file)
+def exclusive_lock(folder: Path, what: str):
+    """Hold an exclusive lock on the existing ``folder`` for the block; ``what`` names the
+    guarded folder in the refusal."""
+    folder = Path(folder)
     try:
-        fd = os.open(lock_file, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o666)
+        fd = os.open(folder, os.O_RDONLY | os.O_DIRECTORY | os.O_CLOEXEC)
     except OSError as exc:
-        raise UserError(f"{what}: cannot create the lock file {lock_file}: "
+        raise UserError(f"{what}: cannot open {folder} to lock it: "
                         f"{exc.strerror or exc}") from None
     try:
         try:

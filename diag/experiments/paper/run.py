@@ -47,7 +47,7 @@ def run_experiment(path: str | Path | None = None, progress: bool | None = None)
     started = time.perf_counter()
     run_dir = Path(exp.runs_dir) / exp.name
     (run_dir / "seeds").mkdir(parents=True, exist_ok=True)
-    with exclusive_lock(run_dir / ".lock", str(run_dir)):  # one writer per run folder
+    with exclusive_lock(run_dir, str(run_dir)):  # one writer per run folder
         say(f"{exp.name}: generating or reusing datasets in {exp.data_dir}/")
         data = prepare_data(exp, progress)
         key = _experiment_key(exp)

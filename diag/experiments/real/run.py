@@ -77,7 +77,7 @@ def run_real(path: str | Path, recordings: str | Path | None = None,
     _bank(exp.train_noise, exp.train_noise_snr_db), _bank(exp.test_noise, exp.test_noise_snr_db)
     run_dir = Path(exp.runs_dir) / exp.name
     (run_dir / "seeds").mkdir(parents=True, exist_ok=True)
-    with exclusive_lock(run_dir / ".lock", str(run_dir)):  # one writer per run folder
+    with exclusive_lock(run_dir, str(run_dir)):  # one writer per run folder
         key = _key(exp)
         say(f"{exp.name}: generating or reusing the fleet's datasets in {exp.data_dir}/")
         fleet = [generated(f, exp.fleet_data, exp.data_dir, exp.workers, progress)
