@@ -204,3 +204,23 @@ def test_finetune_noise_refuses_an_empty_folder_and_a_range_that_is_not_one(untr
                  "--out", str(tmp_path / "d.pt"), "--noise", "synthetic",
                  "--noise-snr", "9,1"]) == 2
     assert "noise-snr" in capsys.readouterr().err
+
+
+def test_inject_without_min_signature_db_keeps_every_fault_and_says_so(quad_a, tmp_path, capsys):
+    from diag.core.data import load_dataset
+    from propsim.datasets.airframe import AIRFRAMES
+
+    data = load_dataset(quad_a)
+    healthy = [c for c in data.clips if c.label == "healthy"][:2]
+    folder = tmp_path / "few"
+    folder.mkdir()
+    for c in healthy:  # manifest paths must lie inside the folder
+        shutil.copy(c.path, folder / c.path.name)
+    (folder / "manifest.csv").write_text(
+        "path,label\n" + "".join(f"{c.path.name},healthy\n" for c in healthy))
+    assert main(["inject", "--data", str(folder), "--airframe", str(AIRFRAMES / "quad_a.yaml"),
+                 "--out", str(tmp_path / "inj"), "--per-clip", "1"]) == 0  # no threshold: None
+    captured = capsys.readouterr()
+    assert captured.err == ""
+    assert "injected faulty clips of 2 drawn" in captured.out.splitlines()[0]
+    assert "None" not in captured.out

@@ -1,0 +1,220 @@
+"""``diag latency``, ``diag watch`` and ``diag stream-windows``: the streaming detector, its
+alarm settings and the windows it is tuned on."""
+
+from __future__ import annotations
+
+import json
+import math
+
+from diag.cli.common import _positive
+from propsim.io.errors import UserError
+
+
+def _rule_args(p, watching: bool) -> None:
+    mine = "the one diag latency calibrated for this model, else " if watching else ""
+    p.add_argument("--rule", default=None, choices=("cusum", "k_of_n"),
+                   help=f"decision rule (default: {mine}cusum on the log-odds)")
+    drift = (f"{mine}0" if watching else
+             "chosen with the threshold on the calibration flights")
+    p.add_argument("--drift", type=float, default=None,
+                   help=f"cusum: log-odds subtracted per hop (default: {drift})")
+    p.add_argument("--k", type=int, default=None,
+                   help=f"k_of_n: high hops needed (default: {mine}3)")
+    p.add_argument("--n", type=int, default=None,
+                   help=f"k_of_n: out of the last n (default: {mine}5)")
+    p.add_argument("--window-s", type=float, default=None,
+                   help=f"seconds of audio the model judges (default: {mine}the model's own)")
+
+
+def _rule_settings(args, rule: str) -> dict:
+    names = ("drift",) if rule == "cusum" else ("k", "n")
+    return {n: getattr(args, n) for n in names if getattr(args, n) is not None}
+
+
+def _latency_args(p) -> None:
+    p.add_argument("--model", required=True, metavar="MODEL.pt",
+                   help="model file; its calibrated alarm settings are written beside it")
+    p.add_argument("--airframe", nargs="+", required=True, metavar="AIRFRAME.yaml",
+                   help="airframe file(s) the flights draw from")
+    p.add_argument("--episodes", type=int, default=None, metavar="N",
+                   help="reported flights (needed unless --hours is given)")
+    p.add_argument("--hours", type=float, default=None, metavar="H",
+                   help="run reported flights until they hold at least H healthy flight-hours")
+    p.add_argument("--workers", type=int, default=None, metavar="W",
+                   help="processes that replay flights (default 1: on a busy machine more lose "
+                        "to their start-up and to each other; try one per idle core)")
+    p.add_argument("--cache", metavar="DIR",
+                   help="keep rendered flights in DIR by recipe; a rerun skips rendering them")
+    p.add_argument("--no-field-baselines", action="store_true",
+                   help="skip PX4-like, CUSUM and Page-Hinkley on the shaft-order metric")
+    p.add_argument("--calibration-episodes", type=int, default=None, metavar="N",
+                   help="flights (other seeds) that choose the threshold (default: as --episodes)")
+    p.add_argument("--false-alarms-per-hour", type=float, default=None, metavar="R",
+                   help="false-alarm target the calibration flights must hold (default 1)")
+    p.add_argument("--calibrate-by", choices=("rate", "upper_95"), default="rate",
+                   help="hold the calibration flights' false alarms per hour (rate, default) or "
+                        "their exact Poisson 95%% upper bound (upper_95: needs about 3 / R "
+                        "healthy calibration hours) within the target")
+    p.add_argument("--drift-by", choices=("misses", "targets"), default="misses",
+                   help="CUSUM drift chosen on calibration flights for fewest misses (default) "
+                        "or, among those within the delay and miss targets, the fastest")
+    p.add_argument("--seed", type=int, default=0,
+                   help="root seed: flights use seed, seed+1, ... (default 0)")
+    p.add_argument("--flight-s", type=float, default=30.0, help="flight length (default 30)")
+    p.add_argument("--every-n-hops", type=int, default=1,
+                   help="run the model every n-th hop (default 1)")
+    _rule_args(p, watching=False)
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--plots", metavar="DIR", help="write operating_curve.png into DIR")
+
+
+def _latency(args) -> int:
+    from diag.online.detector_file import write_detector_file
+    from diag.online.latency import measure_latency
+    if args.episodes is None and args.hours is None:
+        raise UserError("diag latency: give --episodes N or --hours H")
+    workers = 1 if args.workers is None else _positive(args.workers, "workers")
+    rule = args.rule or "cusum"
+    result = measure_latency(args.model, args.airframe, args.episodes, seed=args.seed,
+                             hours=args.hours, workers=workers, cache_dir=args.cache,
+                             field_baselines=not args.no_field_baselines,
+                             flight_s=args.flight_s, rule=rule,
+                             rule_settings=_rule_settings(args, rule),
+                             calibration_episodes=args.calibration_episodes,
+                             window_s=args.window_s, every_n_hops=args.every_n_hops,
+                             plots=args.plots, criterion=args.calibrate_by,
+                             drift_by=args.drift_by,
+                             **_false_alarm_target(args.false_alarms_per_hour))
+    result["detector_file"] = str(write_detector_file(args.model, result))
+    print(json.dumps(result) if args.json else _latency_table(result))
+    return 0
+
+
+def _false_alarm_target(rate: float | None) -> dict:
+    if rate is None:
+        return {}
+    if not (math.isfinite(rate) and rate > 0):
+        raise UserError(f"--false-alarms-per-hour: a number > 0, got {rate}")
+    return {"target_false_alarms_per_hour": rate}
+
+
+def _latency_table(r: dict) -> str:
+    def cell(value, fmt):
+        return "n/a" if value is None else fmt.format(value)
+
+    rows = [("median delay, s", "median_delay_s", "{:.2f}"),
+            ("p95 delay, s", "p95_delay_s", "{:.2f}"),
+            ("max delay, s", "max_delay_s", "{:.2f}"), ("missed", "missed_rate", "{:.1%}"),
+            ("false alarms / h", "false_alarms_per_hour", "{:.2f}"),
+            ("  95% upper bound", "false_alarms_per_hour_upper95", "{:.2f}"),
+            ("ARL0, h", "arl0_hours", "{:.1f}"), ("  95% lower bound", "arl0_hours_lower_95",
+                                                  "{:.1f}")]
+    lines = [f"{r['episodes']} flights ({r['faulty_flights']} broke), {r['healthy_hours']:.2f} h "
+             f"of healthy flight; {r['rule']} threshold {r['threshold']:.3g}",
+             f"({r['calibration']['note']})", f"{'':<20}{'streaming':>12}{'6 s clips':>12}"]
+    for name, key, fmt in rows:
+        lines.append(f"{name:<20}{cell(r.get(key), fmt):>12}"
+                     f"{cell(r['baseline'].get(key), fmt):>12}")
+    for name, m in r.get("by_condition", {}).items():
+        lines.append(f"{name}: {m['true_alarms']} of {m['faulty_flights']} heard, median "
+                     f"{cell(m['median_delay_s'], '{:.2f}')} s, p95 "
+                     f"{cell(m['p95_delay_s'], '{:.2f}')} s, missed "
+                     f"{cell(m['missed_rate'], '{:.1%}')}")
+    for name, m in r.get("baselines", {}).items():
+        lines.append(f"baseline {name}: median {cell(m['median_delay_s'], '{:.2f}')} s, p95 "
+                     f"{cell(m['p95_delay_s'], '{:.2f}')} s, missed "
+                     f"{cell(m['missed_rate'], '{:.1%}')}, false alarms / h "
+                     f"{cell(m['false_alarms_per_hour'], '{:.2f}')}")
+    for key in ("plot", "severity_plot"):
+        if r.get(key):
+            lines.append(f"wrote {r[key]}")
+    lines.append(f"wrote {r['detector_file']}: diag watch and StreamingDetector use these "
+                 f"settings for this model from now on")
+    return "\n".join(lines)
+
+
+def _watch_args(p) -> None:
+    p.add_argument("--model", required=True, metavar="MODEL.pt",
+                   help="model file that listens, or an .onnx from diag export (ONNX Runtime, "
+                        "no torch)")
+    p.add_argument("file", metavar="FILE.wav", help="a recording of a flight")
+    p.add_argument("--threshold", type=float, default=None,
+                   help="the rule's threshold (default: the one diag latency calibrated for this "
+                        "model, else the rule's own: cusum 10, k_of_n 0.5)")
+    p.add_argument("--hop-s", type=float, default=0.1, help="audio per update (default 0.1 s)")
+    _rule_args(p, watching=True)
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--plots", metavar="DIR", help="write watch.png (P(faulty), the alarm) into DIR")
+    p.add_argument("--rpm-log", metavar="CSV", help="ESC rpm log (time_s, one rpm column per "
+                   "rotor): name the rotor that broke")
+    p.add_argument("--rotors", type=int, default=None, help="rotor count the log must have")
+    p.add_argument("--blades", type=int, default=2,
+                   help="blades per propeller, for the shaft rate heard without a log (default 2)")
+
+
+def _watch(args) -> int:
+    from pathlib import Path
+
+    from diag.online.detect import StreamingDetector
+    from diag.online.detector_file import calibrated_rule, describe_settings, read_detector_file
+    from diag.online.rules import make_rule
+    from diag.online.watch import plot_trace, watch_trace
+
+    record = read_detector_file(args.model)
+    rule = None
+    if record is None or (args.rule or record["rule"]) != record["rule"]:
+        rule = make_rule(args.rule or "cusum", args.threshold,
+                         **_rule_settings(args, args.rule or "cusum"))
+    elif args.threshold is not None or _rule_settings(args, record["rule"]):
+        settings = {**calibrated_rule(record).describe(), **_rule_settings(args, record["rule"])}
+        if args.threshold is not None:
+            settings["threshold"] = args.threshold
+        rule = make_rule(settings.pop("rule"), **settings)
+    detector = StreamingDetector(args.model, args.window_s, rule)
+    from diag.online.which_rotor import checked_log, which_rotor
+
+    used = detector.calibration if rule is None else None
+    fs = detector.features.sample_rate
+    log = checked_log(args.file, fs, args.rpm_log, args.rotors, args.blades)  # before streaming
+    trace = watch_trace(detector, args.file, args.hop_s)
+    where = which_rotor(args.file, trace.alarm_s, fs, args.hop_s, log, args.blades)
+    settings_line = describe_settings(detector.rule, used)
+    plot = None
+    if args.plots:
+        plot = plot_trace(trace, Path(args.plots) / "watch.png",
+                          f"{detector.loaded.name} ({Path(args.model).name}) on "
+                          f"{Path(args.file).name}", detector.threshold,
+                          detector.rule.describe()["rule"])
+    if args.json:
+        print(json.dumps({"path": args.file, "alarm_s": trace.alarm_s,
+                          **detector.rule.describe(), "calibrated": used is not None,
+                          "window_s": detector.window_s, "every_n_hops": detector.every_n_hops,
+                          **where, **({"plot": str(plot)} if plot else {})}))
+        return 0
+    if trace.alarm_s is None:
+        print(f"no alarm: {args.file} sounds healthy throughout ({settings_line})")
+    else:
+        print(f"alarm at {trace.alarm_s:.2f} s: {args.file} ({settings_line}); {where['where']}")
+    if plot:
+        print(f"wrote {plot}")
+    return 0
+
+
+def _stream_windows_args(p) -> None:
+    p.add_argument("airframe", help="the target airframe's YAML (its twin), or a built-in name")
+    p.add_argument("--out", required=True, metavar="DIR", help="dataset folder to write")
+    p.add_argument("--clips-per-class", type=int, default=300,
+                   help="windows per class (default 300)")
+    p.add_argument("--clip-s", type=float, default=1.0,
+                   help="window length, s (default 1; with --finetune: the model's training "
+                        "window)")
+    p.add_argument("--seed", type=int, default=11, help="seed of the renders (default 11)")
+    p.add_argument("--finetune", metavar="MODEL.pt", help="then fine-tune this model on it")
+    p.add_argument("--model-out", metavar="OUT.pt",
+                   help="where the fine-tuned model goes (needed with --finetune)")
+
+
+def _stream_windows(args) -> int:
+    from diag.online.stream_windows import run
+
+    return run(args)
