@@ -56,7 +56,8 @@ from diag.core.model_file import save_model  # noqa: E402
 from diag.core.models import build_model  # noqa: E402
 from diag.online.detect import StreamingDetector, hop_probabilities  # noqa: E402
 from diag.online.env import PropFaultEnv  # noqa: E402
-from diag.online.latency import _baseline_alarm, _baseline_measure  # noqa: E402
+from diag.online.latency import _baseline_measure  # noqa: E402
+from diag.online.latency_baselines import baseline_alarm  # noqa: E402
 from diag.online.replay import ReplayJob, default_workers, replay_flights  # noqa: E402
 
 
@@ -68,7 +69,7 @@ def before(model, seeds) -> tuple[float, list]:
         env.reset(seed=seed)
         samples = np.clip(env.unwrapped.flight.samples, -1.0, 1.0).astype(np.float32)
         ps.append(hop_probabilities(detector, samples, env.hop_samples))
-        _baseline_alarm(detector, samples, 6.0)
+        baseline_alarm(detector, samples, 6.0)
     return time.perf_counter() - t, ps
 
 

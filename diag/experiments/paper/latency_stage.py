@@ -13,7 +13,9 @@ from pathlib import Path
 
 from diag.experiments.common import tuned_model_name
 from diag.online.detector_file import write_detector_file
-from diag.online.latency import TARGETS, measure_latency, meets_targets, plot_operating_curve
+from diag.online.latency import measure_latency
+from diag.online.latency_metrics import TARGETS, meets_targets
+from diag.online.latency_plots import plot_operating_curve
 from propsim.io.errors import UserError
 
 PLOT = "latency_operating_curve.png"

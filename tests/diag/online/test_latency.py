@@ -17,16 +17,10 @@ from diag.experiments.paper.latency_stage import (
 )
 from diag.online.detect import StreamingDetector
 from diag.online.env import PropFaultEnv
-from diag.online.latency import (
-    CALIBRATION_OFFSET,
-    _choose,
-    _drift_rank,
-    alarm_times,
-    measure_latency,
-    outcome_metrics,
-    run_flights,
-    upper_95,
-)
+from diag.online.latency import CALIBRATION_OFFSET, measure_latency, run_flights
+from diag.online.latency_calibration import _drift_rank, choose_threshold
+from diag.online.latency_metrics import outcome_metrics, upper_95
+from diag.online.latency_sweep import alarm_times
 from diag.online.rules import Cusum, KOfN
 from propsim.io.errors import UserError
 
@@ -235,7 +229,7 @@ def test_cli_refuses_a_file_that_is_not_a_model(capsys, tmp_path):
 
 @pytest.mark.slow
 def test_cusum_drift_is_chosen_on_calibration_flights(result):
-    from diag.online.latency import DRIFTS, choose_drift
+    from diag.online.latency_calibration import DRIFTS, choose_drift
 
     hop = {"hop_samples": 1600, "sample_rate": 16000}
     healthy = {"onset_s": None, "p": np.full(300, 0.9), **hop}  # log-odds 2.2 every hop
@@ -323,13 +317,13 @@ def _sweep_row(threshold: float, false_alarms: int, hours: float) -> dict:
 def test_the_upper_bound_criterion_needs_the_calibration_to_show_the_target():
     # Ten calibration hours: 0, 1, 2 and 5 false alarms as the threshold falls.
     sweep = [_sweep_row(t, k, 10.0) for t, k in ((40.0, 0), (30.0, 1), (20.0, 2), (10.0, 5))]
-    assert _choose(sweep, 0.5, "rate") == (10.0, True)  # 5 in 10 h is 0.5 per hour
+    assert choose_threshold(sweep, 0.5, "rate") == (10.0, True)  # 5 in 10 h is 0.5 per hour
     # 1 in 10 h bounds the rate at 0.47 per hour, 2 in 10 h only at 0.63: 30 is the last
-    assert _choose(sweep, 0.5, "upper_95") == (30.0, True)
+    assert choose_threshold(sweep, 0.5, "upper_95") == (30.0, True)
     # half an hour of calibration cannot show 0.5 per hour even with no false alarm (6 / h)
     short = [_sweep_row(t, 0, 0.5) for t in (40.0, 30.0)]
-    assert _choose(short, 0.5, "rate") == (30.0, True)
-    assert _choose(short, 0.5, "upper_95") == (40.0, False)
+    assert choose_threshold(short, 0.5, "rate") == (30.0, True)
+    assert choose_threshold(short, 0.5, "upper_95") == (40.0, False)
 
 
 def test_an_unknown_criterion_is_refused(model):

@@ -1,10 +1,11 @@
-"""The threshold sweep's shortcut (``rules.first_alarms``, ``latency.sweep_alarm_times``) gives
-exactly the hops that replaying each threshold one by one gives."""
+"""The threshold sweep's shortcut (``rules.first_alarms``,
+``latency_sweep.sweep_alarm_times``) gives exactly the hops that replaying each threshold one
+by one gives."""
 
 import numpy as np
 import pytest
 
-from diag.online.latency import alarm_times, sweep_alarm_times
+from diag.online.latency_sweep import alarm_times, sweep_alarm_times
 from diag.online.rules import Cusum, KOfN, default_thresholds, first_alarms, replay
 
 

@@ -32,7 +32,7 @@ def test_the_baseline_clips_judged_by_onnx_runtime_get_torchs_probabilities(untr
     from diag.core.features import spectrogram
     from diag.core.models import clip_probabilities
     from diag.online.detect import StreamingDetector
-    from diag.online.latency import _baseline_alarm
+    from diag.online.latency_baselines import baseline_alarm
 
     detector = StreamingDetector(untrained, calibrated=False)
     samples = flight_like(24.0)
@@ -42,4 +42,4 @@ def test_the_baseline_clips_judged_by_onnx_runtime_get_torchs_probabilities(untr
     np.testing.assert_allclose(fast(torch.stack(specs).numpy()),
                                clip_probabilities(detector.model, specs).numpy(), atol=1e-5)
     # and so the same clip is the first called faulty (or none is) either way
-    assert _baseline_alarm(detector, samples, 6.0, fast) == _baseline_alarm(detector, samples, 6.0)
+    assert baseline_alarm(detector, samples, 6.0, fast) == baseline_alarm(detector, samples, 6.0)
