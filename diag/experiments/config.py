@@ -3,19 +3,73 @@ protocol, training.
 
 Loaded with the same strict loader as airframes (``propsim.io.schema``): unknown keys, wrong types
 and bad values are refused with file, key and reason. Airframes inside are files (from
-the working folder), built-in names, or files beside the experiment file.
+the working folder), built-in names, or files beside the experiment file. Every kind of
+experiment (the paper's here, ``real/config.py``, ``transfer/config.py``) is an
+``ExperimentConfig``: the name, the shared tail of fields and the loader are declared there once.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import TypeVar
 
 from propsim.datasets.airframe import find_airframe
 from propsim.io.errors import UserError
 from propsim.io.schema import build, builtin_folder, find_yaml, load_yaml_file, spec, to_dict
 
 EXPERIMENTS = builtin_folder("diag", "experiments", "configs")  # the shipped experiments
+# The fields every kind of experiment ends with (``ExperimentConfig``), in this order.
+TAIL = ("workers", "data_dir", "runs_dir", "source_file")
+
+E = TypeVar("E", bound="ExperimentConfig")
+
+
+@dataclass(frozen=True, kw_only=True)
+class ExperimentConfig:
+    """What every kind of experiment file has: its name first, and last where it runs (``TAIL``).
+    A kind subclasses it with ``@dataclass(frozen=True, kw_only=True)`` and declares only its
+    own fields."""
+    name: str
+    workers: int = spec(2, ge=1)
+    data_dir: str = "data"
+    runs_dir: str = "runs"
+    source_file: str = ""  # set by the loader: the file it was read from
+
+    @classmethod
+    def load(cls: type[E], path: str | Path) -> E:
+        """Read an experiment file of this kind (a file or a built-in name) with the strict
+        loader, then resolve the airframes it names and note the file."""
+        path = find_experiment(path)
+        exp = cls.build_from(load_yaml_file(path), path)
+        return replace(exp, **exp.resolved(path), source_file=str(path))
+
+    @classmethod
+    def build_from(cls: type[E], data: dict, path: Path) -> E:
+        """The file's mapping ``data`` checked and built (a kind adds checks of its own here)."""
+        return build(cls, data, "", str(path))
+
+    def resolved(self, experiment_file: Path) -> dict:
+        """The fields that name airframes, resolved against the experiment file (none here)."""
+        return {}
+
+    def to_dict(self) -> dict:
+        """The fields as plain types, the kind's own first and ``TAIL`` last, as the summaries
+        written before the base existed have them."""
+        data = to_dict(self)
+        return {**{k: v for k, v in data.items() if k not in TAIL}, **{k: data[k] for k in TAIL}}
+
+
+def experiment_kind_of(path: str | Path | None):
+    """The ``kind`` an experiment file says (None for none, or for a missing file: that is left
+    to the loader, which says why)."""
+    if path is None:
+        return None
+    try:
+        path = find_experiment(path)
+    except UserError:
+        return None
+    return load_yaml_file(path).get("kind")  # a mapping, or load_yaml_file says why not
 
 
 @dataclass(frozen=True)
@@ -75,9 +129,9 @@ class Latency:
     every_n_hops: int = spec(1, ge=1)  # run the model every n-th hop (cheaper, a bit later)
 
 
-@dataclass(frozen=True)
-class Experiment:
-    name: str
+@dataclass(frozen=True, kw_only=True)
+class Experiment(ExperimentConfig):
+    """The paper's experiment: pretrain on a synthetic fleet, transfer from source to target."""
     description: str = ""
     source: str = "quad_a"  # the paper's quadrotor A
     target: str = "quad_b"  # B: never seen in pretraining
@@ -87,10 +141,6 @@ class Experiment:
     protocol: Protocol = field(default_factory=Protocol)
     training: Training = field(default_factory=Training)
     latency: Latency = field(default_factory=Latency)
-    workers: int = spec(2, ge=1)
-    data_dir: str = "data"
-    runs_dir: str = "runs"
-    source_file: str = ""
 
     def problem(self):
         if not self.fleet:
@@ -99,19 +149,15 @@ class Experiment:
             return "fleet", f"must not contain the target airframe {self.target}"
         return None
 
-    def to_dict(self) -> dict:
-        return to_dict(self)
+    def resolved(self, experiment_file: Path) -> dict:
+        resolve = lambda p: str(resolve_path(p, experiment_file))  # noqa: E731
+        return {"source": resolve(self.source), "target": resolve(self.target),
+                "fleet": tuple(resolve(f) for f in self.fleet)}
 
 
 def load_experiment(path: str | Path | None = None) -> Experiment:
     """Read an experiment file; None means the built-in quickstart."""
-    path = find_experiment(path if path is not None else "quickstart")
-    experiment = build(Experiment, load_yaml_file(path), "", str(path))
-    resolve = lambda p: str(resolve_path(p, path))  # noqa: E731
-    return Experiment(**{**experiment.__dict__, "source": resolve(experiment.source),
-                         "target": resolve(experiment.target),
-                         "fleet": tuple(resolve(f) for f in experiment.fleet),
-                         "source_file": str(path)})
+    return Experiment.load(path if path is not None else "quickstart")
 
 
 def find_experiment(name: str | Path) -> Path:

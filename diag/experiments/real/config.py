@@ -13,9 +13,15 @@ import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from diag.experiments.config import Clips, Generation, Training, find_experiment, resolve_path
-from propsim.io.errors import UserError
-from propsim.io.schema import Range, build, load_yaml_file, spec, to_dict
+from diag.experiments.config import (
+    Clips,
+    ExperimentConfig,
+    Generation,
+    Training,
+    experiment_kind_of,
+    resolve_path,
+)
+from propsim.io.schema import Range, spec
 
 REALDATA_VARIABLE = "PROPDIAG_REALDATA"  # where the recordings are, if not in the file
 
@@ -36,9 +42,8 @@ class Recordings:
     augmented_prefix: str = "mixed_"  # clips the dataset authors mixed with other noise
 
 
-@dataclass(frozen=True)
-class RealExperiment:
-    name: str
+@dataclass(frozen=True, kw_only=True)
+class RealExperiment(ExperimentConfig):
     kind: str = spec("real", choices=("real",))
     description: str = ""
     recordings: Recordings = field(default_factory=Recordings)
@@ -60,10 +65,6 @@ class RealExperiment:
     test_noise_snr_db: Range = (0.0, 20.0)
     training: Training = field(default_factory=Training)
     seeds: tuple[int, ...] = (0,)
-    workers: int = spec(2, ge=1)
-    data_dir: str = "data"
-    runs_dir: str = "runs"
-    source_file: str = ""
 
     def problem(self):
         if not self.fleet:
@@ -72,9 +73,6 @@ class RealExperiment:
             return "seeds", "needs at least one seed"
         return None
 
-    def to_dict(self) -> dict:
-        return to_dict(self)
-
     def recordings_root(self, override: str | Path | None = None) -> Path:
         """Where the recordings are: ``override``, else $PROPDIAG_REALDATA, else the file's
         (a relative root is taken from the working folder, as every other path)."""
@@ -82,22 +80,15 @@ class RealExperiment:
         path = Path(chosen)
         return path.resolve()
 
+    def resolved(self, experiment_file: Path) -> dict:
+        return {"base": str(resolve_path(self.base, experiment_file)),
+                "fleet": tuple(str(resolve_path(f, experiment_file)) for f in self.fleet)}
+
 
 def load_real_experiment(path: str | Path) -> RealExperiment:
-    path = find_experiment(path)
-    exp = build(RealExperiment, load_yaml_file(path), "", str(path))
-    return RealExperiment(**{**exp.__dict__, "base": str(resolve_path(exp.base, path)),
-                             "fleet": tuple(str(resolve_path(f, path)) for f in exp.fleet),
-                             "source_file": str(path)})
+    return RealExperiment.load(path)
 
 
 def is_real_experiment(path: str | Path | None) -> bool:
     """Does the experiment file say ``kind: real``? (A missing file is left to the loader.)"""
-    if path is None:
-        return False
-    try:
-        path = find_experiment(path)
-    except UserError:
-        return False  # left to the loader, which says why
-    data = load_yaml_file(path)
-    return isinstance(data, dict) and data.get("kind") == "real"
+    return experiment_kind_of(path) == "real"

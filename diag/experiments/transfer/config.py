@@ -10,9 +10,14 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-from diag.experiments.config import Training, find_experiment, resolve_path
+from diag.experiments.config import (
+    ExperimentConfig,
+    Training,
+    experiment_kind_of,
+    resolve_path,
+)
 from propsim.io.errors import UserError
-from propsim.io.schema import Range, build, load_yaml_file, spec, to_dict
+from propsim.io.schema import Range, spec
 
 
 @dataclass(frozen=True)
@@ -77,9 +82,8 @@ class Protocol:
         return None
 
 
-@dataclass(frozen=True)
-class TransferExperiment:
-    name: str
+@dataclass(frozen=True, kw_only=True)
+class TransferExperiment(ExperimentConfig):
     kind: str = spec("transfer", choices=("transfer",))
     description: str = ""
     fleet: FleetData = field(default_factory=FleetData)
@@ -91,10 +95,6 @@ class TransferExperiment:
     # order_bpf_hz). paper_cnn stays on the plain spectrogram: its fixed window is more blade
     # passes than a second of the fleet's slowest rotors holds.
     propnet_order_bpf_hz: float = spec(0.0, ge=0)
-    workers: int = spec(2, ge=1)
-    data_dir: str = "data"
-    runs_dir: str = "runs"
-    source_file: str = ""
 
     def problem(self):
         if not self.targets:
@@ -103,22 +103,21 @@ class TransferExperiment:
             return "propnet_order_bpf_hz", "must be 0 (plain spectrogram) or lie in 20 to 2000 Hz"
         return None
 
-    def to_dict(self) -> dict:
-        return to_dict(self)
+    @classmethod
+    def build_from(cls, data: dict, path: Path) -> TransferExperiment:
+        leave_one_out = _leave_one_out(data, path)
+        exp = super().build_from(data, path)
+        if leave_one_out and len(exp.targets) < 2:
+            raise UserError(f"{path}: protocol.leave_one_out: needs at least two targets (the "
+                            "other targets' pools are what it adds to the fleet)")
+        return replace(exp, protocol=replace(exp.protocol, leave_one_out=leave_one_out))
+
+    def resolved(self, experiment_file: Path) -> dict:
+        return {"targets": tuple(str(_target(t, experiment_file)) for t in self.targets)}
 
 
 def load_transfer_experiment(path: str | Path) -> TransferExperiment:
-    path = find_experiment(path)
-    data = load_yaml_file(path)
-    leave_one_out = _leave_one_out(data, path)
-    exp = build(TransferExperiment, data, "", str(path))
-    if leave_one_out and len(exp.targets) < 2:
-        raise UserError(f"{path}: protocol.leave_one_out: needs at least two targets (the "
-                        "other targets' pools are what it adds to the fleet)")
-    return TransferExperiment(**{**exp.__dict__, "source_file": str(path),
-                                 "protocol": replace(exp.protocol, leave_one_out=leave_one_out),
-                                 "targets": tuple(str(_target(t, path))
-                                                  for t in exp.targets)})
+    return TransferExperiment.load(path)
 
 
 def _leave_one_out(data, path: Path) -> bool:
@@ -142,11 +141,4 @@ def _target(name: str, experiment_file: Path) -> Path:
 
 def is_transfer_experiment(path: str | Path | None) -> bool:
     """Does the experiment file say ``kind: transfer``? (A missing file is left to the loader.)"""
-    if path is None:
-        return False
-    try:
-        path = find_experiment(path)
-    except UserError:
-        return False
-    data = load_yaml_file(path)
-    return isinstance(data, dict) and data.get("kind") == "transfer"
+    return experiment_kind_of(path) == "transfer"
