@@ -15,6 +15,7 @@ LAYERS = [
     ("propsim.listening",),  # rpm, heard orders, the twin's fit, injection into recordings
     ("diag.core",),  # dataset, features, models, model file, training, evaluation, baseline
     ("diag.online", "diag.recordings"),  # streaming detection; datasets from recordings
+    ("diag.enrolment",),  # a drone's own detector from its healthy recordings
     ("diag.experiments.common", "diag.experiments.config"),
     ("diag.experiments.paper", "diag.experiments.real", "diag.experiments.transfer",
      "diag.experiments.fleet_model"),

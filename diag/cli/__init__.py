@@ -1,6 +1,7 @@
 """`diag` command line: each subcommand is a small function registered in ``COMMANDS``.
 
-The commands live in one module per group: ``learning`` (pretrain, finetune), ``judging``
+The commands live in one module per group: ``enrolment`` (enroll), ``learning`` (pretrain,
+finetune), ``judging``
 (evaluate, predict, rpm), ``online`` (latency, watch, stream-windows), ``recordings`` (import,
 inject, distract), ``experiments`` (run) and ``export`` (export); argument helpers that
 several groups share are in ``common``. To add one, write ``_x_args(parser)`` and
@@ -17,6 +18,7 @@ import sys
 from collections.abc import Callable
 from typing import NamedTuple
 
+from diag.cli.enrolment import _enroll, _enroll_args
 from diag.cli.experiments import _run, _run_args
 from diag.cli.export import _export, _export_args
 from diag.cli.judging import _evaluate, _evaluate_args, _predict, _predict_args, _rpm, _rpm_args
@@ -49,6 +51,8 @@ class Command(NamedTuple):
 COMMANDS: dict[str, Command] = {
     "run": Command("the whole job of an experiment: generate, pretrain, fine-tune, evaluate, "
                    "report", _run_args, _run),
+    "enroll": Command("your drone's own detector from a few minutes of its healthy flights, "
+                      "judged against its own sound", _enroll_args, _enroll),
     "pretrain": Command("train a model on one or many dataset folders", _pretrain_args, _pretrain),
     "finetune": Command("adapt a model to a new airframe: K clips per class, or every clip",
                         _finetune_args, _finetune),

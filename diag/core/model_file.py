@@ -94,7 +94,8 @@ def load_model(path: str | Path, features: FeatureSettings | None = None) -> Loa
     except RuntimeError as exc:
         raise UserError(f"{path}: weights do not fit model {record['model']}: "
                         f"{str(exc).splitlines()[0]}") from None
-    n_freq = record["model_kwargs"].get("n_freq")
+    kwargs = record["model_kwargs"]
+    n_freq = kwargs.get("trunk", kwargs).get("n_freq")  # an enrolled detector's is its trunk's
     if n_freq is not None and n_freq != settings.n_bins:
         raise UserError(f"{path}: the model takes {n_freq} frequency rows, but its feature "
                         f"settings give {settings.n_bins}")
@@ -181,10 +182,19 @@ def _check_fields(path: Path, record: dict) -> None:
             or len(set(classes)) != len(classes) or "healthy" not in classes):
         raise UserError(f"{path}: classes must be two or more distinct names including "
                         f"'healthy', got {classes!r}")
-    for key, value in record["model_kwargs"].items():
+    _check_size_arguments(path, record["model_kwargs"], "model_kwargs")
+
+
+def _check_size_arguments(path: Path, kwargs: dict, where: str) -> None:
+    """Every number among a model's arguments (nested ones too: an enrolled detector's trunk)
+    within MAX_SIZE_ARGUMENT."""
+    for key, value in kwargs.items():
+        if isinstance(value, dict):
+            _check_size_arguments(path, value, f"{where}.{key}")
+            continue
         numbers = value if isinstance(value, list) else [value]
         if any(isinstance(v, (int, float)) and not abs(v) <= MAX_SIZE_ARGUMENT for v in numbers):
-            raise UserError(f"{path}: model_kwargs.{key} = {value!r} is out of range "
+            raise UserError(f"{path}: {where}.{key} = {value!r} is out of range "
                             f"(at most {MAX_SIZE_ARGUMENT})")
 
 

@@ -1,9 +1,11 @@
-"""The two classifiers: the paper's one-convolution CNN and propnet, our small modern CNN.
+"""The models: the paper's one-convolution CNN, propnet (our small modern CNN) and the
+enrolled detector of one drone, a propnet embedding judged by its distance to that drone's own
+healthy sound.
 
-Both take a batch of spectrograms (batch, freq, time) and return logits; softmax lives in the
+Each takes a batch of spectrograms (batch, freq, time) and returns logits; softmax lives in the
 loss and in ``clip_probabilities``. Every model keeps the keyword arguments it was built with
-in ``.kwargs`` (plain types), so the model file can rebuild it, and has a ``.head`` that
-``reset_head`` replaces for fine-tuning.
+in ``.kwargs`` (plain types), so the model file can rebuild it; the two classifiers have a
+``.head`` that ``reset_head`` replaces for fine-tuning.
 """
 
 from __future__ import annotations
@@ -120,6 +122,10 @@ class PropNet(nn.Module):
         return x - local
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.head(self.embed(x))
+
+    def embed(self, x: torch.Tensor) -> torch.Tensor:
+        """What the head sees: (batch, 2 * last channels), the tonal patterns of the window."""
         h = self.whiten(x.unsqueeze(1))
         if torch.is_grad_enabled():
             h = self.blocks(h)
@@ -129,15 +135,69 @@ class PropNet(nn.Module):
         # Mean over time first: a max over time would grow with clip length and bias long
         # clips towards "faulty". Then mean and max over frequency (fixed by the settings).
         spectrum = h.mean(dim=3)
-        pooled = torch.cat([spectrum.mean(dim=2), spectrum.amax(dim=2)], dim=1)
-        return self.head(pooled)
+        return torch.cat([spectrum.mean(dim=2), spectrum.amax(dim=2)], dim=1)
 
     def reset_head(self, n_classes: int) -> None:
         self.head[-1] = nn.Linear(self.head[-1].in_features, n_classes)
         self.kwargs["n_classes"] = n_classes
 
 
-MODELS = {"paper_cnn": PaperCNN, "propnet": PropNet}
+class EnrolledDetector(nn.Module):
+    """One drone's own detector (``diag enroll``): a pretrained propnet embeds each window, and
+    the window's Mahalanobis distance to that drone's enrolled healthy windows decides.
+
+    Nothing here was trained on faults of this drone: the distance past ``threshold`` (set on
+    held-out healthy windows of the drone for a stated false-alarm rate), in units of
+    ``spread`` (their spread), is the log-odds of "faulty", so P(faulty) is 0.5 exactly at the
+    enrolled threshold and every consumer of a model (predict, watch, the streaming detector,
+    export) uses it unchanged. The statistics live in buffers, so the model file rebuilds it.
+    """
+
+    def __init__(self, trunk: dict, dim: int, window_frames: int, n_classes: int = 2):
+        super().__init__()
+        if n_classes != 2:
+            raise UserError(f"enrolled detector: healthy/faulty only, got {n_classes} classes")
+        if window_frames < 1:
+            raise UserError(f"enrolled detector: window_frames must be at least 1, got "
+                            f"{window_frames}")
+        self.kwargs = dict(trunk=dict(trunk), dim=int(dim), window_frames=int(window_frames),
+                           n_classes=2)
+        self.fixed_frames = None
+        self.trunk = PropNet(**trunk)
+        self.register_buffer("centre", torch.zeros(dim))
+        self.register_buffer("scale", torch.ones(dim))
+        self.register_buffer("precision", torch.eye(dim))
+        self.register_buffer("threshold", torch.tensor(1.0))
+        self.register_buffer("spread", torch.tensor(1.0))
+
+    def distance(self, x: torch.Tensor) -> torch.Tensor:
+        """Mahalanobis distance (batch,) to the enrolled windows. The embedding of a longer
+        stretch is not that of its windows (its time mean is smoother), so an input longer than
+        the enrolled windows is judged as half-overlapping windows of their length (the last
+        one flush with the end) and their distances averaged; a shorter one whole."""
+        size = self.kwargs["window_frames"]
+        frames = x.shape[-1]
+        if frames <= size:
+            return self.window_distance(x)
+        starts = list(range(0, frames - size + 1, max(1, size // 2)))
+        if starts[-1] != frames - size:
+            starts.append(frames - size)
+        return torch.stack([self.window_distance(x[..., a:a + size]) for a in starts]).mean(0)
+
+    def window_distance(self, x: torch.Tensor) -> torch.Tensor:
+        z = (self.trunk.embed(x) - self.centre) / self.scale
+        return ((z @ self.precision) * z).sum(dim=1).clamp_min(0.0).sqrt()
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        log_odds = (self.distance(x) - self.threshold) / self.spread
+        return torch.stack([torch.zeros_like(log_odds), log_odds], dim=1)
+
+    def reset_head(self, n_classes: int) -> None:
+        raise UserError("an enrolled detector has no head to fine-tune; enrol the drone again "
+                        "(diag enroll) with more recordings")
+
+
+MODELS = {"paper_cnn": PaperCNN, "propnet": PropNet, "enrolled": EnrolledDetector}
 
 
 def build_model(name: str, **kwargs) -> nn.Module:

@@ -1,7 +1,8 @@
 """The detector file: the calibrated alarm settings of one model, kept beside it.
 
 ``diag latency`` chooses the decision rule's threshold (and the CUSUM drift) on calibration
-flights; those numbers belong to the model they were chosen for, so they are written to
+flights, ``diag enroll`` on the held-out healthy recordings of the drone it enrols; those
+numbers belong to the model they were chosen for, so they are written to
 ``MODEL.detector.json`` next to ``MODEL.pt``. ``StreamingDetector``, ``diag watch`` and the
 README's snippet read it by default, so the alarm a user meets is the calibrated one, not the
 rule's bare default. The file records the model file's SHA-256: settings chosen for another
@@ -33,13 +34,23 @@ def detector_path(model_path: str | Path) -> Path:
 def write_detector_file(model_path: str | Path, latency: dict) -> Path:
     """Keep the rule ``diag latency`` chose (a ``measure_latency`` result) beside the model."""
     rule = latency["rule"]
-    record = {"format": FORMAT, "model_sha256": _sha256(model_path), "rule": rule,
-              **{k: latency[k] for k in RULE_KEYS[rule]},
-              "every_n_hops": latency["every_n_hops"], "window_s": latency["window_s"],
-              "calibrated_on": f"{latency['calibration']['episodes']} calibration flights of "
-                               f"{latency['flight_s']:g} s on "
-                               f"{', '.join(Path(a).stem for a in latency['airframes'])}",
-              "target_reached": latency["calibration"]["target_reached"]}
+    return write_rule_file(model_path, {"rule": rule, **{k: latency[k] for k in RULE_KEYS[rule]}},
+                           latency["every_n_hops"], latency["window_s"], "diag latency",
+                           f"{latency['calibration']['episodes']} calibration flights of "
+                           f"{latency['flight_s']:g} s on "
+                           f"{', '.join(Path(a).stem for a in latency['airframes'])}",
+                           latency["calibration"]["target_reached"])
+
+
+def write_rule_file(model_path: str | Path, rule: dict, every_n_hops: int, window_s: float,
+                    calibrated_by: str, calibrated_on: str, target_reached: bool | None) -> Path:
+    """Keep a calibrated rule (``rule``: its name and numbers) beside the model; ``calibrated_by``
+    is the command that chose it, ``calibrated_on`` what it heard; ``target_reached`` None: the
+    rule was set by a margin, not for a false-alarm target."""
+    record = {"format": FORMAT, "model_sha256": _sha256(model_path), **rule,
+              "every_n_hops": every_n_hops, "window_s": window_s,
+              "calibrated_by": calibrated_by, "calibrated_on": calibrated_on,
+              "target_reached": target_reached}
     path = detector_path(model_path)
     write_json(path, record)
     return path
@@ -92,7 +103,8 @@ def describe_settings(rule, record: dict | None) -> str:
     """One line for the console: the rule's numbers and where they come from."""
     numbers = ", ".join(f"{k} {v:.3g}" if isinstance(v, float) else f"{k} {v}"
                         for k, v in rule.describe().items() if k != "rule")
-    source = (f"calibrated by diag latency on {record['calibrated_on']}" if record else
+    source = (f"calibrated by {record.get('calibrated_by', 'diag latency')} on "
+              f"{record['calibrated_on']}" if record else
               "uncalibrated defaults: run diag latency on this model to choose them")
     return f"{rule.describe()['rule']}, {numbers}; {source}"
 

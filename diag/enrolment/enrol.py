@@ -1,0 +1,197 @@
+"""``diag enroll``: a drone's healthy recordings become that drone's own detector.
+
+1. The recordings are cut into the streaming detector's windows; windows with no rotor heard
+   are left out (recordings.py).
+2. Each window, and a copy of it with real noise mixed in (a noise bank, at a drawn SNR), is
+   embedded by a pretrained propnet (the shipped fleet model unless told otherwise).
+3. A Gaussian over those embeddings is the drone's healthy sound (gaussian.py). Every window
+   is also scored by a Gaussian fitted without its fold, and the threshold is the quantile of
+   those held-out scores at the asked false-alarm rate: no faulty recording is needed.
+4. Faulty stand-ins (a broken blade's tones added at the rpm heard, propsim.listening.inject)
+   are made from windows of every fold and scored the same way, for the report only: they
+   say which faults of propsim's kind this drone's own noise would hide, not what a real
+   break sounds like.
+5. The detector (``EnrolledDetector``: the trunk, the Gaussian, the threshold) is a model
+   file like any other, so ``diag predict``, ``diag watch``, ``StreamingDetector`` and ``diag
+   export`` take it as they are; the report is written beside it, and the streaming alarm,
+   set on the held-out healthy streams (alarm.py), in its ``detector.json``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from diag.core.features import spectrogram
+from diag.core.model_file import LoadedModel, save_model
+from diag.core.models import EnrolledDetector, PropNet
+from diag.enrolment.alarm import MARGIN, enrolled_rule
+from diag.enrolment.gaussian import fit_gaussian, fold_of_windows, held_out_distances
+from diag.enrolment.recordings import WINDOW_S, Recording, bpf_disagreement, read_recordings
+from diag.enrolment.report import write_report
+from diag.enrolment.stand_ins import make_stand_ins
+from diag.online.detector_file import write_rule_file
+from propsim.datasets.noise_bank import draw_noise_mix, noise_mix
+from propsim.datasets.seeds import clip_seeds
+from propsim.io.console import progress_disabled
+from propsim.io.errors import UserError
+from propsim.physics.noise_mix import mix_noise
+
+BATCH = 64
+MIN_SPREAD = 1e-3  # of the held-out distances: the log-odds' unit never collapses to 0
+
+
+@dataclass(frozen=True)
+class EnrolConfig:
+    false_alarm_rate: float = 0.01  # of held-out healthy windows above the threshold
+    noise: str = "real"  # the bank of the noise copies (propsim.datasets.noise_bank)
+    noise_snr_db: tuple[float, float] = (5.0, 20.0)
+    base: str | None = None  # airframe whose broken blades the stand-ins copy; None: by blades
+    blades: int = 2
+    seed: int = 0
+    stand_in_windows: int = 60  # windows that each give one stand-in of every fault kind
+
+    def __post_init__(self):
+        if not 0.0 < self.false_alarm_rate < 0.5:
+            raise UserError(f"false-alarms: a rate above 0 and below 50%, got "
+                            f"{self.false_alarm_rate:g}")
+        if not 1 <= self.blades <= 8:
+            raise UserError(f"blades: 1 to 8 blades per propeller, got {self.blades}")
+
+
+@dataclass
+class Windows:
+    """Every window of the enrolment, in recording order, and where each came from."""
+
+    audio: list  # float32 arrays of WINDOW_S (a shorter clip whole)
+    recording: np.ndarray  # index of its recording
+    fold: np.ndarray
+
+
+def enrol(paths, out: str | Path, trunk: LoadedModel, config: EnrolConfig = EnrolConfig(),
+          progress: bool | None = None) -> dict:
+    """Enrol the drone heard in ``paths``: writes the report beside ``out``, then the model file
+    ``out`` (atomically, last), and returns what the report says."""
+    if not isinstance(trunk.model, PropNet):
+        raise UserError(f"{trunk.path}: enrolment embeds windows with a propnet model, got "
+                        f"{trunk.name}")
+    settings = trunk.features
+    recordings = read_recordings(paths, settings.sample_rate, progress)
+    windows = cut_windows(recordings, settings.sample_rate)
+    copies = noise_copies(windows.audio, config, settings.sample_rate)
+    stand_ins = make_stand_ins(windows, recordings, config, settings.sample_rate)
+    embed = embedder(trunk.model, settings, progress)
+    raw = embed(windows.audio, "enrol: healthy windows")
+    noisy = embed(copies, "enrol: noise copies")
+    faulty = embed(stand_ins.audio, "enrol: stand-ins") if stand_ins.audio else raw[:0]
+
+    fitted = np.concatenate([raw, noisy])
+    fitted_folds = np.concatenate([windows.fold, windows.fold])
+    held_out = held_out_distances(fitted, fitted_folds, raw, windows.fold)
+    held_out_noisy = held_out_distances(fitted, fitted_folds, noisy, windows.fold)
+    stand_in_scores = held_out_distances(fitted, fitted_folds, faulty, stand_ins.fold)
+    threshold = float(np.quantile(held_out, 1.0 - config.false_alarm_rate, method="higher"))
+    spread = max(float(np.std(held_out)), MIN_SPREAD * threshold)
+
+    detector = build_detector(trunk.model, fit_gaussian(fitted), threshold, spread,
+                              settings.frames_for_seconds(WINDOW_S))
+    rule, peak = enrolled_rule((held_out - threshold) / spread, windows.recording)
+    summary = {
+        "recordings": [_described(r, settings.sample_rate) for r in recordings],
+        "windows": len(windows.audio), "window_s": WINDOW_S, "threshold": threshold,
+        "spread": spread, "folds": int(len(np.unique(windows.fold))),
+        "held_out": held_out.tolist(), "held_out_noisy": held_out_noisy.tolist(),
+        "stand_ins": {**stand_ins.described(), "distance": stand_in_scores.tolist()},
+        "caution": bpf_disagreement(recordings), "trunk": trunk.path,
+        "config": asdict(config), "alarm": {**rule.describe(), "healthy_peak": peak},
+    }
+    summary["report"] = str(write_report(summary, out))  # before the model: a model file
+    save_model(out, detector, "enrolled", settings, ["healthy", "faulty"],  # is a finished one
+               train_config={"model": "enrolled", "enrolment": {
+                   "config": asdict(config), "trunk": trunk.path,
+                   "recordings": summary["recordings"], "windows": len(windows.audio)}},
+               metrics=_metrics(summary, config))
+    enrolled_s = sum(r["heard_s"] for r in summary["recordings"])
+    write_rule_file(out, rule.describe(), 1, WINDOW_S, "diag enroll",
+                    f"its own held-out healthy recordings ({enrolled_s:.0f} s; threshold "
+                    f"{MARGIN:g}x the highest CUSUM statistic they reached, {peak:.2f})", None)
+    return summary
+
+
+def cut_windows(recordings: list[Recording], rate: int) -> Windows:
+    audio, owner, position = [], [], []
+    for index, r in enumerate(recordings):
+        for start in r.starts:
+            audio.append(r.samples[start:start + r.window])
+            owner.append(index)
+            position.append(start / max(1, len(r.samples) - r.window + 1))
+    owner = np.asarray(owner)
+    return Windows(audio, owner, fold_of_windows(owner, np.asarray(position)))
+
+
+def noise_copies(audio: list, config: EnrolConfig, rate: int) -> list:
+    """One copy of each window with noise of the configured bank mixed in at a drawn SNR:
+    the detector learns that wind, birds or engines over the drone are still healthy."""
+    mix = noise_mix(config.noise, config.noise_snr_db)
+    seeds = clip_seeds(config.seed, len(audio))
+    out = []
+    for window, seed in zip(audio, seeds):
+        step = draw_noise_mix(mix.bank, mix.snr_db, len(window) / rate,
+                              np.random.default_rng(seed))
+        out.append(np.clip(mix_noise(window, step, rate), -1.0, 1.0).astype(np.float32))
+    return out
+
+
+def embedder(model: PropNet, settings, progress):
+    """A function from windows (audio) to their embeddings (rows), in batches."""
+    from tqdm import tqdm
+
+    def embed(audio: list, desc: str) -> np.ndarray:
+        rows = np.empty((len(audio), 2 * model.kwargs["channels"][-1]))
+        # Windows of one length batch together (a recording of short clips has several).
+        by_length: dict = {}
+        for i, a in enumerate(audio):
+            by_length.setdefault(len(a), []).append(i)
+        batches = [members[k:k + BATCH] for members in by_length.values()
+                   for k in range(0, len(members), BATCH)]
+        with torch.inference_mode():
+            for batch in tqdm(batches, desc=desc, unit="batch",
+                              disable=progress_disabled(progress)):
+                specs = torch.stack([spectrogram(audio[i], settings) for i in batch])
+                rows[batch] = model.embed(specs).double().numpy()
+        return rows
+
+    return embed
+
+
+def build_detector(trunk: PropNet, gaussian, threshold: float, spread: float,
+                   window_frames: int) -> EnrolledDetector:
+    detector = EnrolledDetector(dict(trunk.kwargs), len(gaussian.centre), window_frames)
+    detector.trunk.load_state_dict(trunk.state_dict())
+    for name, value in (("centre", gaussian.centre), ("scale", gaussian.scale),
+                        ("precision", gaussian.precision), ("threshold", threshold),
+                        ("spread", spread)):
+        getattr(detector, name).copy_(torch.as_tensor(value, dtype=torch.float32))
+    return detector.eval()
+
+
+def _described(r: Recording, rate: int) -> dict:
+    return {"path": r.path, "seconds": round(len(r.samples) / rate, 2),
+            "heard_s": round(r.heard_s(rate), 2), "windows": len(r.starts),
+            "unheard_windows": r.unheard_windows,
+            "bpf_hz": None if not np.isfinite(r.bpf_hz) else round(r.bpf_hz, 1)}
+
+
+def _metrics(summary: dict, config: EnrolConfig) -> dict:
+    held_out = np.asarray(summary["held_out"])
+    noisy = np.asarray(summary["held_out_noisy"])
+    faulty = np.asarray(summary["stand_ins"]["distance"])
+    t = summary["threshold"]
+    return {"enrolled_s": round(sum(r["heard_s"] for r in summary["recordings"]), 2),
+            "held_out_false_alarms": float(np.mean(held_out > t)),
+            "held_out_noisy_false_alarms": float(np.mean(noisy > t)),
+            "stand_ins_detected": float(np.mean(faulty > t)) if len(faulty) else None,
+            "asked_false_alarm_rate": config.false_alarm_rate}

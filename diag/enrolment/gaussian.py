@@ -1,0 +1,72 @@
+"""The drone's healthy sound as a Gaussian over window embeddings, and honest held-out scores.
+
+Each embedding dimension is standardised by the enrolled windows' own spread, then a
+Ledoit-Wolf shrunk covariance gives the precision matrix: with a minute of audio there are
+fewer windows than dimensions, and shrinkage keeps the inverse finite and stable. The distance
+of a window is its Mahalanobis distance to the enrolled mean (DCASE's and ICSV's healthy-only
+setting: no faulty sound is needed).
+
+A threshold set on the windows the Gaussian was fitted on would be far too low (each window
+pulls the fit towards itself), so every window is scored by a Gaussian fitted without its own
+fold: runs of whole recordings when there are at least ``MIN_RECORDING_FOLDS``, else
+contiguous stretches of time. What varies between recordings (distance, room, thrust) is then
+inside the threshold, as it will be on a later flight.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from sklearn.covariance import LedoitWolf
+
+FOLDS = 5
+MIN_RECORDING_FOLDS = 3  # fewer recordings than this: folds are stretches of time instead
+SCALE_FLOOR = 1e-2  # of the mean spread: a dimension that never moves is not divided by ~0
+
+
+class Gaussian(NamedTuple):
+    centre: np.ndarray  # (dim,)
+    scale: np.ndarray  # (dim,)
+    precision: np.ndarray  # (dim, dim), of the standardised embeddings
+
+
+def fit_gaussian(embeddings: np.ndarray) -> Gaussian:
+    x = np.asarray(embeddings, dtype=np.float64)
+    centre = x.mean(axis=0)
+    spread = x.std(axis=0)
+    scale = spread + SCALE_FLOOR * max(float(spread.mean()), 1e-12)
+    shrunk = LedoitWolf().fit((x - centre) / scale)
+    return Gaussian(centre, scale, shrunk.precision_)
+
+
+def distances(gaussian: Gaussian, embeddings: np.ndarray) -> np.ndarray:
+    """Mahalanobis distance of each embedding (rows) to the Gaussian."""
+    z = (np.asarray(embeddings, dtype=np.float64) - gaussian.centre) / gaussian.scale
+    return np.sqrt(np.maximum(np.einsum("ij,jk,ik->i", z, gaussian.precision, z), 0.0))
+
+
+def fold_of_windows(recording: np.ndarray, position: np.ndarray) -> np.ndarray:
+    """The fold of each window: its recording's, when there are enough recordings, else the
+    stretch of its recording it falls in (``position``: 0 at the start, 1 at the end)."""
+    recording = np.asarray(recording)
+    n_recordings = int(recording.max()) + 1 if len(recording) else 0
+    if n_recordings >= MIN_RECORDING_FOLDS:
+        # Runs of neighbouring recordings (in name order, usually the order they were made),
+        # not every fifth one: clips cut from one flight sit together in one fold, so the
+        # threshold hears what differs between flights, as a later flight will.
+        return np.minimum(recording * FOLDS // n_recordings, FOLDS - 1)
+    return np.minimum((np.asarray(position) * FOLDS).astype(int), FOLDS - 1)
+
+
+def held_out_distances(fitted: np.ndarray, fitted_folds: np.ndarray, scored: np.ndarray,
+                       scored_folds: np.ndarray) -> np.ndarray:
+    """The distance of each ``scored`` row under a Gaussian fitted on the ``fitted`` rows of
+    the other folds: a window, its noise copies and faulty stand-ins made from it are all
+    judged by a Gaussian that never saw their fold."""
+    out = np.full(len(scored), np.nan)
+    for fold in np.unique(scored_folds):
+        judged = scored_folds == fold
+        gaussian = fit_gaussian(fitted[fitted_folds != fold])
+        out[judged] = distances(gaussian, scored[judged])
+    return out

@@ -1,0 +1,63 @@
+"""Faulty stand-ins for the enrolment report: a broken blade's tones added to the drone's own
+healthy windows at the rpm heard in them (propsim.listening.inject).
+
+They never train the detector (it is fitted on healthy sound alone); they measure which faults
+of propsim's kind this drone's own noise would hide. Stand-ins are made from windows spread
+over every fold, so each is judged by a Gaussian that never saw the window it was made from.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from propsim.datasets.airframe import load_airframe
+from propsim.io.errors import UserError
+from propsim.listening.inject import draw_injection, inject
+
+KINDS = ("prop_a", "prop_b")  # the reference paper's breaks: 10 in props cut to 8.6 and 9.6 in
+BASE_BY_BLADES = {2: "quad_b", 3: "quad_9in_3blade"}  # whose broken blades to copy
+BPF_SEARCH = 1.3  # the rpm is searched this far either side of the recording's blade-pass tone
+SEED_OFFSET = 104_729  # keeps the stand-ins' draws apart from the noise copies'
+
+
+@dataclass
+class StandIns:
+    audio: list = field(default_factory=list)
+    fold: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
+    kind: list = field(default_factory=list)
+    signature_db: list = field(default_factory=list)
+    not_made: int = 0  # windows where inject heard no blade-pass tone to put a fault at
+
+    def described(self) -> dict:
+        return {"kind": self.kind, "signature_db": self.signature_db, "not_made": self.not_made}
+
+
+def make_stand_ins(windows, recordings: list, config, rate: int) -> StandIns:
+    """One stand-in of every kind from each of up to ``config.stand_in_windows`` windows."""
+    frame = load_airframe(config.base or BASE_BY_BLADES.get(config.blades, "quad_b"))
+    n = len(windows.audio)
+    picks = np.unique(np.linspace(0, n - 1, min(n, config.stand_in_windows)).round().astype(int))
+    rng = np.random.default_rng(config.seed + SEED_OFFSET)
+    made = StandIns()
+    folds = []
+    for i in picks:
+        bpf = recordings[windows.recording[i]].bpf_hz
+        for kind in KINDS:
+            injection = draw_injection(frame, kind, rng)
+            if config.base is None:
+                injection["blades"] = config.blades
+            if np.isfinite(bpf):
+                injection["bpf_range_hz"] = [bpf / BPF_SEARCH, bpf * BPF_SEARCH]
+            try:
+                audio, heard = inject(windows.audio[i], rate, injection)
+            except UserError:
+                made.not_made += 1
+                continue
+            made.audio.append(audio)
+            made.kind.append(kind)
+            made.signature_db.append(heard["signature_db"])
+            folds.append(windows.fold[i])
+    made.fold = np.asarray(folds, dtype=int)
+    return made

@@ -1,0 +1,126 @@
+"""`diag enroll`: a drone's healthy flights become its own detector, which the other commands
+take as they are; bad input is one line and nothing written."""
+
+import json
+
+import numpy as np
+import pytest
+import soundfile as sf
+import torch
+
+from diag.cli import main
+from diag.core.features import spectrogram
+from diag.core.model_file import load_model
+from diag.online.detector_file import read_detector_file
+from tests.diag.enrolment.conftest import FS
+
+
+def _enrol(capsys, flights, out, *extra):
+    code = main(["enroll", str(flights["enrol"]), "--out", str(out), "--noise", "synthetic",
+                 "--json", *extra])
+    captured = capsys.readouterr()
+    assert code == 0, captured.err
+    return json.loads(captured.out)
+
+
+@pytest.fixture(scope="module")
+def enrolled(flights, tmp_path_factory):
+    out = tmp_path_factory.mktemp("enrolled") / "my_drone.pt"
+    assert main(["enroll", str(flights["enrol"]), "--out", str(out), "--noise",
+                 "synthetic"]) == 0
+    return out
+
+
+@pytest.mark.slow
+def test_enrolment_writes_the_detector_its_alarm_and_its_report(enrolled):
+    folder = enrolled.parent
+    assert sorted(p.name for p in folder.iterdir()) == [
+        "my_drone.detector.json", "my_drone.enrolment.md", "my_drone.enrolment.png",
+        "my_drone.pt"]
+    loaded = load_model(enrolled)
+    assert loaded.name == "enrolled" and loaded.classes == ["healthy", "faulty"]
+    assert loaded.metrics["enrolled_s"] == pytest.approx(30.0, abs=0.5)
+    record = read_detector_file(enrolled)
+    assert record["calibrated_by"] == "diag enroll" and record["threshold"] >= 10
+    report = (folder / "my_drone.enrolment.md").read_text()
+    assert "## The threshold" in report and "## Faulty stand-ins" in report
+
+
+@pytest.mark.slow
+def test_the_enrolled_drone_judges_its_later_flights(enrolled, flights, capsys):
+    files = [str(flights[k]) for k in ("healthy_a", "healthy_b", "broken_a", "broken_b")]
+    assert main(["predict", "--model", str(enrolled), "--json", *files]) == 0
+    p = [row["p_faulty"] for row in json.loads(capsys.readouterr().out)]
+    assert max(p[:2]) < 0.5  # later healthy flights, in other rooms: below the threshold
+    assert min(p[2:]) > 2 * max(p[:2])  # the broken ones well above them
+
+
+@pytest.mark.slow
+def test_p_faulty_is_one_half_exactly_at_the_enrolled_threshold(enrolled, flights):
+    model = load_model(enrolled).model
+    x, _ = sf.read(flights["healthy_a"], dtype="float32")
+    spec = spectrogram(x[:FS], load_model(enrolled).features)[None]
+    with torch.inference_mode():
+        d = model.distance(spec)
+        model.threshold.copy_(d[0])
+        p = model(spec).softmax(dim=1)[0, 1]
+    assert float(p) == pytest.approx(0.5, abs=1e-6)
+
+
+@pytest.mark.slow
+def test_enrolment_is_deterministic_under_its_seed(flights, enrolled, tmp_path, capsys):
+    again = _enrol(capsys, flights, tmp_path / "again.pt")
+    other = _enrol(capsys, flights, tmp_path / "other.pt", "--seed", "1")
+    first, second = load_model(enrolled).model, load_model(again["model"]).model
+    third = load_model(other["model"]).model
+    assert all(torch.equal(a, b) for a, b in zip(first.state_dict().values(),
+                                                  second.state_dict().values()))
+    assert not torch.equal(first.centre, third.centre)  # other noise copies
+
+
+@pytest.mark.slow
+def test_the_streaming_detector_stays_quiet_on_a_healthy_flight(enrolled, flights, capsys):
+    assert main(["watch", "--model", str(enrolled), str(flights["healthy_a"])]) == 0
+    out = capsys.readouterr().out
+    assert "no alarm" in out and "calibrated by diag enroll" in out
+
+
+@pytest.mark.slow
+def test_an_enrolled_detector_is_not_fine_tuned(enrolled, flights, tmp_path, capsys):
+    code = main(["finetune", "--model", str(enrolled), "--data", str(tmp_path),
+                 "--out", str(tmp_path / "x.pt")])
+    assert code == 2 and not (tmp_path / "x.pt").exists()
+
+
+def test_too_little_audio_is_refused_saying_how_much_is_needed(tmp_path, capsys):
+    short = tmp_path / "short.wav"
+    sf.write(short, 0.1 * np.sin(2 * np.pi * 200 * np.arange(3 * FS) / FS), FS)
+    code = main(["enroll", str(short), "--out", str(tmp_path / "m.pt")])
+    err = capsys.readouterr().err
+    assert code == 2 and "at least 10 s" in err and "3.0 s of audio" in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["short.wav"]
+
+
+def test_silence_is_refused_as_no_rotor_heard(silent, tmp_path, capsys):
+    code = main(["enroll", str(silent), "--out", str(tmp_path / "m.pt")])
+    err = capsys.readouterr().err
+    assert code == 2 and "0.0 s with a rotor heard in 20.0 s" in err
+    assert not (tmp_path / "m.pt").exists()
+
+
+@pytest.mark.parametrize("args, says", [
+    (["--false-alarms", "60%"], "false-alarms: a rate above 0 and below 50%"),
+    (["--false-alarms", "often"], "a rate such as 1% or 0.01"),
+    (["--blades", "0"], "blades: 1 to 8"),
+    (["--noise-snr", "20,5"], "noise-snr: expected LO <= HI"),
+])
+def test_bad_options_are_one_line(silent, tmp_path, capsys, args, says):
+    code = main(["enroll", str(silent), "--out", str(tmp_path / "m.pt"), *args])
+    err = capsys.readouterr().err
+    assert code == 2 and says in err and len(err.strip().splitlines()) == 1
+
+
+def test_a_folder_without_audio_is_refused(tmp_path, capsys):
+    (tmp_path / "notes.txt").write_text("no audio")
+    code = main(["enroll", str(tmp_path), "--out", str(tmp_path / "m.pt")])
+    assert code == 2 and "holds no audio files" in capsys.readouterr().err
