@@ -14,12 +14,13 @@ def _export_args(p) -> None:
 
 def _export(args) -> int:
     from diag.core.onnx_export import export_onnx
-    from diag.online.detector_file import carry_detector_file
+    from diag.online.detector_file import carry_detector_file, read_detector_file
 
     out = export_onnx(args.model, args.out, args.int8, args.calibration or ())
     print(f"wrote {out}: {'int8' if args.int8 else 'fp32'}, {out.stat().st_size / 1024:.0f} KiB, "
           f"input: spectrogram windows (diag.core.numpy_features makes them)")
     carried = carry_detector_file(args.model, out)
     if carried:
-        print(f"wrote {carried}: the alarm settings diag latency calibrated for {args.model}")
+        by = read_detector_file(out).get("calibrated_by", "diag latency")
+        print(f"wrote {carried}: the alarm settings {by} calibrated for {args.model}")
     return 0

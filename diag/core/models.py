@@ -14,6 +14,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from diag.core.verdict import window_starts
 from propsim.io.errors import UserError
 
 
@@ -171,25 +172,23 @@ class EnrolledDetector(nn.Module):
         self.register_buffer("spread", torch.tensor(1.0))
 
     def distance(self, x: torch.Tensor) -> torch.Tensor:
-        """Mahalanobis distance (batch,) to the enrolled windows. The embedding of a longer
-        stretch is not that of its windows (its time mean is smoother), so an input longer than
-        the enrolled windows is judged as half-overlapping windows of their length (the last
-        one flush with the end) and their distances averaged; a shorter one whole."""
-        size = self.kwargs["window_frames"]
-        frames = x.shape[-1]
-        if frames <= size:
-            return self.window_distance(x)
-        starts = list(range(0, frames - size + 1, max(1, size // 2)))
-        if starts[-1] != frames - size:
-            starts.append(frames - size)
-        return torch.stack([self.window_distance(x[..., a:a + size]) for a in starts]).mean(0)
-
-    def window_distance(self, x: torch.Tensor) -> torch.Tensor:
+        """Mahalanobis distance (batch,) of each input's embedding to the enrolled windows."""
         z = (self.trunk.embed(x) - self.centre) / self.scale
         return ((z @ self.precision) * z).sum(dim=1).clamp_min(0.0).sqrt()
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        log_odds = (self.distance(x) - self.threshold) / self.spread
+        """Logits (0, log-odds of faulty). The embedding of a longer stretch is not that of its
+        windows (its time mean is smoother), so an input longer than the enrolled windows is
+        judged as windows of their length (``verdict.window_starts``, as the ONNX Runtime path
+        cuts them) and their P(faulty) averaged, as for any model's windows."""
+        size = self.kwargs["window_frames"]
+        starts = window_starts(x.shape[-1], size)
+        if len(starts) == 1:
+            log_odds = (self.distance(x) - self.threshold) / self.spread
+        else:
+            p = torch.stack([torch.sigmoid((self.distance(x[..., a:a + size]) - self.threshold)
+                                           / self.spread) for a in starts]).mean(dim=0)
+            log_odds = torch.logit(p.clamp(1e-7, 1 - 1e-7))
         return torch.stack([torch.zeros_like(log_odds), log_odds], dim=1)
 
     def reset_head(self, n_classes: int) -> None:

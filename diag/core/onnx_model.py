@@ -19,7 +19,7 @@ import numpy as np
 
 from diag.core.feature_settings import FeatureSettings, check_features
 from diag.core.numpy_features import clip_spectrogram
-from diag.core.verdict import p_faulty
+from diag.core.verdict import p_faulty, window_starts
 from propsim.io.errors import UserError
 
 METADATA_KEY = "propdiag"
@@ -43,6 +43,7 @@ class OnnxModel:
     classes: list[str]
     fixed_frames: int | None
     precision: str  # fp32 or int8
+    window_frames: int | None = None  # an enrolled detector's window (verdict.window_starts)
     train_config: dict = field(default_factory=dict)
     metrics: dict = field(default_factory=dict)
     version: str = ""
@@ -70,8 +71,20 @@ def load_onnx_model(path: str | Path, features: FeatureSettings | None = None,
         check_features(settings, features, path)
     return OnnxModel(session, record["model"], settings, list(record["classes"]),
                      record.get("fixed_frames"), record.get("precision", "fp32"),
-                     record.get("train_config", {}), record.get("metrics", {}),
-                     record.get("version", ""), str(path))
+                     _window_frames(record, path), record.get("train_config", {}),
+                     record.get("metrics", {}), record.get("version", ""), str(path))
+
+
+def _window_frames(record: dict, path: Path) -> int | None:
+    """An enrolled detector's window, which the graph (traced on one window) cannot cut."""
+    kwargs = record.get("model_kwargs")
+    size = kwargs.get("window_frames") if isinstance(kwargs, dict) else None
+    if size is None:
+        return None
+    if isinstance(size, bool) or not isinstance(size, int) or not 1 <= size <= 100_000:
+        raise UserError(f"{path}: propdiag metadata model_kwargs.window_frames must be a whole "
+                        f"number of frames from 1 to 100000, got {size!r}")
+    return size
 
 
 def runtime_session(source: Path | bytes, threads: int | None):
@@ -120,7 +133,11 @@ def _metadata(session, path: Path) -> dict:
 
 def clip_windows(model: OnnxModel, spec: np.ndarray) -> list[np.ndarray]:
     """The windows that judge one clip, as ``models.clip_windows``: the whole clip for propnet,
-    half-overlapping windows of the fixed size for paper_cnn."""
+    half-overlapping windows of the fixed size for paper_cnn; an enrolled detector's windows
+    as its torch module cuts them (``verdict.window_starts``)."""
+    if model.window_frames is not None:
+        size = model.window_frames
+        return [spec[:, a:a + size] for a in window_starts(spec.shape[-1], size)]
     size = model.fixed_frames
     if size is None:
         return [spec]

@@ -26,8 +26,12 @@ RULE_KEYS = {"cusum": ("threshold", "drift"), "k_of_n": ("threshold", "k", "n")}
 
 
 def detector_path(model_path: str | Path) -> Path:
-    """``fleet/my_drone.pt`` -> ``fleet/my_drone.detector.json``."""
+    """``fleet/my_drone.pt`` -> ``fleet/my_drone.detector.json``; an export keeps its suffix,
+    ``fleet/my_drone.onnx`` -> ``fleet/my_drone.onnx.detector.json``, so a model and its export
+    in one folder never share (and overwrite) one file."""
     model_path = Path(model_path)
+    if model_path.suffix.lower() == ".onnx":
+        return model_path.with_name(model_path.name + SUFFIX)
     return model_path.with_name(model_path.stem + SUFFIX)
 
 

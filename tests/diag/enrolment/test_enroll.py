@@ -124,3 +124,18 @@ def test_a_folder_without_audio_is_refused(tmp_path, capsys):
     (tmp_path / "notes.txt").write_text("no audio")
     code = main(["enroll", str(tmp_path), "--out", str(tmp_path / "m.pt")])
     assert code == 2 and "holds no audio files" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_the_export_judges_as_the_model_does(enrolled, flights, tmp_path, capsys):
+    pytest.importorskip("onnxruntime")
+    exported = tmp_path / "my_drone.onnx"
+    assert main(["export", "--model", str(enrolled), "--out", str(exported)]) == 0
+    assert (tmp_path / "my_drone.onnx.detector.json").is_file()  # its own, beside the .pt's
+    capsys.readouterr()
+    files = [str(flights[k]) for k in ("healthy_a", "broken_a")]  # 3 s: several windows each
+    answers = []
+    for model in (enrolled, exported):
+        assert main(["predict", "--model", str(model), "--json", *files]) == 0
+        answers.append([row["p_faulty"] for row in json.loads(capsys.readouterr().out)])
+    assert np.allclose(answers[0], answers[1], atol=1e-4)

@@ -54,3 +54,8 @@ def test_diag_export_carries_the_calibrated_settings_to_the_onnx(model, capsys):
     assert record["threshold"] == 3.5 and record["calibrated_on"].endswith("for mine.pt")
     detector = StreamingDetector(onnx)
     assert detector.rule == Cusum(3.5, drift=0.25) and detector.every_n_hops == 2
+
+
+def test_a_model_and_its_export_in_one_folder_keep_files_of_their_own(tmp_path):
+    assert detector_path(tmp_path / "m.pt").name == "m.detector.json"
+    assert detector_path(tmp_path / "m.onnx").name == "m.onnx.detector.json"
