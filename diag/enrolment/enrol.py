@@ -31,7 +31,7 @@ from diag.core.models import EnrolledDetector, PropNet
 from diag.enrolment.alarm import MARGIN, enrolled_rule
 from diag.enrolment.gaussian import fit_gaussian, fold_of_windows, held_out_distances
 from diag.enrolment.recordings import WINDOW_S, Recording, bpf_disagreement, read_recordings
-from diag.enrolment.report import write_report
+from diag.enrolment.report import report_paths, write_report
 from diag.enrolment.stand_ins import make_stand_ins
 from diag.online.detector_file import write_rule_file
 from propsim.datasets.noise_bank import draw_noise_mix, noise_mix
@@ -109,11 +109,16 @@ def enrol(paths, out: str | Path, trunk: LoadedModel, config: EnrolConfig = Enro
         "config": asdict(config), "alarm": {**rule.describe(), "healthy_peak": peak},
     }
     summary["report"] = str(write_report(summary, out))  # before the model: a model file
-    save_model(out, detector, "enrolled", settings, ["healthy", "faulty"],  # is a finished one
-               train_config={"model": "enrolled", "enrolment": {
-                   "config": asdict(config), "trunk": trunk.path,
-                   "recordings": summary["recordings"], "windows": len(windows.audio)}},
-               metrics=_metrics(summary, config))
+    try:  # is a finished enrolment, and a report without one is taken back
+        save_model(out, detector, "enrolled", settings, ["healthy", "faulty"],
+                   train_config={"model": "enrolled", "enrolment": {
+                       "config": asdict(config), "trunk": trunk.path,
+                       "recordings": summary["recordings"], "windows": len(windows.audio)}},
+                   metrics=_metrics(summary, config))
+    except BaseException:
+        for path in report_paths(out):
+            path.unlink(missing_ok=True)
+        raise
     enrolled_s = sum(r["heard_s"] for r in summary["recordings"])
     write_rule_file(out, rule.describe(), 1, WINDOW_S, "diag enroll",
                     f"its own held-out healthy recordings ({enrolled_s:.0f} s; threshold "

@@ -139,3 +139,11 @@ def test_the_export_judges_as_the_model_does(enrolled, flights, tmp_path, capsys
         assert main(["predict", "--model", str(model), "--json", *files]) == 0
         answers.append([row["p_faulty"] for row in json.loads(capsys.readouterr().out)])
     assert np.allclose(answers[0], answers[1], atol=1e-4)
+
+
+def test_a_second_enrolment_into_the_same_folder_at_once_is_refused(silent, tmp_path, capsys):
+    from propsim.io.lock import exclusive_lock
+
+    with exclusive_lock(tmp_path, str(tmp_path)):
+        code = main(["enroll", str(silent), "--out", str(tmp_path / "m.pt")])
+    assert code == 2 and "another run is writing this folder" in capsys.readouterr().err
