@@ -144,17 +144,25 @@ class PropNet(nn.Module):
 
 
 class EnrolledDetector(nn.Module):
-    """One drone's own detector (``diag enroll``): a pretrained propnet embeds each window, and
-    the window's Mahalanobis distance to that drone's enrolled healthy windows decides.
+    """One drone's own detector (``diag enroll``), judging each window against that drone's own
+    healthy sound with two scores of a pretrained propnet (the trunk), each standardised by the
+    drone's held-out healthy windows:
 
-    Nothing here was trained on faults of this drone: the distance past ``threshold`` (set on
-    held-out healthy windows of the drone for a stated false-alarm rate), in units of
-    ``spread`` (their spread), is the log-odds of "faulty", so P(faulty) is 0.5 exactly at the
-    enrolled threshold and every consumer of a model (predict, watch, the streaming detector,
-    export) uses it unchanged. The statistics live in buffers, so the model file rebuilds it.
+    - ``distance``: the Mahalanobis distance of the window's embedding to the enrolled ones,
+      which hears any change of the sound (DCASE's and ICSV's healthy-only setting);
+    - ``fault_logit``: the trunk's own log-odds of a fault, which on a real healthy drone sits
+      far from propsim's healthy, but moves the way propsim's faults move it: relative to the
+      drone's own level it says whether the change looks like damage.
+
+    Their sum past ``threshold`` (set on held-out healthy windows for a stated false-alarm
+    rate), in units of ``spread``, is the log-odds of "faulty", so P(faulty) is 0.5 exactly at
+    the enrolled threshold and every consumer of a model (predict, watch, the streaming
+    detector, export) uses it unchanged. Nothing here was trained on faults of this drone. The
+    statistics live in buffers, so the model file rebuilds it.
     """
 
-    def __init__(self, trunk: dict, dim: int, window_frames: int, n_classes: int = 2):
+    def __init__(self, trunk: dict, dim: int, window_frames: int, healthy_index: int = 0,
+                 n_classes: int = 2):
         super().__init__()
         if n_classes != 2:
             raise UserError(f"enrolled detector: healthy/faulty only, got {n_classes} classes")
@@ -162,19 +170,34 @@ class EnrolledDetector(nn.Module):
             raise UserError(f"enrolled detector: window_frames must be at least 1, got "
                             f"{window_frames}")
         self.kwargs = dict(trunk=dict(trunk), dim=int(dim), window_frames=int(window_frames),
-                           n_classes=2)
+                           healthy_index=int(healthy_index), n_classes=2)
         self.fixed_frames = None
         self.trunk = PropNet(**trunk)
-        self.register_buffer("centre", torch.zeros(dim))
-        self.register_buffer("scale", torch.ones(dim))
-        self.register_buffer("precision", torch.eye(dim))
-        self.register_buffer("threshold", torch.tensor(1.0))
-        self.register_buffer("spread", torch.tensor(1.0))
+        if not 0 <= healthy_index < self.trunk.kwargs["n_classes"]:
+            raise UserError(f"enrolled detector: healthy_index {healthy_index} is not a class "
+                            f"of its trunk")
+        for name, value in (("centre", torch.zeros(dim)), ("scale", torch.ones(dim)),
+                            ("precision", torch.eye(dim)), ("distance_centre", torch.tensor(0.0)),
+                            ("distance_scale", torch.tensor(1.0)),
+                            ("logit_centre", torch.tensor(0.0)), ("logit_scale", torch.tensor(1.0)),
+                            ("threshold", torch.tensor(1.0)), ("spread", torch.tensor(1.0))):
+            self.register_buffer(name, value)
 
-    def distance(self, x: torch.Tensor) -> torch.Tensor:
-        """Mahalanobis distance (batch,) of each input's embedding to the enrolled windows."""
-        z = (self.trunk.embed(x) - self.centre) / self.scale
-        return ((z @ self.precision) * z).sum(dim=1).clamp_min(0.0).sqrt()
+    def scores(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Mahalanobis distance and the trunk's fault log-odds (batch,) of each input, raw."""
+        embedding = self.trunk.embed(x)
+        z = (embedding - self.centre) / self.scale
+        distance = ((z @ self.precision) * z).sum(dim=1).clamp_min(0.0).sqrt()
+        logits = self.trunk.head(embedding)
+        h = self.kwargs["healthy_index"]
+        others = torch.cat([logits[:, :h], logits[:, h + 1:]], dim=1)
+        return distance, torch.logsumexp(others, dim=1) - logits[:, h]
+
+    def score(self, x: torch.Tensor) -> torch.Tensor:
+        """The two scores, each in units of the drone's own healthy spread, summed."""
+        distance, fault_logit = self.scores(x)
+        return ((distance - self.distance_centre) / self.distance_scale
+                + (fault_logit - self.logit_centre) / self.logit_scale)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """Logits (0, log-odds of faulty). The embedding of a longer stretch is not that of its
@@ -184,9 +207,9 @@ class EnrolledDetector(nn.Module):
         size = self.kwargs["window_frames"]
         starts = window_starts(x.shape[-1], size)
         if len(starts) == 1:
-            log_odds = (self.distance(x) - self.threshold) / self.spread
+            log_odds = (self.score(x) - self.threshold) / self.spread
         else:
-            p = torch.stack([torch.sigmoid((self.distance(x[..., a:a + size]) - self.threshold)
+            p = torch.stack([torch.sigmoid((self.score(x[..., a:a + size]) - self.threshold)
                                            / self.spread) for a in starts]).mean(dim=0)
             log_odds = torch.logit(p.clamp(1e-7, 1 - 1e-7))
         return torch.stack([torch.zeros_like(log_odds), log_odds], dim=1)

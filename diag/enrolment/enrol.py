@@ -4,9 +4,14 @@
    are left out (recordings.py).
 2. Each window, and a copy of it with real noise mixed in (a noise bank, at a drawn SNR), is
    embedded by a pretrained propnet (the shipped fleet model unless told otherwise).
-3. A Gaussian over those embeddings is the drone's healthy sound (gaussian.py). Every window
-   is also scored by a Gaussian fitted without its fold, and the threshold is the quantile of
-   those held-out scores at the asked false-alarm rate: no faulty recording is needed.
+3. A Gaussian over those embeddings is the drone's healthy sound (gaussian.py). A window's
+   score adds two measures, each standardised by the drone's own healthy windows: its
+   Mahalanobis distance, judged by a Gaussian fitted without its fold, and the trunk's own
+   fault log-odds (what the fleet model learnt damage to sound like, read relative to this
+   drone's level rather than propsim's). Measured by scripts/enrol_benchmark.py, the sum
+   hears synthetic damage that the distance alone misses and keeps the distance's false
+   alarms on real drones. The threshold is the quantile of the held-out scores at the asked
+   false-alarm rate: no faulty recording is needed.
 4. Faulty stand-ins (a broken blade's tones added at the rpm heard, propsim.listening.inject)
    are made from windows of every fold and scored the same way, for the report only: they
    say which faults of propsim's kind this drone's own noise would hide, not what a real
@@ -41,7 +46,7 @@ from propsim.io.errors import UserError
 from propsim.physics.noise_mix import mix_noise
 
 BATCH = 64
-MIN_SPREAD = 1e-3  # of the held-out distances: the log-odds' unit never collapses to 0
+MIN_SPREAD = 1e-3  # no spread collapses to 0: the scores' units stay finite
 
 
 @dataclass(frozen=True)
@@ -83,20 +88,33 @@ def enrol(paths, out: str | Path, trunk: LoadedModel, config: EnrolConfig = Enro
     windows = cut_windows(recordings, settings.sample_rate)
     copies = noise_copies(windows.audio, config, settings.sample_rate)
     stand_ins = make_stand_ins(windows, recordings, config, settings.sample_rate)
-    embed = embedder(trunk.model, settings, progress)
-    raw = embed(windows.audio, "enrol: healthy windows")
-    noisy = embed(copies, "enrol: noise copies")
-    faulty = embed(stand_ins.audio, "enrol: stand-ins") if stand_ins.audio else raw[:0]
+    healthy = trunk.classes.index("healthy")
+    embed = embedder(trunk.model, settings, healthy, progress)
+    raw, raw_logit = embed(windows.audio, "enrol: healthy windows")
+    noisy, noisy_logit = embed(copies, "enrol: noise copies")
+    faulty, faulty_logit = embed(stand_ins.audio, "enrol: stand-ins")
 
     fitted = np.concatenate([raw, noisy])
     fitted_folds = np.concatenate([windows.fold, windows.fold])
-    held_out = held_out_distances(fitted, fitted_folds, raw, windows.fold)
-    held_out_noisy = held_out_distances(fitted, fitted_folds, noisy, windows.fold)
-    stand_in_scores = held_out_distances(fitted, fitted_folds, faulty, stand_ins.fold)
-    threshold = float(np.quantile(held_out, 1.0 - config.false_alarm_rate, method="higher"))
-    spread = max(float(np.std(held_out)), MIN_SPREAD * threshold)
+    distance = held_out_distances(fitted, fitted_folds, raw, windows.fold)
+    standard = {"distance_centre": float(np.mean(distance)),
+                "distance_scale": max(float(np.std(distance)), MIN_SPREAD),
+                "logit_centre": float(np.mean(raw_logit)),
+                "logit_scale": max(float(np.std(raw_logit)), MIN_SPREAD)}
 
-    detector = build_detector(trunk.model, fit_gaussian(fitted), threshold, spread,
+    def score(embeddings, logits, folds):  # held out, as EnrolledDetector.score sums them
+        d = held_out_distances(fitted, fitted_folds, embeddings, folds)
+        return ((d - standard["distance_centre"]) / standard["distance_scale"]
+                + (logits - standard["logit_centre"]) / standard["logit_scale"])
+
+    held_out = score(raw, raw_logit, windows.fold)
+    held_out_noisy = score(noisy, noisy_logit, windows.fold)
+    stand_in_scores = score(faulty, faulty_logit, stand_ins.fold)
+    threshold = float(np.quantile(held_out, 1.0 - config.false_alarm_rate, method="higher"))
+    spread = max(float(np.std(held_out)), MIN_SPREAD)
+
+    detector = build_detector(trunk.model, fit_gaussian(fitted), healthy,
+                              {**standard, "threshold": threshold, "spread": spread},
                               settings.frames_for_seconds(WINDOW_S))
     rule, peak = enrolled_rule((held_out - threshold) / spread, windows.recording)
     summary = {
@@ -104,7 +122,7 @@ def enrol(paths, out: str | Path, trunk: LoadedModel, config: EnrolConfig = Enro
         "windows": len(windows.audio), "window_s": WINDOW_S, "threshold": threshold,
         "spread": spread, "folds": int(len(np.unique(windows.fold))),
         "held_out": held_out.tolist(), "held_out_noisy": held_out_noisy.tolist(),
-        "stand_ins": {**stand_ins.described(), "distance": stand_in_scores.tolist()},
+        "stand_ins": {**stand_ins.described(), "score": stand_in_scores.tolist()},
         "caution": bpf_disagreement(recordings), "trunk": trunk.path,
         "config": asdict(config), "alarm": {**rule.describe(), "healthy_peak": peak},
     }
@@ -150,12 +168,14 @@ def noise_copies(audio: list, config: EnrolConfig, rate: int) -> list:
     return out
 
 
-def embedder(model: PropNet, settings, progress):
-    """A function from windows (audio) to their embeddings (rows), in batches."""
+def embedder(model: PropNet, settings, healthy: int, progress):
+    """A function from windows (audio) to their embeddings (rows) and the trunk's fault
+    log-odds, in batches, as ``EnrolledDetector.scores`` makes them."""
     from tqdm import tqdm
 
-    def embed(audio: list, desc: str) -> np.ndarray:
+    def embed(audio: list, desc: str) -> tuple[np.ndarray, np.ndarray]:
         rows = np.empty((len(audio), 2 * model.kwargs["channels"][-1]))
+        fault_logits = np.empty(len(audio))
         # Windows of one length batch together (a recording of short clips has several).
         by_length: dict = {}
         for i, a in enumerate(audio):
@@ -166,19 +186,23 @@ def embedder(model: PropNet, settings, progress):
             for batch in tqdm(batches, desc=desc, unit="batch",
                               disable=progress_disabled(progress)):
                 specs = torch.stack([spectrogram(audio[i], settings) for i in batch])
-                rows[batch] = model.embed(specs).double().numpy()
-        return rows
+                embedding = model.embed(specs)
+                logits = model.head(embedding).double()
+                others = torch.cat([logits[:, :healthy], logits[:, healthy + 1:]], dim=1)
+                rows[batch] = embedding.double().numpy()
+                fault_logits[batch] = (torch.logsumexp(others, dim=1) - logits[:, healthy]).numpy()
+        return rows, fault_logits
 
     return embed
 
 
-def build_detector(trunk: PropNet, gaussian, threshold: float, spread: float,
+def build_detector(trunk: PropNet, gaussian, healthy: int, statistics: dict,
                    window_frames: int) -> EnrolledDetector:
-    detector = EnrolledDetector(dict(trunk.kwargs), len(gaussian.centre), window_frames)
+    detector = EnrolledDetector(dict(trunk.kwargs), len(gaussian.centre), window_frames, healthy)
     detector.trunk.load_state_dict(trunk.state_dict())
-    for name, value in (("centre", gaussian.centre), ("scale", gaussian.scale),
-                        ("precision", gaussian.precision), ("threshold", threshold),
-                        ("spread", spread)):
+    values = {"centre": gaussian.centre, "scale": gaussian.scale,
+              "precision": gaussian.precision, **statistics}
+    for name, value in values.items():
         getattr(detector, name).copy_(torch.as_tensor(value, dtype=torch.float32))
     return detector.eval()
 
@@ -193,7 +217,7 @@ def _described(r: Recording, rate: int) -> dict:
 def _metrics(summary: dict, config: EnrolConfig) -> dict:
     held_out = np.asarray(summary["held_out"])
     noisy = np.asarray(summary["held_out_noisy"])
-    faulty = np.asarray(summary["stand_ins"]["distance"])
+    faulty = np.asarray(summary["stand_ins"]["score"])
     t = summary["threshold"]
     return {"enrolled_s": round(sum(r["heard_s"] for r in summary["recordings"]), 2),
             "held_out_false_alarms": float(np.mean(held_out > t)),

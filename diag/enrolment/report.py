@@ -62,8 +62,12 @@ def report_lines(summary: dict, model_path, figure_name: str) -> list[str]:
               f"Set for {100 * cfg['false_alarm_rate']:g}% false alarms on held-out healthy "
               f"windows ({summary['folds']} folds: "
               f"{'whole recordings' if len(summary['recordings']) >= 3 else 'stretches of time'}"
-              f", each judged by a Gaussian fitted without it): distance {t:.2f}, above which a "
-              f"window reads as faulty (P(faulty) 0.5).", "",
+              f", each judged by a Gaussian fitted without it): score {t:.2f}, above which a "
+              f"window reads as faulty (P(faulty) 0.5). A window's score is the sum of two "
+              f"measures, each in units of this drone's own healthy spread: how far its sound "
+              f"sits from the enrolled sound (Mahalanobis distance of its embedding), and how "
+              f"much more like damage the fleet model finds it than this drone's healthy "
+              f"windows.", "",
               f"- held-out healthy windows above it: {100 * np.mean(held > t):.1f}%;",
               f"- the same windows with noise mixed in: {100 * np.mean(noisy > t):.1f}%.", "",
               "A later flight in another place, at another distance or in other noise can sit "
@@ -76,13 +80,13 @@ def report_lines(summary: dict, model_path, figure_name: str) -> list[str]:
               f"never under the rule's default: a margin over what was heard, not a measured "
               f"rate of false alarms per hour.", ""]
     lines += stand_in_lines(summary)
-    lines += ["", f"![held-out distances]({figure_name})", ""]
+    lines += ["", f"![held-out scores]({figure_name})", ""]
     return lines
 
 
 def stand_in_lines(summary: dict) -> list[str]:
     s = summary["stand_ins"]
-    scores, kinds = np.asarray(s["distance"]), np.asarray(s["kind"])
+    scores, kinds = np.asarray(s["score"]), np.asarray(s["kind"])
     signature, held = np.asarray(s["signature_db"]), np.asarray(summary["held_out"])
     t = summary["threshold"]
     lines = ["## Faulty stand-ins", "",
@@ -124,17 +128,18 @@ def plot_scores(summary: dict, path: Path) -> Path:
 
 
     held, noisy = np.asarray(summary["held_out"]), np.asarray(summary["held_out_noisy"])
-    faulty = np.asarray(summary["stand_ins"]["distance"])
+    faulty = np.asarray(summary["stand_ins"]["score"])
     fig, (left, right) = plt.subplots(1, 2, figsize=(10, 3.8))
     top = np.quantile(np.r_[held, noisy, faulty], 0.99) if len(faulty) else held.max()
-    bins = np.linspace(0.0, top * 1.05, 40)
+    bottom = min(np.quantile(held, 0.01), 0.0)
+    bins = np.linspace(bottom, top * 1.05 if top > 0 else 1.0, 40)
     for values, label in ((held, "held-out healthy"), (noisy, "healthy + noise"),
                           (faulty, "faulty stand-ins")):
         if len(values):
-            left.hist(np.minimum(values, bins[-1]), bins, histtype="step", density=True,
+            left.hist(np.clip(values, bins[0], bins[-1]), bins, histtype="step", density=True,
                       label=label)
     left.axvline(summary["threshold"], color="k", linestyle="--", label="threshold")
-    left.set(xlabel="distance to the enrolled sound", ylabel="density")
+    left.set(xlabel="score against the enrolled sound", ylabel="density")
     left.legend(fontsize=8)
     if len(faulty):
         fpr, tpr, _ = roc_curve(np.r_[np.zeros(len(held)), np.ones(len(faulty))],

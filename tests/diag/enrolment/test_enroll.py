@@ -61,8 +61,7 @@ def test_p_faulty_is_one_half_exactly_at_the_enrolled_threshold(enrolled, flight
     x, _ = sf.read(flights["healthy_a"], dtype="float32")
     spec = spectrogram(x[:FS], load_model(enrolled).features)[None]
     with torch.inference_mode():
-        d = model.distance(spec)
-        model.threshold.copy_(d[0])
+        model.threshold.copy_(model.score(spec)[0])
         p = model(spec).softmax(dim=1)[0, 1]
     assert float(p) == pytest.approx(0.5, abs=1e-6)
 
