@@ -10,13 +10,15 @@ def _export_args(p) -> None:
                    help="statically quantised to int8 (needs --calibration)")
     p.add_argument("--calibration", nargs="+", metavar="FILE",
                    help="audio files or folders whose clips set the int8 activation ranges")
+    p.add_argument("--force", action="store_true",
+                   help="replace an existing --out that is not an ONNX model from diag export")
 
 
 def _export(args) -> int:
     from diag.core.onnx_export import export_onnx
     from diag.online.detector_file import carry_detector_file, read_detector_file
 
-    out = export_onnx(args.model, args.out, args.int8, args.calibration or ())
+    out = export_onnx(args.model, args.out, args.int8, args.calibration or (), args.force)
     print(f"wrote {out}: {'int8' if args.int8 else 'fp32'}, {out.stat().st_size / 1024:.0f} KiB, "
           f"input: spectrogram windows (diag.core.numpy_features makes them)")
     carried = carry_detector_file(args.model, out)

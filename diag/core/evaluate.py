@@ -13,9 +13,10 @@ from pathlib import Path
 import numpy as np
 from sklearn import metrics as skm
 
+from diag.core.admission import check_long_enough, is_long, predict_rows
 from diag.core.data import CLASS_SETS, Dataset, class_index, load_datasets
 from diag.core.features import samples_spectrogram
-from diag.core.long_files import in_file_order, is_long, long_file_probabilities
+from diag.core.long_files import in_file_order, long_file_probabilities, torch_runtime
 from diag.core.model_file import LoadedModel, as_loaded, p_faulty
 from diag.core.models import clip_probabilities
 from propsim.datasets.airframe import CONDITIONS, THRUST_LEVELS
@@ -51,60 +52,13 @@ def evaluate(model_file: str | Path | LoadedModel, dataset,
 
 
 def predict(model_file: str | Path | LoadedModel, files: Sequence) -> list[dict]:
-    """One row per file, in the order given, each judged on its own: ``{path, p_faulty,
-    predicted, tone_db}``; for a file with no rotor in it (toneless noise) ``predicted`` is None
-    and ``note`` says why; for one that cannot be judged (unreadable, silent, absurdly loud, too
-    short, wrong rate) ``error`` holds the reason and the other files are judged all the same."""
+    """One row per file, in the order given, each judged on its own (``admission.predict_rows``,
+    the same admission of audio as an ``.onnx``'s): ``{path, p_faulty, predicted, tone_db}``;
+    for a file with no rotor in it (toneless noise) ``predicted`` is None and ``note`` says
+    why; for one that cannot be judged (unreadable, silent, absurdly loud, too short, wrong
+    rate) ``error`` holds the reason and the other files are judged all the same."""
     loaded = as_loaded(model_file)
-    rows, specs = [], []
-    for f in files:
-        if is_long(f):  # judged in blocks: memory stays flat whatever the length
-            rows.append(_long_row(loaded, f))
-            continue
-        try:
-            samples, rate = read_audio(f)
-            spec = samples_spectrogram(samples, rate, loaded.features, f)  # rate, level, length
-            check_long_enough(loaded, spec, f)
-        except UserError as exc:
-            rows.append({"path": str(f), "error": str(exc)})
-            continue
-        heard = rotor_heard(samples, rate)
-        row = {"path": str(f), "tone_db": round(heard.tone_db, 2)}
-        if not heard.heard:  # toneless noise: no verdict, and say why
-            rows.append({**row, "p_faulty": None, "predicted": None,
-                         "note": f"no rotor heard: {heard.reason}"})
-            continue
-        rows.append(row)
-        specs.append((row, spec))
-    if specs:
-        probs = clip_probabilities(loaded.model, [s for _, s in specs]).double().numpy()
-        for (row, _), p in zip(specs, probs):
-            row.update(p_faulty=round(float(p_faulty(p, loaded.classes)), 6),
-                       predicted=loaded.classes[int(p.argmax())])
-    return rows
-
-
-def check_long_enough(loaded: LoadedModel, spec, path) -> None:
-    """A model with a fixed window (paper_cnn) cannot judge a shorter clip: say so in seconds."""
-    need = getattr(loaded.model, "fixed_frames", None)
-    if need and spec.shape[-1] < need:
-        s = loaded.features
-        seconds = (s.n_fft + (need - 1) * s.hop) / s.sample_rate
-        have = (s.n_fft + (spec.shape[-1] - 1) * s.hop) / s.sample_rate
-        raise UserError(f"{path}: {have:.2f} s of audio, shorter than the {seconds:.2f} s window "
-                        f"{loaded.name} judges")
-
-
-def _long_row(loaded: LoadedModel, path) -> dict:
-    """predict's row for a long file: the mean P(faulty) over its windows (as for a clip), and
-    how many windows and the largest P among them."""
-    try:
-        probs, extra = long_file_probabilities(loaded, path)
-    except UserError as exc:
-        return {"path": str(path), "error": str(exc)}
-    p = probs.double().numpy()
-    return {"path": str(path), "p_faulty": round(float(p_faulty(p, loaded.classes)), 6),
-            "predicted": loaded.classes[int(p.argmax())], **extra}
+    return predict_rows(loaded, files, torch_runtime(loaded))
 
 
 def score(probs, dataset: Dataset, classes: Sequence[str]) -> dict:

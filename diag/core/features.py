@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from diag.core.admission import admitted_spectrogram
 from diag.core.feature_settings import (
     SCALES,
     FeatureSettings,
@@ -26,8 +27,7 @@ from diag.core.feature_settings import (
     filterbank_weights,
 )
 from diag.core.numpy_features import order_tracked
-from propsim.io.audio import check_level, read_audio, resample
-from propsim.io.errors import UserError
+from propsim.io.audio import read_audio
 
 __all__ = ["SCALES", "FeatureSettings", "band_bins", "bin_frequencies", "check_rate",
            "clip_spectrogram", "filterbank", "spectrogram"]
@@ -66,13 +66,9 @@ def clip_spectrogram(path: str | Path, settings: FeatureSettings) -> torch.Tenso
 
 def samples_spectrogram(samples: np.ndarray, rate: int, settings: FeatureSettings,
                         path: str | Path) -> torch.Tensor:
-    """``clip_spectrogram`` of audio already read from ``path`` (named in errors)."""
-    check_level(samples, path)
-    check_rate(rate, settings, path)
-    try:
-        return spectrogram(resample(samples, rate, settings.sample_rate), settings)
-    except UserError as exc:
-        raise UserError(f"{path}: {exc}") from None
+    """``clip_spectrogram`` of audio already read from ``path`` (named in errors), admitted as
+    every runtime admits audio (``admission.admitted_spectrogram``: level, rate)."""
+    return admitted_spectrogram(samples, rate, settings, path, spectrogram)
 
 
 @lru_cache(maxsize=8)

@@ -17,6 +17,7 @@ from torch import nn
 
 from diag import __version__
 from diag.core.feature_settings import FeatureSettings, check_features
+from diag.core.model_fields import check_fields, features_of
 from diag.core.models import build_model
 from diag.core.verdict import p_faulty
 from propsim.io.errors import UserError
@@ -81,10 +82,7 @@ def save_model(path: str | Path, model: nn.Module, name: str, features: FeatureS
 def load_model(path: str | Path, features: FeatureSettings | None = None) -> LoadedModel:
     """Read a model file; ``features``, if given, must equal the file's settings."""
     record = _read(Path(path))
-    try:
-        settings = FeatureSettings.from_dict(record["features"])
-    except UserError as exc:
-        raise UserError(f"{path}: {exc}") from None
+    settings = features_of(path, record)
     if features is not None:
         check_features(settings, features, path)
     _check_sizes(path, record)
@@ -105,10 +103,11 @@ def load_model(path: str | Path, features: FeatureSettings | None = None) -> Loa
                        record.get("version", ""), str(path))
 
 
-def check_model_output(out: str | Path, inputs, force: bool = False) -> Path:
+def check_model_output(out: str | Path, inputs, force: bool = False, is_ours=None) -> Path:
     """Refuse, before any training, a model-file output that would destroy something: an input
     (a model file, a dataset folder or a file inside one) always; an existing file that is not a
-    model file unless ``force``; an output folder that is missing or not writable."""
+    model file (``is_ours``, default: a ``.pt`` of ours) unless ``force``; an output folder that
+    is missing or not writable."""
     out = Path(out)
     target = out.resolve()
     for given in inputs:
@@ -119,7 +118,7 @@ def check_model_output(out: str | Path, inputs, force: bool = False) -> Path:
                             f"elsewhere")
     if out.is_dir():
         raise UserError(f"{out}: is a folder; --out names the model file to write")
-    if out.exists() and not force and not _is_model_file(out):
+    if out.exists() and not force and not (is_ours or _is_model_file)(out):
         raise UserError(f"{out}: exists and is not a propdiag model file; give --force to "
                         f"replace it, or write elsewhere")
     if not out.parent.is_dir():
@@ -159,43 +158,8 @@ def _read(path: Path) -> dict:
                if k not in record]
     if missing:
         raise UserError(f"{path}: model file lacks {', '.join(missing)}")
-    _check_fields(path, record)
+    check_fields(path, record)
     return record
-
-
-_FIELD_TYPES = {"model": str, "model_kwargs": dict, "state_dict": dict, "features": dict,
-                "classes": list, "train_config": dict, "metrics": dict, "version": str}
-MAX_SIZE_ARGUMENT = 100_000  # no layer of ours is wider; a larger number is a tampered file
-
-
-def _check_fields(path: Path, record: dict) -> None:
-    """Each field of the right type before anything is built from it."""
-    version = record.get("format_version", 0)
-    if isinstance(version, bool) or not isinstance(version, int):
-        raise UserError(f"{path}: format_version must be a whole number, got {version!r}")
-    for key, kind in _FIELD_TYPES.items():
-        if key in record and not isinstance(record[key], kind):
-            raise UserError(f"{path}: field {key} must be a {kind.__name__}, "
-                            f"got {type(record[key]).__name__}")
-    classes = record["classes"]
-    if (len(classes) < 2 or not all(isinstance(c, str) for c in classes)
-            or len(set(classes)) != len(classes) or "healthy" not in classes):
-        raise UserError(f"{path}: classes must be two or more distinct names including "
-                        f"'healthy', got {classes!r}")
-    _check_size_arguments(path, record["model_kwargs"], "model_kwargs")
-
-
-def _check_size_arguments(path: Path, kwargs: dict, where: str) -> None:
-    """Every number among a model's arguments (nested ones too: an enrolled detector's trunk)
-    within MAX_SIZE_ARGUMENT."""
-    for key, value in kwargs.items():
-        if isinstance(value, dict):
-            _check_size_arguments(path, value, f"{where}.{key}")
-            continue
-        numbers = value if isinstance(value, list) else [value]
-        if any(isinstance(v, (int, float)) and not abs(v) <= MAX_SIZE_ARGUMENT for v in numbers):
-            raise UserError(f"{path}: {where}.{key} = {value!r} is out of range "
-                            f"(at most {MAX_SIZE_ARGUMENT})")
 
 
 def _check_sizes(path, record: dict) -> None:

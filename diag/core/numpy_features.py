@@ -12,9 +12,10 @@ from pathlib import Path
 
 import numpy as np
 
+from diag.core.admission import admitted_spectrogram
 from diag.core.feature_settings import FeatureSettings, band_bins, filterbank_weights
 from diag.core.order_tracking import order_resample
-from propsim.io.audio import read_audio, resample
+from propsim.io.audio import read_audio
 from propsim.io.errors import UserError
 
 
@@ -87,12 +88,7 @@ def order_tracked(x: np.ndarray, settings: FeatureSettings) -> np.ndarray:
 
 
 def clip_spectrogram(path: str | Path, settings: FeatureSettings) -> np.ndarray:
-    """Read, mix down, resample and transform one file; errors name the file."""
+    """Read, mix down, resample and transform one file, admitted as every runtime admits audio
+    (``admission.admitted_spectrogram``: level, rate); errors name the file."""
     samples, rate = read_audio(path)
-    if rate / 2 < settings.fmax_hz:
-        raise UserError(f"{path}: sampled at {rate} Hz, so it holds nothing above {rate / 2:g} Hz, "
-                        f"but the model's features reach {settings.fmax_hz:g} Hz")
-    try:
-        return spectrogram(resample(samples, rate, settings.sample_rate), settings)
-    except UserError as exc:
-        raise UserError(f"{path}: {exc}") from None
+    return admitted_spectrogram(samples, rate, settings, path, spectrogram)

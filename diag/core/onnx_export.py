@@ -15,9 +15,11 @@ pairs of products in 16 bits, which saturate at 8 bits and moved P(faulty) by up
 quad_b (bench/bench_onnx.py); with 7 bits it moved by 0.02 and no clip's verdict changed.
 Every weight-bearing node is int8 (batch norm is folded into the convolutions on export) but a
 convolution over the one-channel spectrogram, which int8 kernels run slowest and which holds
-almost no weights. The size stays above a quarter of fp32's: the int8 weights are exactly a
-quarter of the fp32 ones, and the biases, the scales, the quantise nodes and the metadata that
-both files carry come on top (bench/bench_onnx.py prints where the bytes are).
+almost no weights; the closing softmax stays fp32 as well, so the output is class probabilities
+summing to 1 (``onnx_model`` refuses a graph whose output is not), not uint8 steps of 1/255.
+The size stays above a quarter of fp32's: the int8 weights are exactly a quarter of the fp32
+ones, and the biases, the scales, the quantise nodes and the metadata that both files carry
+come on top (bench/bench_onnx.py prints where the bytes are).
 """
 
 from __future__ import annotations
@@ -31,11 +33,22 @@ import numpy as np
 import torch
 from torch import nn
 
-from diag.core.model_file import LoadedModel, load_model
-from diag.core.numpy_features import clip_spectrogram
-from diag.core.onnx_model import FORMAT, FORMAT_VERSION, INPUT, METADATA_KEY, OUTPUT
+from diag.core.admission import admitted_spectrogram
+from diag.core.model_file import LoadedModel, check_model_output, load_model
+from diag.core.numpy_features import spectrogram
+from diag.core.onnx_model import (
+    FORMAT,
+    FORMAT_VERSION,
+    INPUT,
+    METADATA_KEY,
+    OUTPUT,
+    checksums,
+    runtime_session,
+)
+from propsim.io.audio import read_audio
 from propsim.io.errors import UserError
 from propsim.io.files import atomic_path
+from propsim.listening.heard import rotor_heard
 
 OPSET = 17
 AUDIO_SUFFIXES = (".wav", ".flac", ".ogg")
@@ -54,19 +67,21 @@ class _Probabilities(nn.Module):
 
 
 def export_onnx(model_path: str | Path, out: str | Path, int8: bool = False,
-                calibration=()) -> Path:
-    """Write ``out`` (atomically) from the model file ``model_path``; returns ``out``."""
+                calibration=(), force: bool = False) -> Path:
+    """Write ``out`` (atomically) from the model file ``model_path``; returns ``out``. An
+    existing ``out`` that is not an export of ours is replaced only with ``force``."""
     out = Path(out)
-    _check_request(out, int8, calibration)
+    _check_request(out, int8, calibration, [model_path, *calibration], force)
     loaded = load_model(model_path)
-    calibration_files = calibration_clips(calibration) if int8 else []
+    # Every calibration clip admitted, and its windows cut, before anything is traced.
+    windows = calibration_windows(loaded, calibration_clips(calibration)) if int8 else []
     with tempfile.TemporaryDirectory(prefix="diag-export-") as tmp:
         fp32 = Path(tmp) / "fp32.onnx"
         _trace(loaded, fp32)
         final = fp32
         if int8:
             final = Path(tmp) / "int8.onnx"
-            _quantise(loaded, fp32, final, calibration_files)
+            _quantise(fp32, final, windows)
         _finish(loaded, final, out, "int8" if int8 else "fp32")
     return out
 
@@ -77,11 +92,11 @@ def window_frames(loaded: LoadedModel) -> int:
         loaded.train_config.get("window_s", 1.0))
 
 
-def _check_request(out: Path, int8: bool, calibration) -> None:
+def _check_request(out: Path, int8: bool, calibration, inputs, force: bool) -> None:
     if out.suffix.lower() != ".onnx":
         raise UserError(f"--out {out}: an ONNX model file must end in .onnx")
-    if not out.parent.is_dir():
-        raise UserError(f"--out {out}: folder {out.parent} does not exist")
+    # The rule every model output keeps: never an input, a folder, or another file unforced.
+    check_model_output(out, inputs, force, is_ours=is_exported_model)
     if int8 and not calibration:
         raise UserError("--int8 needs --calibration FILES: clips whose activations set the "
                         "int8 ranges (a few dozen of the drone's own, healthy and faulty)")
@@ -124,12 +139,25 @@ def _trace(loaded: LoadedModel, path: Path) -> None:
 
 
 def calibration_windows(loaded: LoadedModel, files) -> list[np.ndarray]:
-    """Back-to-back windows of the model's online size, cut from each clip, at most 256."""
+    """Back-to-back windows of the model's online size, cut from each clip, at most 256. Each
+    clip is admitted as a judged one is (``admission.admitted_spectrogram``: not silent, not
+    absurdly loud, the model's band), and must hold a rotor: ranges set on silence or noise
+    are not the drone's, and the int8 model would judge every clip alike."""
     frames = window_frames(loaded)
-    windows = []
+    windows, unheard = [], []
     for path in files:
-        spec = clip_spectrogram(path, loaded.features)
+        try:
+            samples, rate = read_audio(path)
+            spec = admitted_spectrogram(samples, rate, loaded.features, path, spectrogram)
+        except UserError as exc:
+            raise UserError(f"calibration: {exc}") from None
+        heard = rotor_heard(samples, rate)
+        if not heard.heard:
+            unheard.append(f"{path} ({heard.reason})")
         windows += [spec[:, i:i + frames] for i in range(0, spec.shape[1] - frames + 1, frames)]
+    if unheard:
+        raise UserError(f"calibration: no rotor heard in {len(unheard)} of {len(files)} clips, "
+                        f"first {unheard[0]}; calibrate on clips of the drone flying")
     if not windows:
         raise UserError(f"calibration: no clip is as long as the model's window of {frames} "
                         f"frames")
@@ -137,7 +165,7 @@ def calibration_windows(loaded: LoadedModel, files) -> list[np.ndarray]:
     return windows[::step][:MAX_CALIBRATION_WINDOWS]
 
 
-def _quantise(loaded: LoadedModel, fp32: Path, int8: Path, files) -> None:
+def _quantise(fp32: Path, int8: Path, windows) -> None:
     from onnxruntime.quantization import (
         CalibrationDataReader,
         QuantFormat,
@@ -155,10 +183,11 @@ def _quantise(loaded: LoadedModel, fp32: Path, int8: Path, files) -> None:
 
     prepared = fp32.with_name("prepared.onnx")  # shapes inferred, as the quantiser wants
     quant_pre_process(str(fp32), str(prepared), skip_symbolic_shape=True)
-    quantize_static(str(prepared), str(int8), Windows(calibration_windows(loaded, files)),
+    quantize_static(str(prepared), str(int8), Windows(windows),
                     quant_format=QuantFormat.QDQ, per_channel=True, reduce_range=True,
                     activation_type=QuantType.QUInt8, weight_type=QuantType.QInt8,
-                    nodes_to_exclude=single_channel_convolutions(prepared))
+                    nodes_to_exclude=(single_channel_convolutions(prepared)
+                                      + softmax_nodes(prepared)))
 
 
 def single_channel_convolutions(graph: Path) -> list[str]:
@@ -173,6 +202,24 @@ def single_channel_convolutions(graph: Path) -> list[str]:
     return [node.name for node in model.graph.node
             if node.op_type == "Conv" and len(shapes.get(node.input[1], ())) == 4
             and shapes[node.input[1]][1] == 1]
+
+
+def softmax_nodes(graph: Path) -> list[str]:
+    """Names of the Softmax nodes: they stay fp32, so the probabilities are not rounded to the
+    1/255 steps of a uint8 output (rows would sum to 1 only within 1/255 per class, and every
+    P(faulty) would be one of 256 values); a softmax over a few classes costs nothing."""
+    import onnx
+
+    return [node.name for node in onnx.load(str(graph)).graph.node if node.op_type == "Softmax"]
+
+
+def is_exported_model(path: Path) -> bool:
+    """An ONNX file that ``diag export`` wrote (its propdiag metadata is there), valid or not."""
+    try:
+        session = runtime_session(path, 1, optimise=False)
+    except UserError:
+        return False
+    return METADATA_KEY in session.get_modelmeta().custom_metadata_map
 
 
 def compact_names(model) -> None:
@@ -196,13 +243,16 @@ def compact_names(model) -> None:
 
 
 def metadata(loaded: LoadedModel, precision: str) -> dict:
-    """What the ``.onnx`` says about itself (``onnx_model`` reads it back)."""
-    return {"format": FORMAT, "format_version": FORMAT_VERSION, "version": loaded.version,
-            "model": loaded.name, "model_kwargs": loaded.model.kwargs,
-            "features": loaded.features.to_dict(), "classes": loaded.classes,
-            "fixed_frames": loaded.fixed_frames, "precision": precision,
-            "train_config": loaded.train_config, "metrics": loaded.metrics,
-            "source": str(loaded.path)}
+    """What the ``.onnx`` says about itself (``onnx_model`` reads it back), with a checksum of
+    each field (``onnx_model.checksums``) of its values as JSON holds them."""
+    record = json.loads(json.dumps({
+        "format": FORMAT, "format_version": FORMAT_VERSION, "version": loaded.version,
+        "model": loaded.name, "model_kwargs": loaded.model.kwargs,
+        "features": loaded.features.to_dict(), "classes": loaded.classes,
+        "fixed_frames": loaded.fixed_frames, "precision": precision,
+        "train_config": loaded.train_config, "metrics": loaded.metrics,
+        "source": str(loaded.path)}, default=str))
+    return {**record, "checksums": checksums(record)}
 
 
 def _finish(loaded: LoadedModel, graph: Path, out: Path, precision: str) -> None:
@@ -213,7 +263,7 @@ def _finish(loaded: LoadedModel, graph: Path, out: Path, precision: str) -> None
         compact_names(model)
     del model.metadata_props[:]
     entry = model.metadata_props.add()
-    entry.key, entry.value = METADATA_KEY, json.dumps(metadata(loaded, precision), default=str)
+    entry.key, entry.value = METADATA_KEY, json.dumps(metadata(loaded, precision))
     model.producer_name = "propdiag diag export"
     onnx.checker.check_model(model, full_check=True)
     try:

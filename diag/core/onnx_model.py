@@ -6,10 +6,20 @@ file's metadata property ``propdiag`` holds, as JSON, what the ``.pt`` model fil
 the weights: the model's name and arguments, the feature settings, the classes, the training
 settings and the precision, so an ``.onnx`` refuses data made with other features just as the
 ``.pt`` does, and a file without it is refused as not ours.
+
+Opening one checks it as the ``.pt`` loader checks its file: the fields by the same rules
+(``model_fields``), then against the graph (the input's frequency rows and frames, the output
+``[batch, classes]``, so a huge declared output is refused before anything runs), then each
+field against the checksum export wrote of it (a class list swapped or a hop changed by hand is
+refused, naming the field), then one run on a zero window, whose output must be class
+probabilities, as every later run's must. Files are judged through the same admission of
+audio as the ``.pt`` path (``admission.predict_rows``): level, rate, no rotor heard, long files
+in blocks.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -17,14 +27,21 @@ from pathlib import Path
 
 import numpy as np
 
+from diag.core.admission import Runtime, predict_rows
 from diag.core.feature_settings import FeatureSettings, check_features
-from diag.core.numpy_features import clip_spectrogram
-from diag.core.verdict import p_faulty, window_starts
+from diag.core.model_fields import MAX_SIZE_ARGUMENT, check_fields, features_of
+from diag.core.numpy_features import spectrogram
+from diag.core.verdict import window_starts
 from propsim.io.errors import UserError
 
 METADATA_KEY = "propdiag"
 FORMAT = "propdiag-onnx"
-FORMAT_VERSION = 1
+# 2: ``checksums``, one per field, which opening requires (a version 1 file has none)
+FORMAT_VERSION = 2
+PRECISIONS = ("fp32", "int8")
+METADATA_TYPES = {"precision": str, "source": str, "checksums": dict}
+PROBABILITY_TOLERANCE = 1e-3  # a row of class probabilities sums to 1 within this
+BATCH = 64  # windows per run
 INPUT, OUTPUT = "spectrogram", "probabilities"
 # ONNX Runtime's QDQ propagation would move the quantisation of an int8 file's first fp32 block
 # (onnx_export.single_channel_convolutions) up above its max pool, onto a uint8 max pool that is
@@ -52,9 +69,16 @@ class OnnxModel:
     model = None  # no torch module here
 
     def window_probabilities(self, windows) -> np.ndarray:
-        """Class probabilities (windows, classes), float32, of spectrogram windows of one shape."""
+        """Class probabilities (windows, classes), float32, of spectrogram windows of one shape;
+        a graph that fails on them, or answers anything but class probabilities, is refused."""
         batch = np.stack([np.asarray(w, dtype=np.float32) for w in windows])
-        return self.session.run([OUTPUT], {INPUT: batch})[0]
+        try:
+            out = self.session.run([OUTPUT], {INPUT: batch})[0]
+        except Exception as exc:  # ORT's own types, with long texts
+            raise UserError(f"{self.path}: ONNX Runtime cannot judge windows of shape "
+                            f"{list(batch.shape)}: {_first_line(exc)}") from None
+        check_probabilities(out, len(batch), len(self.classes), self.path)
+        return out
 
 
 def load_onnx_model(path: str | Path, features: FeatureSettings | None = None,
@@ -64,37 +88,49 @@ def load_onnx_model(path: str | Path, features: FeatureSettings | None = None,
     path = Path(path)
     if not path.is_file():
         raise UserError(f"{path}: no such model file")
-    session = runtime_session(path, threads)
-    record = _metadata(session, path)
-    settings = FeatureSettings.from_dict(record["features"])
+    # Read first without optimising, so nothing in the graph is folded (allocated) or run
+    # before the metadata and the declared shapes are checked.
+    unoptimised = runtime_session(path, threads, optimise=False)
+    record = _metadata(unoptimised, path)
+    settings = features_of(path, record)
     if features is not None:
         check_features(settings, features, path)
-    return OnnxModel(session, record["model"], settings, list(record["classes"]),
-                     record.get("fixed_frames"), record.get("precision", "fp32"),
-                     _window_frames(record, path), record.get("train_config", {}),
-                     record.get("metrics", {}), record.get("version", ""), str(path))
+    fixed = _frames(record.get("fixed_frames"), "fixed_frames", path)
+    # An enrolled detector's window, which the graph (traced on one window) cannot cut.
+    window = _frames(record.get("model_kwargs", {}).get("window_frames"),
+                     "model_kwargs.window_frames", path)
+    _check_graph(unoptimised, path, settings, record["classes"], fixed)
+    _check_checksums(record, path)
+    model = OnnxModel(runtime_session(path, threads), record["model"], settings,
+                      list(record["classes"]), fixed, record.get("precision", "fp32"), window,
+                      record.get("train_config", {}), record.get("metrics", {}),
+                      record.get("version", ""), str(path))
+    frames = model.window_frames or fixed or max(1, settings.frames_for_seconds(1.0))
+    model.window_probabilities([np.zeros((settings.n_bins, frames), np.float32)])  # the probe
+    return model
 
 
-def _window_frames(record: dict, path: Path) -> int | None:
-    """An enrolled detector's window, which the graph (traced on one window) cannot cut."""
-    kwargs = record.get("model_kwargs")
-    size = kwargs.get("window_frames") if isinstance(kwargs, dict) else None
-    if size is None:
-        return None
-    if isinstance(size, bool) or not isinstance(size, int) or not 1 <= size <= 100_000:
-        raise UserError(f"{path}: propdiag metadata model_kwargs.window_frames must be a whole "
-                        f"number of frames from 1 to 100000, got {size!r}")
+def _frames(size, name: str, path: Path) -> int | None:
+    """A number of frames the metadata gives: null, or a whole number in range."""
+    if size is not None and (isinstance(size, bool) or not isinstance(size, int)
+                             or not 1 <= size <= MAX_SIZE_ARGUMENT):
+        raise UserError(f"{path}: propdiag metadata {name} must be null or a whole number of "
+                        f"frames from 1 to {MAX_SIZE_ARGUMENT}, got {size!r}")
     return size
 
 
-def runtime_session(source: Path | bytes, threads: int | None):
+def runtime_session(source: Path | bytes, threads: int | None, optimise: bool = True):
     """An ONNX Runtime session on an ``.onnx`` file or a graph in memory, with the options
-    every propdiag session uses; ``threads``: ORT's intra- and inter-op threads (None: its own)."""
+    every propdiag session uses; ``threads``: ORT's intra- and inter-op threads (None: its own);
+    ``optimise``: False only to read what the file declares (no constant is folded)."""
     try:
         import onnxruntime as ort
     except ImportError:
         raise UserError(INSTALL_HINT) from None
     options = ort.SessionOptions()
+    options.log_severity_level = 3  # errors only: a refusal stays one line, without ORT's notes
+    if not optimise:
+        options.graph_optimization_level = ort.GraphOptimizationLevel.ORT_DISABLE_ALL
     if threads is not None:
         options.intra_op_num_threads = options.inter_op_num_threads = threads
     try:
@@ -113,22 +149,96 @@ def _metadata(session, path: Path) -> dict:
                         f"diag export), so its feature settings are unknown")
     try:
         record = json.loads(text)
-    except json.JSONDecodeError:
+    except (json.JSONDecodeError, RecursionError):
         raise UserError(f"{path}: propdiag metadata is not valid JSON") from None
     if not isinstance(record, dict) or record.get("format") != FORMAT:
         raise UserError(f"{path}: propdiag metadata lacks the '{FORMAT}' format marker")
-    if record.get("format_version", 0) > FORMAT_VERSION:
-        raise UserError(f"{path}: ONNX model format {record['format_version']} is newer than "
-                        f"this diag understands ({FORMAT_VERSION}); upgrade propdiag")
     missing = [k for k in ("model", "features", "classes") if k not in record]
     if missing:
         raise UserError(f"{path}: propdiag metadata lacks {', '.join(missing)}")
+    check_fields(path, record, METADATA_TYPES)
+    version = record.get("format_version", 0)
+    if version > FORMAT_VERSION:
+        raise UserError(f"{path}: ONNX model format {version} is newer than this diag "
+                        f"understands ({FORMAT_VERSION}); upgrade propdiag")
+    if version < FORMAT_VERSION:
+        raise UserError(f"{path}: ONNX model format {version}, from an older diag export, "
+                        f"carries no checksums of its metadata; export the model again")
+    if "checksums" not in record:
+        raise UserError(f"{path}: propdiag metadata lacks checksums (the file was edited); "
+                        f"export the model again")
+    if record.get("precision", "fp32") not in PRECISIONS:
+        raise UserError(f"{path}: propdiag metadata precision must be one of "
+                        f"{', '.join(PRECISIONS)}, got {record['precision']!r}")
     inputs = [i.name for i in session.get_inputs()]
     outputs = [o.name for o in session.get_outputs()]
-    if inputs != [INPUT] or OUTPUT not in outputs:
+    if inputs != [INPUT] or outputs != [OUTPUT]:
         raise UserError(f"{path}: expected input {INPUT!r} and output {OUTPUT!r}, got "
                         f"{inputs} and {outputs}")
     return record
+
+
+def _check_graph(session, path: Path, settings: FeatureSettings, classes: list,
+                 fixed_frames: int | None) -> None:
+    """The graph's declared input and output against the metadata, before anything runs: a
+    window of (frequency rows, frames) in, one probability per class out, per window."""
+    [given], [answer] = session.get_inputs(), session.get_outputs()
+    shape, out = list(given.shape), list(answer.shape)
+    if given.type != "tensor(float)" or answer.type != "tensor(float)":
+        raise UserError(f"{path}: the graph takes {given.type} and gives {answer.type}; "
+                        f"propdiag's take and give tensor(float)")
+    if len(shape) != 3 or isinstance(shape[0], int):
+        raise UserError(f"{path}: the graph's input {INPUT!r} is {shape}; it must be "
+                        f"[batch, frequency rows, frames]")
+    if shape[1] != settings.n_bins:
+        raise UserError(f"{path}: propdiag metadata features give {settings.n_bins} frequency "
+                        f"rows, but the graph's input {INPUT!r} takes {shape[1]}")
+    takes = shape[2] if isinstance(shape[2], int) else None
+    if takes != fixed_frames:
+        raise UserError(f"{path}: propdiag metadata fixed_frames is {fixed_frames}, but the "
+                        f"graph's input {INPUT!r} takes "
+                        f"{'any number of' if takes is None else takes} frames")
+    if len(out) != 2 or isinstance(out[0], int) or out[1] != len(classes):
+        raise UserError(f"{path}: the graph's output {OUTPUT!r} is {out}; the metadata's "
+                        f"{len(classes)} classes ({', '.join(classes)}) need "
+                        f"[batch, {len(classes)}]")
+
+
+def checksums(record: dict) -> dict:
+    """A checksum of each field of the metadata (``checksums`` itself apart), as export
+    writes them and opening checks them."""
+    return {key: hashlib.sha256(json.dumps(value, sort_keys=True).encode()).hexdigest()[:16]
+            for key, value in record.items() if key != "checksums"}
+
+
+def _check_checksums(record: dict, path: Path) -> None:
+    written, now = record["checksums"], checksums(record)
+    changed = sorted(k for k in set(written) | set(now) if written.get(k) != now.get(k))
+    if changed:
+        raise UserError(f"{path}: propdiag metadata field {', '.join(changed)} is not what "
+                        f"diag export wrote (its checksum differs): the file was edited; "
+                        f"export the model again")
+
+
+def check_probabilities(out, rows: int, n_classes: int, path) -> None:
+    """A graph's answer for ``rows`` windows must be (rows, classes) class probabilities."""
+    shape = list(np.shape(out))
+    if shape != [rows, n_classes]:
+        raise UserError(f"{path}: the graph's output {OUTPUT!r} has shape {shape} for {rows} "
+                        f"window(s); it must be [{rows}, {n_classes}]")
+    out = np.asarray(out, dtype=np.float64)
+    tol = PROBABILITY_TOLERANCE
+    if not (np.isfinite(out).all() and out.min() >= -tol and out.max() <= 1 + tol
+            and np.abs(out.sum(axis=1) - 1).max() <= tol):
+        raise UserError(f"{path}: the graph's output {OUTPUT!r} is not class probabilities "
+                        f"(values from {out.min():.4g} to {out.max():.4g}, rows summing to "
+                        f"{out.sum(axis=1).min():.4g} to {out.sum(axis=1).max():.4g}; each must "
+                        f"lie in [0, 1] and each row sum to 1)")
+
+
+def _first_line(exc: Exception) -> str:
+    text = str(exc).strip() or type(exc).__name__
+    return text.splitlines()[0]
 
 
 def clip_windows(model: OnnxModel, spec: np.ndarray) -> list[np.ndarray]:
@@ -148,16 +258,30 @@ def clip_windows(model: OnnxModel, spec: np.ndarray) -> list[np.ndarray]:
     return [spec[:, start:start + size] for start in range(0, spec.shape[-1] - size + 1, step)]
 
 
+def input_probabilities(model: OnnxModel, spec: np.ndarray) -> np.ndarray:
+    """(inputs, classes): the probabilities of what the torch module judges in ``spec``, one
+    row per fixed window (paper_cnn), one for the whole clip (propnet, and an enrolled
+    detector, whose module averages its windows' probabilities, as here)."""
+    windows = clip_windows(model, spec)
+    probs = np.concatenate([model.window_probabilities(windows[a:a + BATCH])
+                            for a in range(0, len(windows), BATCH)])
+    return probs.mean(axis=0, keepdims=True) if model.window_frames is not None else probs
+
+
 def clip_probabilities(model: OnnxModel, specs: Sequence[np.ndarray]) -> np.ndarray:
     """Class probabilities per clip (clips, classes): the mean over the clip's windows."""
-    return np.stack([model.window_probabilities(clip_windows(model, s)).mean(axis=0)
-                     for s in specs])
+    return np.stack([input_probabilities(model, s).mean(axis=0) for s in specs])
+
+
+def runtime(model: OnnxModel) -> Runtime:
+    """The exported model as ``admission`` judges files with it."""
+    return Runtime(spectrogram, lambda specs: clip_probabilities(model, specs),
+                   lambda spec: input_probabilities(model, spec))
 
 
 def predict(model: str | Path | OnnxModel, files: Sequence) -> list[dict]:
-    """``evaluate.predict`` on ONNX Runtime: one ``{path, p_faulty, predicted}`` per file."""
+    """``evaluate.predict`` on ONNX Runtime, through the same admission of audio
+    (``admission.predict_rows``): one ``{path, p_faulty, predicted, tone_db}`` per file, a
+    ``note`` where no rotor is heard, an ``error`` for a file that cannot be judged."""
     model = model if isinstance(model, OnnxModel) else load_onnx_model(model)
-    specs = [clip_spectrogram(f, model.features) for f in files]
-    probs = clip_probabilities(model, specs)
-    return [{"path": str(f), "p_faulty": round(float(p_faulty(p, model.classes)), 6),
-             "predicted": model.classes[int(p.argmax())]} for f, p in zip(files, probs)]
+    return predict_rows(model, files, runtime(model))

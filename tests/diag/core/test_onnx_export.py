@@ -124,7 +124,7 @@ def test_an_onnx_file_that_is_not_onnx(tmp_path, capsys, quad_b, command):
 def test_mismatched_audio_is_refused_like_the_pt(onnx_models, tmp_path, capsys):
     import soundfile as sf
 
-    sf.write(tmp_path / "slow.wav", np.zeros(6000 * 2, np.float32), 6000, subtype="FLOAT")
+    sf.write(tmp_path / "slow.wav", np.full(6000 * 2, 0.1, np.float32), 6000, subtype="FLOAT")
     _refused(capsys, ["predict", "--model", str(onnx_models[0]), str(tmp_path / "slow.wav")],
              "features reach 4000 Hz")
 
