@@ -111,8 +111,10 @@ def _generate(args) -> None:
 
     from propsim.datasets.dataset import generate
     from propsim.datasets.executors import make_executor
-    from propsim.datasets.family import is_family_file, load_family
+    from propsim.datasets.family import check_airframe_count, is_family_file, load_family
 
+    if args.airframes is not None:  # before a noise bank is read or a cluster started
+        check_airframe_count(args.airframes)
     noise = _noise(args)
     executor = make_executor(args.executor, args.address, args.workers)
     with executor or nullcontext():  # connected before anything is written

@@ -69,12 +69,13 @@ def _latency_args(p) -> None:
 
 
 def _latency(args) -> int:
-    from diag.online.detector_file import write_detector_file
+    from diag.online.detector_file import check_kept_settings, write_detector_file
     from diag.online.latency import measure_latency
     if args.episodes is None and args.hours is None:
         raise UserError("diag latency: give --episodes N or --hours H")
     workers = 1 if args.workers is None else _positive(args.workers, "workers")
     rule = args.rule or "cusum"
+    check_kept_settings(args.every_n_hops, args.window_s)  # what the detector file will hold
     result = measure_latency(args.model, args.airframe, args.episodes, seed=args.seed,
                              hours=args.hours, workers=workers, cache_dir=args.cache,
                              field_baselines=not args.no_field_baselines,
@@ -156,29 +157,56 @@ def _watch(args) -> int:
     from pathlib import Path
 
     from diag.online.detect import StreamingDetector
-    from diag.online.detector_file import calibrated_rule, describe_settings, read_detector_file
-    from diag.online.rules import make_rule
-    from diag.online.watch import plot_trace, watch_trace
+    from diag.online.detector_file import (
+        RULE_KEYS,
+        calibrated_hop_s,
+        check_hop,
+        chosen_rule,
+        describe_settings,
+        detector_path,
+        hop_matches,
+        read_detector_file,
+    )
+    from diag.online.watch import check_hop_s, judged_windows, plot_trace, watch_trace
 
+    check_hop_s(args.hop_s)
     record = read_detector_file(args.model)
-    rule = None
-    if record is None or (args.rule or record["rule"]) != record["rule"]:
-        rule = make_rule(args.rule or "cusum", args.threshold,
-                         **_rule_settings(args, args.rule or "cusum"))
-    elif args.threshold is not None or _rule_settings(args, record["rule"]):
-        settings = {**calibrated_rule(record).describe(), **_rule_settings(args, record["rule"])}
-        if args.threshold is not None:
-            settings["threshold"] = args.threshold
-        rule = make_rule(settings.pop("rule"), **settings)
-    detector = StreamingDetector(args.model, args.window_s, rule)
+    name = args.rule or (record["rule"] if record else "cusum")
+    for other in ("drift", "k", "n"):
+        if getattr(args, other) is not None and other not in RULE_KEYS[name]:
+            raise UserError(f"--{other}: not a setting of the {name} rule (it has "
+                            f"{', '.join(RULE_KEYS[name])})")
+    given = {k: v for k, v in {"threshold": args.threshold,
+                               **_rule_settings(args, name)}.items() if v is not None}
+    note = ""
+    # At another hop a file's settings are refused, unless the whole rule is the user's: then
+    # the file is set aside (its window and every_n_hops too), and the line says so.
+    if record is not None and set(given) == set(RULE_KEYS[name]) \
+            and not hop_matches(record, args.hop_s):
+        note = (f"; {detector_path(args.model)} not used: calibrated at hops of "
+                f"{calibrated_hop_s(record):g} s")
+        record = None
+    check_hop(record, args.hop_s, args.model)  # before the rpm log and the stream
+    rule, sources = chosen_rule(record, name, given)
+    detector = StreamingDetector(args.model, args.window_s, rule, calibrated=record is not None)
     from diag.online.which_rotor import checked_log, which_rotor
 
-    used = detector.calibration if rule is None else None
+    if record is not None and record["rule"] != name:
+        note += f"; {detector_path(args.model)} holds a {record['rule']} rule"
+    if record is not None and args.window_s is not None and \
+            abs(detector.window_s - record["window_s"]) > 1e-9:
+        note += (f"; calibrated for windows of {record['window_s']:g} s, judged here in "
+                 f"{detector.window_s:g} s")
     fs = detector.features.sample_rate
     log = checked_log(args.file, fs, args.rpm_log, args.rotors, args.blades)  # before streaming
     trace = watch_trace(detector, args.file, args.hop_s)
-    where = which_rotor(args.file, trace.alarm_s, fs, args.hop_s, log, args.blades)
-    settings_line = describe_settings(detector.rule, used)
+    if log is None:
+        where = which_rotor(args.file, trace.alarm_s, fs, args.hop_s, None, args.blades)
+    else:
+        from diag.online.rpm_log import rotor_from_log
+
+        where = rotor_from_log(log, trace.alarm_s, args.hop_s)
+    settings_line = describe_settings(detector.rule, record, sources) + note
     plot = None
     if args.plots:
         plot = plot_trace(trace, Path(args.plots) / "watch.png",
@@ -187,11 +215,16 @@ def _watch(args) -> int:
                           detector.rule.describe()["rule"])
     if args.json:
         print(json.dumps({"path": args.file, "alarm_s": trace.alarm_s,
-                          **detector.rule.describe(), "calibrated": used is not None,
+                          **detector.rule.describe(),
+                          "calibrated": set(sources.values()) == {"calibrated"},
+                          "settings_from": sources,
                           "window_s": detector.window_s, "every_n_hops": detector.every_n_hops,
                           **where, **({"plot": str(plot)} if plot else {})}))
         return 0
-    if trace.alarm_s is None:
+    if trace.alarm_s is None and detector.every_n_hops > 1:
+        print(f"no alarm: {args.file} sounds healthy in the {judged_windows(trace)} windows "
+              f"judged (one hop in {detector.every_n_hops}) ({settings_line})")
+    elif trace.alarm_s is None:
         print(f"no alarm: {args.file} sounds healthy throughout ({settings_line})")
     else:
         print(f"alarm at {trace.alarm_s:.2f} s: {args.file} ({settings_line}); {where['where']}")

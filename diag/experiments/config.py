@@ -10,11 +10,15 @@ experiment (the paper's here, ``real/config.py``, ``transfer/config.py``) is an
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TypeVar
 
+from diag.online.detector_file import MAX_EVERY_N_HOPS
 from propsim.datasets.airframe import find_airframe
+from propsim.datasets.noise_bank import parse_snr_range
+from propsim.io import schema
 from propsim.io.errors import UserError
 from propsim.io.schema import build, builtin_folder, find_yaml, load_yaml_file, spec, to_dict
 
@@ -23,6 +27,11 @@ EXPERIMENTS = builtin_folder("diag", "experiments", "configs")  # the shipped ex
 TAIL = ("workers", "data_dir", "runs_dir", "source_file")
 
 E = TypeVar("E", bound="ExperimentConfig")
+# Every seed of an experiment (``seed``, ``seeds``, ``*_seed`` at any depth) lies in 0..MAX_SEED:
+# the range every seeder of the run takes (numpy's SeedSequence refuses negatives, torch what
+# exceeds 64 bits, numpy's legacy and pyroomacoustics' 32 bits), with room for the offsets a run
+# adds (flight i of seed s is s + i).
+MAX_SEED = 2**32 - 1
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -30,11 +39,18 @@ class ExperimentConfig:
     """What every kind of experiment file has: its name first, and last where it runs (``TAIL``).
     A kind subclasses it with ``@dataclass(frozen=True, kw_only=True)`` and declares only its
     own fields."""
-    name: str
+    name: str = spec(slug=True)  # runs/<name>/: a plain name, never a path
     workers: int = spec(2, ge=1)
     data_dir: str = "data"
     runs_dir: str = "runs"
     source_file: str = ""  # set by the loader: the file it was read from
+
+    def __post_init__(self):
+        # The loader's slug check names the file; this one guards an experiment made in code.
+        if not (isinstance(self.name, str) and schema.SLUG.fullmatch(self.name)
+                and ".." not in self.name):
+            raise UserError(f"experiment name: must be a plain name (letters, digits, _ . -, "
+                            f"at most 80, no path), got {self.name!r}")
 
     @classmethod
     def load(cls: type[E], path: str | Path) -> E:
@@ -47,7 +63,11 @@ class ExperimentConfig:
     @classmethod
     def build_from(cls: type[E], data: dict, path: Path) -> E:
         """The file's mapping ``data`` checked and built (a kind adds checks of its own here)."""
-        return build(cls, data, "", str(path))
+        exp = build(cls, data, "", str(path))
+        bad = range_problem(exp)
+        if bad:
+            raise UserError(f"{path}: {bad[0]}: {bad[1]}")
+        return exp
 
     def resolved(self, experiment_file: Path) -> dict:
         """The fields that name airframes, resolved against the experiment file (none here)."""
@@ -58,6 +78,28 @@ class ExperimentConfig:
         written before the base existed have them."""
         data = to_dict(self)
         return {**{k: v for k, v in data.items() if k not in TAIL}, **{k: data[k] for k in TAIL}}
+
+
+def range_problem(config, where: str = "") -> tuple[str, str] | None:
+    """(dotted key, reason) of the first seed out of 0..MAX_SEED, or noise SNR range out of
+    ``parse_snr_range``'s, in a config at any depth: every kind of experiment is checked at
+    load, before its run starts."""
+    for f in dataclasses.fields(config):
+        value, key = getattr(config, f.name), f"{where}.{f.name}" if where else f.name
+        if dataclasses.is_dataclass(value):
+            found = range_problem(value, key)
+            if found:
+                return found
+        elif f.name in ("seed", "seeds") or f.name.endswith("_seed"):
+            for seed in value if isinstance(value, tuple) else (value,):
+                if not 0 <= seed <= MAX_SEED:
+                    return key, f"a seed is a whole number from 0 to {MAX_SEED}, got {seed}"
+        elif f.name.endswith("snr_db"):
+            try:
+                parse_snr_range(value)
+            except UserError as exc:
+                return key, str(exc).removeprefix("noise-snr: ")
+    return None
 
 
 def experiment_kind_of(path: str | Path | None):
@@ -126,7 +168,7 @@ class Latency:
     flight_s: float = spec(30.0, gt=0)
     shots: int = spec(10, ge=1)  # the fine-tuned model the detector runs
     stream_clips_per_class: int = spec(0, ge=0)  # >0: tune it on detector windows first
-    every_n_hops: int = spec(1, ge=1)  # run the model every n-th hop (cheaper, a bit later)
+    every_n_hops: int = spec(1, ge=1, le=MAX_EVERY_N_HOPS)  # the model every n-th hop (cheaper)
 
 
 @dataclass(frozen=True, kw_only=True)

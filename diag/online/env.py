@@ -32,6 +32,7 @@ alarm, ``-penalty_false_alarm`` for a false alarm, ``-penalty_missed`` for a mis
 from __future__ import annotations
 
 import math
+import numbers
 
 import gymnasium
 import numpy as np
@@ -48,7 +49,9 @@ from diag.online.flight import (
     load_airframes,
 )
 from diag.online.localise import rpm_per_hop
+from propsim.datasets.dataset import RENDER_BYTES_PER_SAMPLE
 from propsim.io.errors import UserError
+from propsim.io.limits import available_memory_bytes, check_fits
 
 RENDER_SIZE = (256, 640)  # rows, columns of the rgb_array image: the whole flight, 0 to max Hz
 RENDER_MAX_HZ = 4000.0  # shaft orders, blade pass and its sidebands all sit below this
@@ -78,17 +81,27 @@ class PropFaultEnv(gymnasium.Env):
             raise UserError(f"render_mode: use one of {self.metadata['render_modes']} or None, "
                             f"got {render_mode!r}")
         self.render_mode = render_mode
+        _check_kwargs({"flight_s": flight_s, "hop_s": hop_s, "fault_probability": fault_probability,
+                       "reward_true_alarm": reward_true_alarm, "delay_tau_s": delay_tau_s,
+                       "penalty_false_alarm": penalty_false_alarm,
+                       "penalty_missed": penalty_missed,
+                       "reward_correct_rejection": reward_correct_rejection},
+                      {"onset_window": onset_window, "hold_s": hold_s, "ramp_s": ramp_s},
+                      max_steps, reveal_future)
         self.settings = FlightSettings(airframes, flight_s, fault_probability, onset_window,
                                        conditions, hold_s, ramp_s)
         # Loaded once here, so a bad file fails at construction; Airframes are frozen
         # dataclasses of plain values, so they pickle.
         self._frames = load_airframes(self.settings.airframes)
         self.sample_rate = _common_sample_rate(self._frames)
+        check_fits(RENDER_BYTES_PER_SAMPLE * flight_s * self.sample_rate, available_memory_bytes(),
+                   f"PropFaultEnv: rendering a flight of {flight_s:g} s at reset",
+                   "use a shorter flight_s")
         self.hop_samples = int(round(hop_s * self.sample_rate))
         self.hop_s = self.hop_samples / self.sample_rate  # the hop actually used
         self.hops_per_flight = int(round(flight_s * self.sample_rate)) // max(self.hop_samples, 1)
         _check_env_settings(hop_s, flight_s, self.hop_samples, self.hops_per_flight, delay_tau_s,
-                            (penalty_false_alarm, penalty_missed), max_steps)
+                            (penalty_false_alarm, penalty_missed))
         self.rewards = {"true_alarm": float(reward_true_alarm), "delay_tau_s": float(delay_tau_s),
                         "false_alarm": -float(penalty_false_alarm),
                         "missed": -float(penalty_missed),
@@ -192,7 +205,32 @@ def _common_sample_rate(frames) -> int:
     return next(iter(rates.values()))
 
 
-def _check_env_settings(hop_s, flight_s, hop_samples, hops, tau, penalties, max_steps):
+def _check_kwargs(numbers_: dict, pairs: dict, max_steps, reveal_future) -> None:
+    """Every number a finite real (not text, not true/false), every range two of them, before
+    anything is built: a bad keyword is one line naming it, never a traceback."""
+    def number(name, value):
+        if isinstance(value, bool) or not isinstance(value, numbers.Real):
+            raise UserError(f"{name}: must be a number, got {value!r}")
+        if not math.isfinite(value):
+            raise UserError(f"{name}: must be a finite number, got {value}")
+
+    for name, value in numbers_.items():
+        number(name, value)
+    for name, value in pairs.items():
+        if not isinstance(value, (list, tuple, np.ndarray)) or len(value) != 2:
+            raise UserError(f"{name}: expected two numbers [min, max], got {value!r}")
+        for v in value:
+            number(name, v)
+    if max_steps is not None and (isinstance(max_steps, bool)
+                                  or not isinstance(max_steps, numbers.Real)
+                                  or not math.isfinite(max_steps)
+                                  or int(max_steps) != max_steps or max_steps < 1):
+        raise UserError(f"max_steps: a whole number of steps >= 1, or None, got {max_steps!r}")
+    if not isinstance(reveal_future, (bool, np.bool_)):
+        raise UserError(f"reveal_future: true or false, got {reveal_future!r}")
+
+
+def _check_env_settings(hop_s, flight_s, hop_samples, hops, tau, penalties):
     if not hop_s > 0 or hop_samples < 1:
         raise UserError(f"hop_s: must be at least one sample long, got {hop_s}")
     if hops < 1:
@@ -202,8 +240,6 @@ def _check_env_settings(hop_s, flight_s, hop_samples, hops, tau, penalties, max_
     if min(penalties) < 0:
         raise UserError(f"penalty_false_alarm, penalty_missed: give penalties as numbers >= 0 "
                         f"(they are subtracted), got {list(penalties)}")
-    if max_steps is not None and (int(max_steps) != max_steps or max_steps < 1):
-        raise UserError(f"max_steps: a whole number of steps >= 1, or None, got {max_steps}")
 
 
 def spectrogram_image(audio: np.ndarray, fs: int, flight_s: float, onset_s: float | None,

@@ -17,6 +17,7 @@ definition of the statistic; tests check that they agree.
 from __future__ import annotations
 
 import math
+import numbers
 from collections import deque
 from dataclasses import dataclass, field, replace
 
@@ -25,6 +26,13 @@ import numpy as np
 from propsim.io.errors import UserError
 
 P_CLIP = 1e-6  # log-odds are bounded by about +/-13.8: one saturated hop cannot decide alone
+# The bounds of every rule's numbers, wherever they come from (code, command line, detector file).
+# A drift at or beyond the log-odds bound makes every increment one sign: the rule alarms always
+# or never, whatever the model hears. A CUSUM threshold of 1e6 takes over 36,000 saturated hops
+# (an hour at 0.1 s); beyond it nothing alarms. k-of-n counts over at most MAX_N hops.
+MAX_DRIFT = math.log((1.0 - P_CLIP) / P_CLIP)
+MAX_CUSUM_THRESHOLD = 1e6
+MAX_N = 1000
 
 
 def log_odds(p):
@@ -41,11 +49,7 @@ class KOfN:
     _recent: deque = field(default=None, init=False, repr=False, compare=False)
 
     def __post_init__(self):
-        if not 1 <= self.k <= self.n:
-            raise UserError(f"k-of-n rule: need 1 <= k <= n, got k {self.k}, n {self.n}")
-        if not 0.0 < self.threshold <= 1.0:
-            raise UserError("k-of-n rule: threshold is a probability in (0, 1], "
-                            f"got {self.threshold}")
+        _refuse("k_of_n", {"threshold": self.threshold, "k": self.k, "n": self.n})
         self.reset()
 
     def reset(self) -> None:
@@ -80,11 +84,7 @@ class Cusum:
     _s: float = field(default=0.0, init=False, repr=False, compare=False)
 
     def __post_init__(self):
-        if not (self.threshold > 0 and math.isfinite(self.threshold)):
-            raise UserError("cusum rule: threshold must be a finite number > 0, "
-                            f"got {self.threshold}")
-        if not math.isfinite(self.drift):
-            raise UserError(f"cusum rule: drift must be a finite number, got {self.drift}")
+        _refuse("cusum", {"threshold": self.threshold, "drift": self.drift})
         self.reset()
 
     def reset(self) -> None:
@@ -111,6 +111,53 @@ class Cusum:
 
 
 RULES = {"cusum": Cusum, "k_of_n": KOfN}
+SETTINGS = {"cusum": ("threshold", "drift"), "k_of_n": ("threshold", "k", "n")}
+
+
+def rule_problem(name: str, settings: dict) -> tuple[str, str] | None:
+    """The first of a rule's numbers that is the wrong type or out of its bounds, as (key,
+    reason), else None: the one check behind the rules themselves and the detector file."""
+    def number(key):
+        value = settings[key]
+        if isinstance(value, bool) or not isinstance(value, numbers.Real):
+            return f"must be a number, got {value!r}"
+        if not math.isfinite(value):
+            return f"must be a finite number, got {value}"
+        return None
+
+    def whole(key):
+        value = settings[key]
+        if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+            return f"must be a whole number, got {value!r}"
+        return None
+
+    checks = {"threshold": number, "drift": number, "k": whole, "n": whole}
+    for key in SETTINGS[name]:
+        reason = checks[key](key)
+        if reason:
+            return key, reason
+    if name == "cusum":
+        t, drift = settings["threshold"], settings["drift"]
+        if not 0.0 < t <= MAX_CUSUM_THRESHOLD:
+            return "threshold", (f"must be a finite number > 0 and at most "
+                                 f"{MAX_CUSUM_THRESHOLD:g} (a sum of log-odds), got {t}")
+        if not abs(drift) < MAX_DRIFT:
+            return "drift", (f"must lie strictly between -{MAX_DRIFT:.4g} and {MAX_DRIFT:.4g}, "
+                             f"the bounds of a hop's log-odds (beyond them the rule alarms "
+                             f"always or never), got {drift}")
+        return None
+    t, k, n = settings["threshold"], settings["k"], settings["n"]
+    if not 0.0 < t <= 1.0:
+        return "threshold", f"is a probability in (0, 1], got {t}"
+    if not 1 <= k <= n <= MAX_N:
+        return "k", f"must satisfy 1 <= k <= n <= {MAX_N}, got k {k}, n {n}"
+    return None
+
+
+def _refuse(name: str, settings: dict) -> None:
+    problem = rule_problem(name, settings)
+    if problem:
+        raise UserError(f"{name.replace('_', '-')} rule: {problem[0]} {problem[1]}")
 
 
 def make_rule(name: str = "cusum", threshold: float | None = None, **settings):

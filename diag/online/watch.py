@@ -6,13 +6,16 @@ so the plot shows why and when the alarm came, not a replay under other settings
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
 
 from diag.online.detect import DEFAULT_HOP_S, StreamingDetector
+from diag.online.detector_file import check_hop
 from diag.online.recording import hop_decisions, watchable
+from propsim.io.errors import UserError
 from propsim.io.files import write_figure
 
 
@@ -26,13 +29,28 @@ class Trace(NamedTuple):
 def watch_trace(detector: StreamingDetector, path: str | Path, hop_s: float = DEFAULT_HOP_S,
                 progress: bool | None = None, block: int | None = None) -> Trace:
     """Stream the file through a fresh detector; every hop's decision, the first alarm. The
-    file is read ``block`` samples at a time (see ``recording.open_recording``)."""
+    file is read ``block`` samples at a time (see ``recording.open_recording``). Settings
+    calibrated at another hop are refused (``detector_file.check_hop``)."""
+    check_hop_s(hop_s)
+    check_hop(detector.calibration, hop_s, detector.loaded.path)
     recording, hop = watchable(path, detector, hop_s, block)
     rate = detector.features.sample_rate
     decided = list(hop_decisions(detector, recording, hop, progress))
     ends, ps, stats, alarms = (np.array(column, dtype=float) for column in zip(*decided))
     alarm_s = float(ends[-1]) / rate if alarms[-1] else None
     return Trace(ends / rate, ps, stats, alarm_s)
+
+
+def check_hop_s(hop_s) -> None:
+    """A hop is a finite number of seconds > 0 (its length in samples is checked on the file)."""
+    if isinstance(hop_s, bool) or not isinstance(hop_s, (int, float)) or not (
+            math.isfinite(hop_s) and hop_s > 0):
+        raise UserError(f"hop_s: must be a finite number of seconds > 0, got {hop_s!r}")
+
+
+def judged_windows(trace: Trace) -> int:
+    """How many hops the model judged (the rest: window not yet full, or skipped)."""
+    return int(np.count_nonzero(~np.isnan(trace.p_faulty)))
 
 
 def plot_trace(trace: Trace, path: Path, title: str, threshold: float, rule: str) -> Path:

@@ -32,6 +32,7 @@ from propsim.physics.rotor import GRAVITY, INCH
 FAMILIES = builtin_folder("propsim", "configs", "families")
 SIMILAR_DIAMETER = 0.15  # a draw this close to an excluded airframe (same rotors and blades) is
 MAX_REDRAWS = 50  # redrawn, at most this many times
+MAX_AIRFRAMES = 10_000  # members of one fleet: each is a YAML file and a few dozen clips at least
 
 
 @dataclass(frozen=True)
@@ -68,7 +69,7 @@ class Family:
     severity: Severity = field(default_factory=Severity)
     recording: Recording | None = None  # every member's (propsim.physics.recording)
     exclude: tuple[str, ...] = ("quad_a", "quad_b")  # airframes a draw must not resemble
-    airframes: int = spec(100, ge=1)  # how many to draw unless told otherwise
+    airframes: int = spec(100, ge=1, le=MAX_AIRFRAMES)  # how many to draw unless told otherwise
     sample_rate: int = spec(16000, ge=4000)
     source: str | None = None
 
@@ -108,8 +109,18 @@ def is_family_file(path: str | Path) -> bool:
     return candidate.parent == Path(".") and (FAMILIES / f"{candidate.stem}.yaml").is_file()
 
 
+def check_airframe_count(n) -> int:
+    """How many airframes a fleet draws: a whole number from 1 to MAX_AIRFRAMES, refused in one
+    line before anything is drawn or allocated."""
+    if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= MAX_AIRFRAMES:
+        raise UserError(f"airframes: a whole number from 1 to {MAX_AIRFRAMES}, got {n!r}; "
+                        f"split a larger fleet into several")
+    return n
+
+
 def draw_airframes(family: Family, n: int, seed: int) -> list[Airframe]:
     """``n`` airframes drawn from the family, airframe i from its own seed."""
+    check_airframe_count(n)
     excluded = [_excluded(family, name) for name in family.exclude]
     seeds = np.random.SeedSequence(seed).spawn(n)
     return [_draw_one(family, i, np.random.default_rng(s), excluded) for i, s in enumerate(seeds)]
@@ -127,7 +138,10 @@ def _draw_one(family: Family, index: int, rng, excluded: list[Airframe]) -> Airf
         data = airframe_data(family, f"{family.name}_{index:03d}", rng)
         if not any(resembles(data, other) for other in excluded):
             return parse_airframe(data, f"{family.source}: airframe {index}")
-    raise ValueError("no draw unlike the excluded airframes")  # a family that is all exclusion
+    raise UserError(f"{family.source}: exclude: {MAX_REDRAWS} draws of airframe {index} all "
+                    f"resemble an excluded airframe ({', '.join(family.exclude)}: the same "
+                    f"rotor and blade counts within {SIMILAR_DIAMETER:.0%} of the diameter); "
+                    f"widen rotor_count, blades or diameter_in, or exclude fewer")
 
 
 def resembles(data: dict, other: Airframe) -> bool:

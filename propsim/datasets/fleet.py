@@ -11,7 +11,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from propsim.datasets.airframe import THRUST_LEVELS
 from propsim.datasets.dataset import (
+    MAX_CLIPS,
     cell_counts,
     check_run,
     clip_plan,
@@ -19,7 +21,12 @@ from propsim.datasets.dataset import (
     render_plan,
     writing_folder,
 )
-from propsim.datasets.family import Family, draw_airframes, family_conditions
+from propsim.datasets.family import (
+    Family,
+    check_airframe_count,
+    draw_airframes,
+    family_conditions,
+)
 from propsim.datasets.noise_bank import NoiseMix
 from propsim.datasets.seeds import clip_seeds
 from propsim.io.errors import UserError
@@ -36,10 +43,12 @@ def generate_fleet(family: Family, out: str | Path, airframes: int | None = None
     ones, split over prop_a, prop_b and the family's kinds of damage (at least one each).
     ``noise`` mixes a noise bank into every clip (a recipe step).
     """
-    n = family.airframes if airframes is None else airframes
-    if n < 1:
-        raise UserError(f"airframes: must be at least 1, got {n}")
+    n = check_airframe_count(family.airframes if airframes is None else airframes)
     counts = cell_counts(family_conditions(family, clips_per_cell))
+    clips = n * sum(counts.values()) * len(THRUST_LEVELS)
+    if clips > MAX_CLIPS:
+        raise UserError(f"airframes: {n} airframes of {clips // n} clips each are {clips} clips, "
+                        f"more than {MAX_CLIPS}; draw fewer airframes or fewer clips per cell")
     frames = draw_airframes(family, n, seed)
     check_run(workers, duration_s, max(f.sample_rate for f in frames))
     # The file's name only: the members' resolved YAML below is what identifies the fleet, and

@@ -100,8 +100,13 @@ def noise_mix(spec: str, snr_db=DEFAULT_SNR_DB) -> NoiseMix:
     return NoiseMix(load_noise_bank(spec), snr)
 
 
+# Drone-to-noise ratios a mix may draw from: below MIN_SNR_DB the noise (ten times the drone's
+# level) drowns what the labels describe; above MAX_SNR_DB nothing of it is heard.
+MIN_SNR_DB, MAX_SNR_DB = -20.0, 60.0
+
+
 def parse_snr_range(text) -> tuple[float, float]:
-    """'LO,HI' (dB) or a two-item list, LO <= HI."""
+    """'LO,HI' (dB) or a two-item list, MIN_SNR_DB <= LO <= HI <= MAX_SNR_DB."""
     try:
         parts = text.split(",") if isinstance(text, str) else list(text)
         lo, hi = (float(p) for p in parts)
@@ -109,6 +114,10 @@ def parse_snr_range(text) -> tuple[float, float]:
         raise UserError(f"noise-snr: expected a range LO,HI in dB, got {text!r}") from None
     if not (np.isfinite(lo) and np.isfinite(hi)) or lo > hi:
         raise UserError(f"noise-snr: expected LO <= HI, both finite, got {lo}, {hi}")
+    if lo < MIN_SNR_DB or hi > MAX_SNR_DB:
+        raise UserError(f"noise-snr: LO and HI must lie between {MIN_SNR_DB:g} and "
+                        f"{MAX_SNR_DB:g} dB (below, the noise drowns the drone the labels "
+                        f"describe; above, none of it is heard), got {lo:g}, {hi:g}")
     return lo, hi
 
 

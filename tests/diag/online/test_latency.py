@@ -200,7 +200,7 @@ def test_watch_says_when_or_that_it_never_would(model, capsys, tmp_path):
     assert main(["watch", "--model", str(model), str(wav), "--rule", "k_of_n", "--k", "1",
                  "--n", "1", "--threshold", "1e-9", "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["alarm_s"] == pytest.approx(1.0)
-    assert main(["watch", "--model", str(model), str(wav), "--threshold", "1e9"]) == 0
+    assert main(["watch", "--model", str(model), str(wav), "--threshold", "1e6"]) == 0
     assert capsys.readouterr().out.startswith("no alarm")
 
 

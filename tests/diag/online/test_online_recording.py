@@ -46,7 +46,7 @@ def decisions(detector, path, hop_s, block):
 @pytest.mark.parametrize("name", ["propnet", "paper_cnn"])
 @pytest.mark.parametrize("every", [1, pytest.param(2, marks=pytest.mark.slow)])
 def test_blocks_give_the_whole_files_probabilities_and_todays(models, flight48k, name, every):
-    detector = StreamingDetector(models[name], rule=Cusum(1e9), every_n_hops=every)
+    detector = StreamingDetector(models[name], rule=Cusum(1e6), every_n_hops=every)
     whole = decisions(detector, flight48k, 0.1, None)
     blocked = decisions(detector, flight48k, 0.1, 7001)  # hops and windows across many joins
     np.testing.assert_array_equal(blocked[:, 0], whole[:, 0])  # the same hops
@@ -58,7 +58,7 @@ def test_blocks_give_the_whole_files_probabilities_and_todays(models, flight48k,
 
 
 @pytest.mark.parametrize("rule, fires", [(KOfN(3, 3, 1e-9), True), (KOfN(2, 2, 0.5), None),
-                                         (Cusum(0.5), None), (Cusum(1e9), False)])
+                                         (Cusum(0.5), None), (Cusum(1e6), False)])
 def test_blocks_raise_the_same_alarm_and_stop_there(models, flight48k, rule, fires):
     detector = StreamingDetector(models["propnet"], rule=rule)
     whole = decisions(detector, flight48k, 0.1, None)
