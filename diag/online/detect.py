@@ -26,7 +26,7 @@ import numpy as np
 from diag.core.feature_settings import FeatureSettings
 from diag.core.open_model import open_model
 from diag.core.verdict import p_faulty
-from diag.online.detector_file import calibrated_rule, read_detector_file
+from diag.online.detector_file import calibrated_rule, check_hop, read_detector_file
 from diag.online.recording import first_alarm_in, watchable
 from diag.online.rules import Cusum, KOfN
 from propsim.io.errors import UserError
@@ -218,7 +218,9 @@ class StreamingDetector:
     def run_file(self, path: str | Path, hop_s: float = DEFAULT_HOP_S,
                  block: int | None = None) -> float | None:
         """Seconds into the file at which the alarm would have sounded, or None. The file is
-        read ``block`` samples at a time (see ``recording.open_recording``)."""
+        read ``block`` samples at a time (see ``recording.open_recording``). Settings
+        calibrated at another hop are refused (``detector_file.check_hop``)."""
+        check_hop(self.calibration, hop_s, self.loaded.path)
         recording, hop = watchable(path, self, hop_s, block)
         end = first_alarm_in(self, recording, hop)
         return None if end is None else end / self.features.sample_rate

@@ -5,8 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from diag.online.localise import speed_rise
-from diag.online.rpm_log import read_rpm_log, rpm_on_hops
+from diag.online.rpm_log import read_rpm_log, rotor_from_log
 from propsim.io.audio import load_audio
 from propsim.io.audio_blocks import (
     LONG_S,
@@ -51,11 +50,4 @@ def which_rotor(path, alarm_s, fs: int, hop_s: float, log=None, blades: int = 2)
         return {"rotor": None, "rotor_speed_rise": None, "shaft_rpm": shaft_rpm,
                 "where": f"shaft rate heard {shaft_rpm:.0f} rpm; which rotor is unknown "
                          f"without --rpm-log"}
-    n_hops = int(round(alarm_s / hop_s))
-    rise = speed_rise(rpm_on_hops(*log, hop_s, n_hops), n_hops - 1)
-    rotor = int(np.argmax(rise))
-    shaft_rpm = float(np.interp(alarm_s, log[0], log[1][:, rotor]))
-    return {"rotor": rotor, "rotor_speed_rise": float(np.expm1(rise[rotor])),
-            "shaft_rpm": shaft_rpm,
-            "where": f"rotor {rotor} (column {rotor + 1} of the log) spun up "
-                     f"{np.expm1(rise[rotor]):+.1%} against the others, {shaft_rpm:.0f} rpm"}
+    return rotor_from_log(log, alarm_s, hop_s)  # the one reading of a log, as diag watch's

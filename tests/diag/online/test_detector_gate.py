@@ -200,6 +200,8 @@ def test_watch_at_another_hop_refuses_the_calibrated_settings(model, flight, cap
     assert "hop_s" in one_error_line(capsys)
     with pytest.raises(UserError, match="hop_s"):  # the library keeps the same rule
         watch_trace(StreamingDetector(model), flight, hop_s=0.05)
+    with pytest.raises(UserError, match="hop_s"):
+        StreamingDetector(model).run_file(flight, hop_s=0.05)
 
 
 def test_watch_at_another_hop_with_the_whole_rule_given_sets_the_file_aside(model, flight,
