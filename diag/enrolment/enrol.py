@@ -96,20 +96,13 @@ def enrol(paths, out: str | Path, trunk: LoadedModel, config: EnrolConfig = Enro
 
     fitted = np.concatenate([raw, noisy])
     fitted_folds = np.concatenate([windows.fold, windows.fold])
-    distance = held_out_distances(fitted, fitted_folds, raw, windows.fold)
-    standard = {"distance_centre": float(np.mean(distance)),
-                "distance_scale": max(float(np.std(distance)), MIN_SPREAD),
-                "logit_centre": float(np.mean(raw_logit)),
-                "logit_scale": max(float(np.std(raw_logit)), MIN_SPREAD)}
-
-    def score(embeddings, logits, folds):  # held out, as EnrolledDetector.score sums them
-        d = held_out_distances(fitted, fitted_folds, embeddings, folds)
-        return ((d - standard["distance_centre"]) / standard["distance_scale"]
-                + (logits - standard["logit_centre"]) / standard["logit_scale"])
-
-    held_out = score(raw, raw_logit, windows.fold)
-    held_out_noisy = score(noisy, noisy_logit, windows.fold)
-    stand_in_scores = score(faulty, faulty_logit, stand_ins.fold)
+    distances = {name: held_out_distances(fitted, fitted_folds, rows, folds) for name, rows, folds
+                 in (("raw", raw, windows.fold), ("noisy", noisy, windows.fold),
+                     ("faulty", faulty, stand_ins.fold))}
+    standard = standardiser(distances["raw"], raw_logit)
+    held_out = combined(standard, distances["raw"], raw_logit)
+    held_out_noisy = combined(standard, distances["noisy"], noisy_logit)
+    stand_in_scores = combined(standard, distances["faulty"], faulty_logit)
     threshold = float(np.quantile(held_out, 1.0 - config.false_alarm_rate, method="higher"))
     spread = max(float(np.std(held_out)), MIN_SPREAD)
 
@@ -142,6 +135,21 @@ def enrol(paths, out: str | Path, trunk: LoadedModel, config: EnrolConfig = Enro
                     f"its own held-out healthy recordings ({enrolled_s:.0f} s; threshold "
                     f"{MARGIN:g}x the highest CUSUM statistic they reached, {peak:.2f})", None)
     return summary
+
+
+def standardiser(distance: np.ndarray, fault_logit: np.ndarray) -> dict:
+    """Centre and scale of both measures on the drone's held-out healthy windows (the
+    ``EnrolledDetector`` buffers of the same names)."""
+    return {"distance_centre": float(np.mean(distance)),
+            "distance_scale": max(float(np.std(distance)), MIN_SPREAD),
+            "logit_centre": float(np.mean(fault_logit)),
+            "logit_scale": max(float(np.std(fault_logit)), MIN_SPREAD)}
+
+
+def combined(standard: dict, distance: np.ndarray, fault_logit: np.ndarray) -> np.ndarray:
+    """The score, as ``EnrolledDetector.score`` sums it."""
+    return ((distance - standard["distance_centre"]) / standard["distance_scale"]
+            + (fault_logit - standard["logit_centre"]) / standard["logit_scale"])
 
 
 def cut_windows(recordings: list[Recording], rate: int) -> Windows:
