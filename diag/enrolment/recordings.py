@@ -134,11 +134,16 @@ def bpf_disagreement(recordings: list[Recording]) -> str | None:
 
 
 def _blade_pass_hz(samples: np.ndarray, starts: tuple, size: int, rate: int) -> float:
-    """The blade-pass tone of the heard windows (up to BPF_SECONDS of them joined)."""
-    if not starts:
+    """The blade-pass tone of the heard windows: up to BPF_SECONDS of them that do not
+    overlap, joined."""
+    keep, end = [], -1
+    for a in starts:
+        if a >= end and len(keep) * size < BPF_SECONDS * rate:
+            keep.append(a)
+            end = a + size
+    if not keep:
         return float("nan")
-    keep = starts[: int(BPF_SECONDS / HOP_S)]
-    joined = np.concatenate([samples[a:a + size] for a in keep[::2] or keep])
+    joined = np.concatenate([samples[a:a + size] for a in keep])
     return float(estimate_bpf(joined.astype(np.float64), rate))
 
 
