@@ -75,17 +75,37 @@ def _finetune_args(p) -> None:
 
 def _finetune(args) -> int:
     _model_or_shipped(args, judging=False)
+    data = args.stream_data or f"{args.out}.stream_windows"
+    if args.stream_windows:
+        n = _positive(args.stream_clips, "stream-clips")
+        _check_room_for_stream_windows(args.stream_windows, data, n)
     code = _finetune_clips(args)
     if args.stream_windows:
         from diag.online.stream_windows import finetune_stream
 
-        data = args.stream_data or f"{args.out}.stream_windows"
-        n = _positive(args.stream_clips, "stream-clips")
         result = finetune_stream(args.out, args.stream_windows, args.out, data, n,
                                  max(1, n // 10), seed=args.seed + 11)
         print(f"tuned {args.out} on {n} stream windows per class of {args.stream_windows} "
               f"({data}); validation accuracy {result['metrics'].get('val_accuracy', 0):.4f}")
     return code
+
+
+def _check_room_for_stream_windows(airframe: str, data: str, n: int) -> None:
+    """Before any training: the disk under ``data`` holds the 2 n stream windows (float32 WAV of
+    the training window, 1 s here) unless the folder already has them; the airframe is read
+    now, so a bad one is refused before training too."""
+    from pathlib import Path
+
+    from diag.core.train import finetune_config
+    from propsim.datasets.airframe import load_airframe
+    from propsim.io.limits import check_fits, free_disk_bytes
+
+    if (Path(data) / "manifest.csv").exists():
+        return
+    rate = load_airframe(airframe).sample_rate
+    need = 2 * n * (4 * finetune_config().window_s * rate + 1000)  # samples, header and row
+    check_fits(need, free_disk_bytes(Path(data)), f"{data}: {2 * n} stream windows",
+               "free some disk, give fewer --stream-clips or another --stream-data")
 
 
 def _finetune_clips(args) -> int:

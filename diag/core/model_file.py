@@ -2,11 +2,15 @@
 
 Loadable with ``torch.load(weights_only=True)`` (no pickled classes, so opening a model file
 cannot run code). The file is written under a temporary name and renamed into place, so an
-interrupted or failed save never leaves a half-written model under the final name.
+interrupted or failed save never leaves a half-written model under the final name. It is made
+in memory first (``torch.save`` to a path records that path's name inside the zip), so the
+same model saved twice, under any names, is the same bytes: its SHA-256 (which a detector file
+keeps) changes only when the model does.
 """
 
 from __future__ import annotations
 
+import io
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -21,7 +25,7 @@ from diag.core.model_fields import check_fields, features_of
 from diag.core.models import build_model
 from diag.core.verdict import p_faulty
 from propsim.io.errors import UserError
-from propsim.io.files import atomic_path
+from propsim.io.files import write_bytes
 
 __all__ = ["LoadedModel", "as_loaded", "check_features", "load_model", "p_faulty",
            "save_model"]
@@ -71,9 +75,10 @@ def save_model(path: str | Path, model: nn.Module, name: str, features: FeatureS
     }
     if not path.parent.is_dir():
         raise UserError(f"{path}: folder {path.parent} does not exist")
+    buffer = io.BytesIO()
+    torch.save(record, buffer)  # a buffer's records are all under "archive/", whatever the name
     try:
-        with atomic_path(path) as tmp:
-            torch.save(record, tmp)
+        write_bytes(path, buffer.getvalue())
     except OSError as exc:
         raise UserError(f"{path}: cannot write the model file: {exc.strerror or exc}") from None
     return path

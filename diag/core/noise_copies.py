@@ -18,12 +18,14 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+from tqdm import tqdm
 
 from diag.core.data import Dataset
 from diag.core.features import samples_spectrogram
 from propsim.datasets.noise_bank import NoiseMix, draw_noise_mix
 from propsim.datasets.seeds import clip_seeds
 from propsim.io.audio import read_audio, resample
+from propsim.io.console import progress_disabled
 from propsim.physics.noise_mix import mix_noise
 
 SEED_OFFSET = 7919  # keeps the mixes' draws apart from the training seed's other streams
@@ -31,10 +33,14 @@ SEED_OFFSET = 7919  # keeps the mixes' draws apart from the training seed's othe
 
 def with_noise_copies(train: Dataset, cache, mix: NoiseMix, copies: int, seed: int) -> Dataset:
     """``train`` plus ``copies`` noise mixes of each of its clips, their spectrograms put in
-    ``cache`` (a ``train.FeatureCache``)."""
+    ``cache`` (a ``train.FeatureCache``). Reading, mixing and the spectrograms take minutes
+    for a few hundred clips on two cores, so they have a bar like the cache's own (on a
+    terminal, as ``cache.progress`` asks; PROPDIAG_QUIET=1 silences it)."""
     seeds = clip_seeds(seed + SEED_OFFSET, len(train) * copies)
     extra = []
-    for i, clip in enumerate(train.clips):
+    bar = tqdm(train.clips, desc="noise copies", unit="clip",
+               disable=progress_disabled(getattr(cache, "progress", None)))
+    for i, clip in enumerate(bar):
         samples, rate = read_audio(clip.path)
         samples = resample(samples, rate, cache.settings.sample_rate)
         for k in range(copies):

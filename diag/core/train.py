@@ -37,8 +37,15 @@ from diag.core.model_file import check_features, load_model, save_model
 from diag.core.models import build_model, clip_probabilities
 from diag.core.noise_copies import with_noise_copies
 from propsim.datasets.noise_bank import DEFAULT_SNR_DB, noise_mix
+from propsim.io import limits
 from propsim.io.console import progress_disabled
 from propsim.io.errors import UserError
+
+# The longest training crop, in seconds: the longest window a detector judges
+# (diag/online/detector_file.py), and paper_cnn's input length (1e6 s asked for 127 GB).
+MAX_WINDOW_S = 60.0
+# A model file holds its weights plus the record around them (names, settings, history).
+MODEL_FILE_OVERHEAD_BYTES = 1_000_000
 
 
 @dataclass
@@ -74,6 +81,13 @@ class TrainConfig:
     noise_snr_db: tuple[float, float] = DEFAULT_SNR_DB
     noise_copies: int = 1
     progress: bool | None = None  # tqdm bars: None means only on a terminal
+
+    def __post_init__(self):
+        w = self.window_s
+        if isinstance(w, bool) or not isinstance(w, (int, float)) or not (
+                math.isfinite(w) and 0 < w <= MAX_WINDOW_S):
+            raise UserError(f"training config: window_s: seconds > 0 and at most "
+                            f"{MAX_WINDOW_S:g}, got {w!r}")
 
     @classmethod
     def from_dict(cls, data: dict) -> TrainConfig:
@@ -115,6 +129,7 @@ def pretrain(datasets: Sequence, out: str | Path, config: TrainConfig | None = N
     torch.manual_seed(cfg.seed)
     model = build_model(cfg.model, **_model_kwargs(cfg, settings, len(classes)))
     groups = [{"params": list(model.parameters()), "lr": cfg.lr}]
+    check_room_for_model(out, model)
     history = fit(model, groups, train, val, cache, classes, cfg)
     metrics = {**history, "n_train": len(train), "n_val": len(val)}
     record = {**cfg.to_dict(), "classes": _class_set(cfg.classes or "binary"),
@@ -182,6 +197,7 @@ def _adapt(loaded, classes, train: Dataset, val: Dataset, test: Dataset, out, cf
     if new_head:
         model.reset_head(len(classes))
     groups = _finetune_groups(model, cfg)
+    check_room_for_model(out, model)
     cache = FeatureCache(loaded.features, cfg.progress)
     history = fit(model, groups, train, val, cache, classes, cfg, start_competes=not new_head)
     metrics = {**history, **extra_metrics, "n_train": len(train), "n_val": len(val),
@@ -194,6 +210,20 @@ def _adapt(loaded, classes, train: Dataset, val: Dataset, test: Dataset, out, cf
               "evidence": evidence_counts(train.subset(train.clips + val.clips))}
     save_model(out, model, loaded.name, loaded.features, classes, record, metrics)
     return {"model": str(out), "metrics": metrics, "train": train, "val": val, "test": test}
+
+
+def model_file_bytes(model) -> int:
+    """About how large ``model``'s file will be: its weights and the record around them."""
+    weights = sum(t.numel() * t.element_size() for t in model.state_dict().values())
+    return weights + MODEL_FILE_OVERHEAD_BYTES
+
+
+def check_room_for_model(out: str | Path, model) -> None:
+    """Refuse, before any training, a model file that the disk under ``out`` cannot hold: a
+    full disk found after ten minutes of training loses them."""
+    out = Path(out)
+    limits.check_fits(model_file_bytes(model), limits.free_disk_bytes(out.parent),
+                      f"{out}: the model file", "free some disk or write the model elsewhere")
 
 
 def fit(model, groups: list, train: Dataset, val: Dataset, cache: FeatureCache,

@@ -158,7 +158,9 @@ class Training:
     pretrain_epochs: int = spec(25, ge=1)
     scratch_epochs: int = spec(40, ge=1)  # paper_cnn on the source, and from scratch on shots
     finetune_epochs: int = spec(40, ge=1)
-    window_s: float = spec(1.0, gt=0)  # training crop and paper_cnn's input length
+    # training crop and paper_cnn's input length; at most diag.core.train.MAX_WINDOW_S (the
+    # longest window a detector judges: 1e6 s was refused only 17 s later, asking for 127 GB)
+    window_s: float = spec(1.0, gt=0, le=60.0)
     batch_size: int = spec(32, ge=1)
 
 

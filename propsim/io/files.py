@@ -60,6 +60,13 @@ def write_text(path: Path, text: str) -> None:
         Path(tmp).write_text(text)
 
 
+def write_bytes(path: Path, data: bytes) -> None:
+    """Bytes made in memory, written atomically: what a writer that would otherwise take the
+    temporary file's name (``torch.save`` names its zip's records after it) writes instead."""
+    with atomic_path(path) as tmp:
+        Path(tmp).write_bytes(data)
+
+
 def yaml_text(data) -> str:
     """``yaml.safe_dump(data, sort_keys=False)``, by libyaml's emitter where PyYAML has it: the
     same text, four times sooner (a fleet writes each member's file and all of them again)."""

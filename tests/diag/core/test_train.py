@@ -1,3 +1,5 @@
+from pathlib import Path
+
 import pytest
 import torch
 
@@ -72,10 +74,12 @@ def test_paper_cnn_and_three_classes(quad_a, quad_a_heldout, tmp_path):
 
 @pytest.mark.slow
 def test_a_failed_save_leaves_nothing(quad_a, tmp_path, monkeypatch):
-    def broken_save(obj, f):
-        open(f, "wb").write(b"half")
+    # the model is made in memory (model_file.save_model), and the disk fills while its bytes
+    # are written to the temporary file
+    def broken_write(self, data):
+        open(self, "wb").write(data[:4])
         raise OSError(28, "No space left on device")
-    monkeypatch.setattr(torch, "save", broken_save)
+    monkeypatch.setattr(Path, "write_bytes", broken_write)
     with pytest.raises(UserError, match="cannot write the model file: No space left"):
         pretrain([quad_a], tmp_path / "m.pt", TrainConfig(epochs=1, min_epoch_clips=1))
     assert list(tmp_path.iterdir()) == []
