@@ -148,7 +148,8 @@ def _watch_args(p) -> None:
     p.add_argument("--plots", metavar="DIR", help="write watch.png (P(faulty), the alarm) into DIR")
     p.add_argument("--rpm-log", metavar="CSV", help="ESC rpm log (time_s, one rpm column per "
                    "rotor): name the rotor that broke")
-    p.add_argument("--rotors", type=int, default=None, help="rotor count the log must have")
+    p.add_argument("--rotors", type=int, default=None,
+                   help="rotor count the --rpm-log must have (only with --rpm-log)")
     p.add_argument("--blades", type=int, default=2,
                    help="blades per propeller, for the shaft rate heard without a log (default 2)")
 

@@ -15,6 +15,7 @@ import numpy as np
 
 from propsim.io.errors import UserError
 
+MAX_WINDOW_S = 60.0  # the longest window one judgement hears (and the longest hop)
 SCALES = ("linear", "mel", "log")
 
 

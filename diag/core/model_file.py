@@ -24,6 +24,7 @@ from diag.core.feature_settings import FeatureSettings, check_features
 from diag.core.model_fields import check_fields, features_of
 from diag.core.models import build_model
 from diag.core.verdict import p_faulty
+from propsim.io import limits
 from propsim.io.errors import UserError
 from propsim.io.files import write_bytes
 
@@ -32,6 +33,7 @@ __all__ = ["LoadedModel", "as_loaded", "check_features", "load_model", "p_faulty
 
 FORMAT = "propdiag-model"
 FORMAT_VERSION = 1
+MODEL_FILE_OVERHEAD_BYTES = 1_000_000  # the record around the weights, generously
 
 
 @dataclass
@@ -182,3 +184,17 @@ def _check_sizes(path, record: dict) -> None:
     if n_out != len(record["classes"]):
         raise UserError(f"{path}: {len(record['classes'])} class names "
                         f"({', '.join(record['classes'])}) for a head of {n_out} outputs")
+
+
+def model_file_bytes(model) -> int:
+    """About how large ``model``'s file will be: its weights and the record around them."""
+    weights = sum(t.numel() * t.element_size() for t in model.state_dict().values())
+    return weights + MODEL_FILE_OVERHEAD_BYTES
+
+
+def check_room_for_model(out: str | Path, model) -> None:
+    """Refuse, before any training, a model file that the disk under ``out`` cannot hold: a
+    full disk found after ten minutes of training loses them."""
+    out = Path(out)
+    limits.check_fits(model_file_bytes(model), limits.free_disk_bytes(out.parent),
+                      f"{out}: the model file", "free some disk or write the model elsewhere")

@@ -24,9 +24,14 @@ come on top (bench/bench_onnx.py prints where the bytes are).
 
 from __future__ import annotations
 
+import io
 import json
+import os
+import secrets
+import shutil
 import tempfile
 import warnings
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -75,15 +80,70 @@ def export_onnx(model_path: str | Path, out: str | Path, int8: bool = False,
     loaded = load_model(model_path)
     # Every calibration clip admitted, and its windows cut, before anything is traced.
     windows = calibration_windows(loaded, calibration_clips(calibration)) if int8 else []
-    with tempfile.TemporaryDirectory(prefix="diag-export-") as tmp:
-        fp32 = Path(tmp) / "fp32.onnx"
+    with scratch_beside(out) as tmp:
+        fp32 = tmp / "fp32.onnx"
         _trace(loaded, fp32)
         final = fp32
         if int8:
-            final = Path(tmp) / "int8.onnx"
-            _quantise(fp32, final, windows)
+            final = tmp / "int8.onnx"
+            with _temporary_files_in(tmp):  # ONNX Runtime's quantiser's own scratch too
+                _quantise(fp32, final, windows)
         _finish(loaded, final, out, "int8" if int8 else "fp32")
     return out
+
+
+SCRATCH = ".{name}.export-{pid}-{tag}.part"  # beside the output: never in the system temp
+
+
+def scratch_folders(out: Path) -> list[Path]:
+    """Scratch folders of exports to ``out``, finished or killed, found beside it."""
+    return sorted(out.parent.glob(SCRATCH.format(name=out.name, pid="*", tag="*")))
+
+
+@contextmanager
+def scratch_beside(out: Path):
+    """A scratch folder beside ``out`` (hidden, ``.NAME.export-PID-TAG.part``), removed at the
+    end whatever happens; one a killed export left is removed by the next export to ``out``
+    (unless the process that made it still runs). Nothing goes to the system temporary folder,
+    which a kill would leave behind where no one looks."""
+    for stale in scratch_folders(out):
+        try:
+            pid = int(stale.name[len(f".{out.name}.export-"):].split("-")[0])
+        except ValueError:
+            continue
+        if pid != os.getpid() and not _running(pid):
+            shutil.rmtree(stale, ignore_errors=True)
+    tmp = out.parent / SCRATCH.format(name=out.name, pid=os.getpid(), tag=secrets.token_hex(4))
+    try:
+        tmp.mkdir()
+    except OSError as exc:
+        raise UserError(f"{out}: cannot make the export's scratch folder beside it: "
+                        f"{exc.strerror or exc}") from None
+    try:
+        yield tmp
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+@contextmanager
+def _temporary_files_in(folder: Path):
+    """Python's temporary files and folders (``tempfile``) made in ``folder`` meanwhile."""
+    before = tempfile.tempdir
+    tempfile.tempdir = str(folder)
+    try:
+        yield
+    finally:
+        tempfile.tempdir = before
+
+
+def _running(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except OSError:  # another user's process: it runs
+        return True
+    return True
 
 
 def window_frames(loaded: LoadedModel) -> int:
@@ -120,7 +180,8 @@ def calibration_clips(sources) -> list[Path]:
     return files
 
 
-def _trace(loaded: LoadedModel, path: Path) -> None:
+def _trace(loaded: LoadedModel, path) -> None:
+    """The graph written to ``path`` (a file name, or a binary file object)."""
     frames = window_frames(loaded)
     example = torch.zeros(1, loaded.features.n_bins, frames)
     axes = {0: "batch"} if loaded.fixed_frames else {0: "batch", 2: "frames"}
@@ -131,7 +192,8 @@ def _trace(loaded: LoadedModel, path: Path) -> None:
         with torch.enable_grad(), warnings.catch_warnings():  # enable_grad: the layers as built
             warnings.simplefilter("ignore", DeprecationWarning)
             warnings.simplefilter("ignore", torch.jit.TracerWarning)
-            torch.onnx.export(module, (example,), str(path), dynamo=False, opset_version=OPSET,
+            target = str(path) if isinstance(path, Path) else path
+            torch.onnx.export(module, (example,), target, dynamo=False, opset_version=OPSET,
                               input_names=[INPUT], output_names=[OUTPUT],
                               dynamic_axes={INPUT: axes, OUTPUT: {0: "batch"}})
     finally:
@@ -276,7 +338,6 @@ def _finish(loaded: LoadedModel, graph: Path, out: Path, precision: str) -> None
 def onnx_graph_bytes(loaded: LoadedModel) -> bytes:
     """The fp32 graph of ``diag export``, in memory (no metadata): for a runtime that judges
     many windows of a ``.pt`` model, such as ``diag latency``'s replay."""
-    with tempfile.TemporaryDirectory(prefix="diag-graph-") as tmp:
-        path = Path(tmp) / "fp32.onnx"
-        _trace(loaded, path)
-        return path.read_bytes()
+    buffer = io.BytesIO()  # in memory: no scratch file for a kill to leave behind
+    _trace(loaded, buffer)
+    return buffer.getvalue()

@@ -32,20 +32,18 @@ from diag.core.data import (
     targets,
 )
 from diag.core.evaluate import score
+from diag.core.feature_settings import MAX_WINDOW_S
 from diag.core.features import FeatureSettings, bin_frequencies, clip_spectrogram
-from diag.core.model_file import check_features, load_model, save_model
+from diag.core.model_file import check_features, check_room_for_model, load_model, save_model
 from diag.core.models import build_model, clip_probabilities
 from diag.core.noise_copies import with_noise_copies
 from propsim.datasets.noise_bank import DEFAULT_SNR_DB, noise_mix
-from propsim.io import limits
 from propsim.io.console import progress_disabled
 from propsim.io.errors import UserError
 
 # The longest training crop, in seconds: the longest window a detector judges
 # (diag/online/detector_file.py), and paper_cnn's input length (1e6 s asked for 127 GB).
-MAX_WINDOW_S = 60.0
 # A model file holds its weights plus the record around them (names, settings, history).
-MODEL_FILE_OVERHEAD_BYTES = 1_000_000
 
 
 @dataclass
@@ -210,20 +208,6 @@ def _adapt(loaded, classes, train: Dataset, val: Dataset, test: Dataset, out, cf
               "evidence": evidence_counts(train.subset(train.clips + val.clips))}
     save_model(out, model, loaded.name, loaded.features, classes, record, metrics)
     return {"model": str(out), "metrics": metrics, "train": train, "val": val, "test": test}
-
-
-def model_file_bytes(model) -> int:
-    """About how large ``model``'s file will be: its weights and the record around them."""
-    weights = sum(t.numel() * t.element_size() for t in model.state_dict().values())
-    return weights + MODEL_FILE_OVERHEAD_BYTES
-
-
-def check_room_for_model(out: str | Path, model) -> None:
-    """Refuse, before any training, a model file that the disk under ``out`` cannot hold: a
-    full disk found after ten minutes of training loses them."""
-    out = Path(out)
-    limits.check_fits(model_file_bytes(model), limits.free_disk_bytes(out.parent),
-                      f"{out}: the model file", "free some disk or write the model elsewhere")
 
 
 def fit(model, groups: list, train: Dataset, val: Dataset, cache: FeatureCache,

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TypeVar
 
+from diag.core.feature_settings import MAX_WINDOW_S
 from diag.online.detector_file import MAX_EVERY_N_HOPS
 from propsim.datasets.airframe import find_airframe
 from propsim.datasets.noise_bank import parse_snr_range
@@ -158,9 +159,9 @@ class Training:
     pretrain_epochs: int = spec(25, ge=1)
     scratch_epochs: int = spec(40, ge=1)  # paper_cnn on the source, and from scratch on shots
     finetune_epochs: int = spec(40, ge=1)
-    # training crop and paper_cnn's input length; at most diag.core.train.MAX_WINDOW_S (the
-    # longest window a detector judges: 1e6 s was refused only 17 s later, asking for 127 GB)
-    window_s: float = spec(1.0, gt=0, le=60.0)
+    # training crop and paper_cnn's input length; at most MAX_WINDOW_S (the longest window a
+    # detector judges: 1e6 s was refused only 17 s later, asking for 127 GB)
+    window_s: float = spec(1.0, gt=0, le=MAX_WINDOW_S)
     batch_size: int = spec(32, ge=1)
 
 

@@ -27,6 +27,7 @@ import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
+from diag.core.feature_settings import MAX_WINDOW_S
 from diag.online.rules import RULES, SETTINGS, make_rule, rule_problem
 from propsim.io.errors import UserError
 from propsim.io.files import write_json
@@ -37,7 +38,6 @@ FORMAT = "propdiag-detector"
 RULE_KEYS = SETTINGS
 MAX_DETECTOR_BYTES = 100_000  # a detector file is a few hundred bytes
 MAX_EVERY_N_HOPS = 1000  # beyond it a flight is judged a few times at most (100 s at 0.1 s)
-MAX_WINDOW_S = 60.0  # the seconds of audio one judgement hears, and the longest hop
 MAX_TEXT = 1000  # calibrated_by, calibrated_on: printed in one line
 _SHA256 = re.compile(r"[0-9a-f]{64}")
 

@@ -33,6 +33,7 @@ import numpy as np
 import soundfile as sf
 
 from propsim.io.audio import read_audio
+from propsim.io.audio_blocks import BLOCK, LONG_S, file_info, mono_blocks, scan_audio
 from propsim.io.errors import UserError
 from propsim.physics.distractor import draw_distractor
 from propsim.physics.noise_mix import REALDATA, REALDATA_VARIABLE, SYNTHETIC, realdata_root, rms
@@ -40,6 +41,9 @@ from propsim.physics.noise_mix import REALDATA, REALDATA_VARIABLE, SYNTHETIC, re
 BUILT_IN = ("esc50-train", "esc50-test", "soundscape", "real")
 DEFAULT_SNR_DB = (-5.0, 20.0)  # drone re noise; low end: noise as loud as a far drone
 SILENT_RMS = 1e-4  # about -80 dBFS: a file this quiet adds nothing but its own hiss
+# Shorter than this, a file looped to a clip's length is its own period's tone, not noise (one
+# or two samples loop into a tone at Nyquist): refused, naming the file.
+MIN_NOISE_S = 0.1
 AUDIO_SUFFIXES = (".wav", ".flac", ".ogg", ".aiff", ".aif")
 
 
@@ -172,10 +176,28 @@ def _user_folder(folder: Path) -> NoiseBank:
                         f"({', '.join(AUDIO_SUFFIXES)})")
     files, durations = [], []
     for path in paths:
-        samples, rate = read_audio(path, "float64")  # an unreadable file is refused here
-        if rms(samples - samples.mean()) > SILENT_RMS:
+        loudness, seconds = _centred_rms(path)  # an unreadable file is refused here
+        if seconds < MIN_NOISE_S:
+            raise UserError(f"{path}: noise file lasts {seconds:.3g} s; a noise file must last "
+                            f"at least {MIN_NOISE_S:g} s (a shorter one loops into a tone)")
+        if loudness > SILENT_RMS:
             files.append(str(path.relative_to(folder)))
-            durations.append(len(samples) / rate)
+            durations.append(seconds)
     if not files:
         raise UserError(f"{folder}: every noise file is silent (RMS under {SILENT_RMS})")
     return NoiseBank(str(folder), str(folder.resolve()), tuple(files), tuple(durations))
+
+
+def _centred_rms(path: Path) -> tuple[float, float]:
+    """RMS of the file with its mean removed, and its length in seconds; a file longer than
+    ``LONG_S`` is scanned in blocks (never held whole), a shorter one read whole as before."""
+    rate, frames = file_info(path)
+    if frames <= LONG_S * rate:
+        samples, rate = read_audio(path, "float64")
+        return rms(samples - samples.mean()), len(samples) / rate
+    info = scan_audio(path)  # read_audio's refusals, in blocks
+    total = sum(float(b.sum()) for b in mono_blocks(path, BLOCK, dtype="float64"))
+    mean = total / info.frames
+    energy = sum(float(np.square(b - mean).sum())
+                 for b in mono_blocks(path, BLOCK, dtype="float64"))
+    return float(np.sqrt(energy / info.frames)) + 1e-12, info.frames / info.rate

@@ -11,12 +11,14 @@ from the repository), so a recipe does not depend on where the data sits.
 from __future__ import annotations
 
 import os
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
 
 from propsim.io.array_cache import ArrayCache
-from propsim.io.audio import read_audio, resample
+from propsim.io.audio import MAX_RATE_HZ, MIN_RATE_HZ, read_audio, resample
+from propsim.io.audio_blocks import BLOCK, _ratio, file_info, mono_blocks, resampled_length
 from propsim.io.errors import UserError
 from propsim.physics.distractor import add as add_distractor
 
@@ -26,6 +28,11 @@ SYNTHETIC = "synthetic"
 # Per process: at 16 kHz ESC-50 folds 1 to 3 and the whole soundscape (about 210 MB) fit, so a
 # generation run reads each file once per worker; one file longer than that is kept alone.
 NOISE_CACHE_BYTES = 256 * 2**20
+# A file longer than this at the clip's rate (float64 bytes: 4 Mi samples, 262 s at 16 kHz) is
+# never held: each clip reads only its excerpt, with the resampling filter's margin, so a
+# worker's memory is bounded by the clip, not by an hour-long recording. Files up to it are read
+# whole and cached, exactly as before (the same samples, so the same datasets).
+LONG_NOISE_BYTES = NOISE_CACHE_BYTES // 8
 
 
 def realdata_root() -> Path | None:
@@ -54,8 +61,12 @@ def mix_noise(mix: np.ndarray, step: dict, fs: int) -> np.ndarray:
 
 def noise_excerpt(step: dict, length: int, fs: int) -> np.ndarray:
     """``length`` samples of the step's file from its offset, looped when the file is shorter
-    (a read-only view of the cached file when it is not)."""
-    samples = _noise_file(_resolve(step), fs)
+    (a read-only view of the cached file when it is not); a long file is read around them."""
+    path = _resolve(step)
+    total = _long_length(path, fs)
+    if total:
+        return _long_excerpt(path, fs, total, int(round(step["offset_s"] * fs)) % total, length)
+    samples = _noise_file(path, fs)
     start = int(round(step["offset_s"] * fs)) % len(samples)
     if start + length <= len(samples):
         return samples[start:start + length]
@@ -75,6 +86,67 @@ def _read_noise_file(path: str, fs: int) -> np.ndarray:
     samples, rate = read_audio(path, "float64")
     samples = resample(samples, rate, fs)
     return samples - samples.mean()
+
+
+def _long_length(path: str, fs: int) -> int:
+    """The file's length at ``fs`` when it is too long to hold (``LONG_NOISE_BYTES``), else 0."""
+    rate, frames = file_info(path)  # the header alone
+    if not MIN_RATE_HZ <= rate <= MAX_RATE_HZ:
+        return 0  # read_audio's refusal, in its words
+    total = resampled_length(frames, rate, fs)
+    return total if total * 8 > LONG_NOISE_BYTES else 0
+
+
+def _long_excerpt(path: str, fs: int, total: int, start: int, length: int) -> np.ndarray:
+    """Samples ``[start, start + length)`` of the long file at ``fs``, its mean removed,
+    looped past its end, read piece by piece (never the whole file)."""
+    mean = _file_mean(path)
+    pieces, left = [], length
+    while left > 0:
+        take = min(left, total - start)
+        pieces.append(_span_at(path, fs, start, start + take) - mean)
+        left -= take
+        start = 0
+    return np.concatenate(pieces) if pieces else np.zeros(0)
+
+
+def _span_at(path: str, fs: int, first: int, last: int) -> np.ndarray:
+    """Samples ``[first, last)`` of the file at ``fs`` (float64), as resampling the whole file
+    gives them: the input read on a multiple of the decimation factor, with a margin wider than
+    the filter on each side, resampled, then cut."""
+    rate, frames = file_info(path)
+    if rate == fs:
+        return _read_span(path, first, last)
+    up, down, margin = _ratio(rate, fs)
+    begin = first * down // up // down * down
+    lo = max(0, begin - margin)
+    hi = min(frames, -(-last * down // up) + margin)
+    y = resample(_read_span(path, lo, hi), rate, fs)
+    skip = lo * up // down
+    return y[first - skip:last - skip]
+
+
+def _read_span(path: str, start: int, stop: int) -> np.ndarray:
+    blocks = [_finite(b, path) for b in mono_blocks(path, BLOCK, start, stop, "float64")]
+    return np.concatenate([np.zeros(0), *blocks])
+
+
+@lru_cache(maxsize=64)
+def _file_mean(path: str) -> float:
+    """The mean of the whole file at its own rate (a recorder's DC offset), one block at a time."""
+    total, count = 0.0, 0
+    for block in mono_blocks(path, BLOCK, dtype="float64"):
+        total += float(_finite(block, path).sum())
+        count += len(block)
+    if count == 0:
+        raise UserError(f"{path}: audio file is empty (no samples)")
+    return total / count
+
+
+def _finite(block: np.ndarray, path) -> np.ndarray:
+    if not np.isfinite(block).all():
+        raise UserError(f"{path}: audio holds NaN or infinite samples")
+    return block
 
 
 def _resolve(step: dict) -> str:

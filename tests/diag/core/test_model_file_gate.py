@@ -11,14 +11,16 @@ import pytest
 import soundfile as sf
 import torch
 
+import diag.core.model_file as model_file
 import diag.core.noise_copies as noise_copies
 import diag.core.train as train
 from diag.cli import main
 from diag.core.data import load_dataset
+from diag.core.feature_settings import MAX_WINDOW_S
 from diag.core.features import FeatureSettings
 from diag.core.model_file import load_model, save_model
 from diag.core.models import build_model
-from diag.core.train import MAX_WINDOW_S, FeatureCache, TrainConfig, finetune_config
+from diag.core.train import FeatureCache, TrainConfig, finetune_config
 from propsim.datasets.airframe import AIRFRAMES
 from propsim.datasets.noise_bank import noise_mix
 from propsim.io import limits
@@ -117,11 +119,11 @@ def test_a_disk_that_cannot_hold_the_stream_windows_is_refused_before_training(
 
 def test_the_model_file_estimate_covers_the_file_written(untrained, tmp_path):
     loaded = load_model(untrained)
-    assert train.model_file_bytes(loaded.model) >= untrained.stat().st_size
+    assert model_file.model_file_bytes(loaded.model) >= untrained.stat().st_size
 
 
 def test_room_enough_passes(untrained, tmp_path):
-    train.check_room_for_model(tmp_path / "m.pt", load_model(untrained).model)
+    model_file.check_room_for_model(tmp_path / "m.pt", load_model(untrained).model)
 
 
 # 3. progress while the noise copies are made

@@ -6,7 +6,7 @@ import pytest
 import yaml
 
 from diag.cli import main
-from diag.core.train import MAX_WINDOW_S
+from diag.core.feature_settings import MAX_WINDOW_S
 from diag.experiments.config import Training, find_experiment, load_experiment
 from diag.experiments.real.config import load_real_experiment
 from diag.experiments.transfer.config import load_transfer_experiment
