@@ -333,6 +333,7 @@ def test_a_log_without_line_ends_is_refused_at_the_first_row(tmp_path):
         read_rpm_log(log, 1.0)
 
 
+@pytest.mark.slow
 def test_a_log_is_streamed_not_held_as_text(tmp_path):
     times = np.arange(0.0, 2000.0, 0.01)  # 200,000 rows, about 8 MB of text
     log = tmp_path / "long.csv"
