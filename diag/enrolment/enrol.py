@@ -11,7 +11,8 @@
    drone's level rather than propsim's). Measured by scripts/enrol_benchmark.py, the sum
    hears synthetic damage that the distance alone misses and keeps the distance's false
    alarms on real drones. The threshold is the quantile of the held-out scores at the asked
-   false-alarm rate: no faulty recording is needed.
+   false-alarm rate, never under a normal tail at that rate (``enrolled_threshold``): no
+   faulty recording is needed.
 4. Faulty stand-ins (a broken blade's tones added at the rpm heard, propsim.listening.inject)
    are made from windows of every fold and scored the same way, for the report only: they
    say which faults of propsim's kind this drone's own noise would hide, not what a real
@@ -26,6 +27,7 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from statistics import NormalDist
 
 import numpy as np
 import torch
@@ -103,7 +105,7 @@ def enrol(paths, out: str | Path, trunk: LoadedModel, config: EnrolConfig = Enro
     held_out = combined(standard, distances["raw"], raw_logit)
     held_out_noisy = combined(standard, distances["noisy"], noisy_logit)
     stand_in_scores = combined(standard, distances["faulty"], faulty_logit)
-    threshold = float(np.quantile(held_out, 1.0 - config.false_alarm_rate, method="higher"))
+    threshold = enrolled_threshold(held_out, config.false_alarm_rate)
     spread = max(float(np.std(held_out)), MIN_SPREAD)
 
     detector = build_detector(trunk.model, fit_gaussian(fitted), healthy,
@@ -135,6 +137,15 @@ def enrol(paths, out: str | Path, trunk: LoadedModel, config: EnrolConfig = Enro
                     f"its own held-out healthy recordings ({enrolled_s:.0f} s; threshold "
                     f"{MARGIN:g}x the highest CUSUM statistic they reached, {peak:.2f})", None)
     return summary
+
+
+def enrolled_threshold(held_out: np.ndarray, rate: float) -> float:
+    """The held-out scores' quantile at ``rate``, and never under a normal tail at that rate
+    (their mean plus z standard deviations): a minute of audio holds a few dozen independent
+    seconds, and the top 1% of so few says little about the tail a later flight will meet."""
+    empirical = float(np.quantile(held_out, 1.0 - rate, method="higher"))
+    normal = float(np.mean(held_out) + NormalDist().inv_cdf(1.0 - rate) * np.std(held_out))
+    return max(empirical, normal)
 
 
 def standardiser(distance: np.ndarray, fault_logit: np.ndarray) -> dict:

@@ -1,6 +1,7 @@
 """The healthy Gaussian: distances, honest held-out scores, and the folds they come from."""
 
 import numpy as np
+import pytest
 
 from diag.enrolment.gaussian import (
     FOLDS,
@@ -41,3 +42,13 @@ def test_folds_are_runs_of_recordings_or_stretches_of_time():
     one = np.zeros(10, int)
     position = np.linspace(0, 1, 10)
     assert fold_of_windows(one, position).tolist() == [0, 0, 1, 1, 2, 2, 3, 3, 4, 4]
+
+
+def test_the_threshold_is_never_under_a_normal_tail_at_the_rate():
+    from diag.enrolment.enrol import enrolled_threshold
+
+    few = np.linspace(-1.0, 1.0, 30)  # a short enrolment: its top 1% is its largest value
+    assert enrolled_threshold(few, 0.01) == pytest.approx(few.mean() + 2.3263 * few.std(),
+                                                          rel=1e-3)
+    heavy = np.r_[np.zeros(990), np.full(10, 50.0)]  # a tail heavier than normal: the data's
+    assert enrolled_threshold(heavy, 0.005) == 50.0  # (the normal tail would say 13.3)
