@@ -43,13 +43,13 @@ from diag.enrolment.enrol import EnrolConfig, enrol  # noqa: E402
 from diag.enrolment.stand_ins import BASE_BY_BLADES  # noqa: E402
 from propsim.datasets.airframe import load_airframe  # noqa: E402
 from propsim.datasets.family import FAMILIES, draw_airframes, load_family  # noqa: E402
-from propsim.datasets.noise_bank import draw_noise_mix, load_noise_bank  # noqa: E402
+from propsim.datasets.noise_bank import NoiseMix, load_noise_bank, noisy_copy  # noqa: E402
 from propsim.datasets.recipe import sample_recipe  # noqa: E402
 from propsim.io.audio import read_audio, resample  # noqa: E402
 from propsim.io.errors import UserError  # noqa: E402
 from propsim.listening.inject import draw_injection, inject  # noqa: E402
 from propsim.physics.damage import DAMAGE_KINDS  # noqa: E402
-from propsim.physics.noise_mix import mix_noise, realdata_root  # noqa: E402
+from propsim.physics.noise_mix import realdata_root  # noqa: E402
 from propsim.physics.synth import render  # noqa: E402
 
 FS = 16000
@@ -253,8 +253,7 @@ def _read(path) -> np.ndarray:
 
 
 def _mixed(x, bank, snr, rng) -> np.ndarray:
-    step = draw_noise_mix(bank, (snr, snr), len(x) / FS, rng)
-    return np.clip(mix_noise(np.asarray(x, np.float64), step, FS), -1, 1)
+    return noisy_copy(np.asarray(x, np.float64), NoiseMix(bank, (snr, snr)), FS, rng)[0]
 
 
 def _auc(healthy, faulty):

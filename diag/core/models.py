@@ -188,16 +188,12 @@ class EnrolledDetector(nn.Module):
         embedding = self.trunk.embed(x)
         z = (embedding - self.centre) / self.scale
         distance = ((z @ self.precision) * z).sum(dim=1).clamp_min(0.0).sqrt()
-        logits = self.trunk.head(embedding)
-        h = self.kwargs["healthy_index"]
-        others = torch.cat([logits[:, :h], logits[:, h + 1:]], dim=1)
-        return distance, torch.logsumexp(others, dim=1) - logits[:, h]
+        return distance, fault_log_odds(self.trunk.head(embedding), self.kwargs["healthy_index"])
 
     def score(self, x: torch.Tensor) -> torch.Tensor:
         """The two scores, each in units of the drone's own healthy spread, summed."""
-        distance, fault_logit = self.scores(x)
-        return ((distance - self.distance_centre) / self.distance_scale
-                + (fault_logit - self.logit_centre) / self.logit_scale)
+        return enrolled_score(*self.scores(x), self.distance_centre, self.distance_scale,
+                              self.logit_centre, self.logit_scale)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """Logits (0, log-odds of faulty). The embedding of a longer stretch is not that of its
@@ -217,6 +213,21 @@ class EnrolledDetector(nn.Module):
     def reset_head(self, n_classes: int) -> None:
         raise UserError("an enrolled detector has no head to fine-tune; enrol the drone again "
                         "(diag enroll) with more recordings")
+
+
+def fault_log_odds(logits: torch.Tensor, healthy: int) -> torch.Tensor:
+    """log P(not healthy) - log P(healthy) (batch,) from a classifier's logits."""
+    others = torch.cat([logits[:, :healthy], logits[:, healthy + 1:]], dim=1)
+    return torch.logsumexp(others, dim=1) - logits[:, healthy]
+
+
+def enrolled_score(distance, fault_logit, distance_centre, distance_scale, logit_centre,
+                   logit_scale):
+    """The enrolled detector's score: both measures in units of the drone's own healthy
+    spread, summed (torch tensors or numpy arrays alike: enrolment scores held-out windows
+    with the same rule)."""
+    return ((distance - distance_centre) / distance_scale
+            + (fault_logit - logit_centre) / logit_scale)
 
 
 MODELS = {"paper_cnn": PaperCNN, "propnet": PropNet, "enrolled": EnrolledDetector}
@@ -255,14 +266,18 @@ def clip_probabilities(model: nn.Module, specs: list, batch_size: int = 64) -> t
     owner = torch.cat([torch.full((len(w),), i) for i, w in enumerate(windows)])
     flat = [x for w in windows for x in w]
     probs = torch.empty(len(flat), model.kwargs["n_classes"])
-    # Batch windows of equal length together; clips of one dataset mostly share a length.
-    by_shape: dict = {}
-    for i, x in enumerate(flat):
-        by_shape.setdefault(tuple(x.shape), []).append(i)
-    for members in by_shape.values():
-        for start in range(0, len(members), batch_size):
-            chunk = members[start:start + batch_size]
-            logits = model(torch.stack([flat[i] for i in chunk]).float())
-            probs[chunk] = logits.softmax(dim=1)
+    for chunk in equal_shape_batches([tuple(x.shape) for x in flat], batch_size):
+        logits = model(torch.stack([flat[i] for i in chunk]).float())
+        probs[chunk] = logits.softmax(dim=1)
     out = torch.zeros(len(specs), probs.shape[1]).index_add_(0, owner, probs)
     return out / torch.bincount(owner, minlength=len(specs)).unsqueeze(1)
+
+
+def equal_shape_batches(shapes: list, batch_size: int) -> list[list[int]]:
+    """Indices of items in batches of at most ``batch_size``, each of one shape (a stack needs
+    it; clips of one dataset mostly share a length), in order of first appearance."""
+    by_shape: dict = {}
+    for i, shape in enumerate(shapes):
+        by_shape.setdefault(shape, []).append(i)
+    return [members[k:k + batch_size] for members in by_shape.values()
+            for k in range(0, len(members), batch_size)]

@@ -22,11 +22,10 @@ from tqdm import tqdm
 
 from diag.core.data import Dataset
 from diag.core.features import samples_spectrogram
-from propsim.datasets.noise_bank import NoiseMix, draw_noise_mix
+from propsim.datasets.noise_bank import NoiseMix, noisy_copy
 from propsim.datasets.seeds import clip_seeds
 from propsim.io.audio import read_audio, resample
 from propsim.io.console import progress_disabled
-from propsim.physics.noise_mix import mix_noise
 
 SEED_OFFSET = 7919  # keeps the mixes' draws apart from the training seed's other streams
 
@@ -45,9 +44,7 @@ def with_noise_copies(train: Dataset, cache, mix: NoiseMix, copies: int, seed: i
         samples = resample(samples, rate, cache.settings.sample_rate)
         for k in range(copies):
             rng = np.random.default_rng(seeds[i * copies + k])
-            step = draw_noise_mix(mix.bank, mix.snr_db, len(samples) / cache.settings.sample_rate,
-                                  rng)
-            mixed = np.clip(mix_noise(samples, step, cache.settings.sample_rate), -1, 1)
+            mixed, _ = noisy_copy(samples, mix, cache.settings.sample_rate, rng)
             copy = replace(clip, path=Path(f"{clip.path}#noise{k}"))
             cache.put(copy.path, samples_spectrogram(mixed.astype(np.float32),
                                                      cache.settings.sample_rate, cache.settings,

@@ -34,18 +34,23 @@ import torch
 
 from diag.core.features import spectrogram
 from diag.core.model_file import LoadedModel, save_model
-from diag.core.models import EnrolledDetector, PropNet
+from diag.core.models import (
+    EnrolledDetector,
+    PropNet,
+    enrolled_score,
+    equal_shape_batches,
+    fault_log_odds,
+)
 from diag.enrolment.alarm import MARGIN, enrolled_rule
 from diag.enrolment.gaussian import fit_gaussian, fold_of_windows, held_out_distances
 from diag.enrolment.recordings import WINDOW_S, Recording, bpf_disagreement, read_recordings
 from diag.enrolment.report import report_paths, write_report
 from diag.enrolment.stand_ins import make_stand_ins
 from diag.online.detector_file import write_rule_file
-from propsim.datasets.noise_bank import draw_noise_mix, noise_mix
+from propsim.datasets.noise_bank import noise_mix, noisy_copy
 from propsim.datasets.seeds import clip_seeds
 from propsim.io.console import progress_disabled
 from propsim.io.errors import UserError
-from propsim.physics.noise_mix import mix_noise
 
 BATCH = 64
 MIN_SPREAD = 1e-3  # no spread collapses to 0: the scores' units stay finite
@@ -158,9 +163,8 @@ def standardiser(distance: np.ndarray, fault_logit: np.ndarray) -> dict:
 
 
 def combined(standard: dict, distance: np.ndarray, fault_logit: np.ndarray) -> np.ndarray:
-    """The score, as ``EnrolledDetector.score`` sums it."""
-    return ((distance - standard["distance_centre"]) / standard["distance_scale"]
-            + (fault_logit - standard["logit_centre"]) / standard["logit_scale"])
+    """The score ``EnrolledDetector.score`` gives, of held-out distances."""
+    return enrolled_score(distance, fault_logit, **standard)
 
 
 def cut_windows(recordings: list[Recording], rate: int) -> Windows:
@@ -181,9 +185,8 @@ def noise_copies(audio: list, config: EnrolConfig, rate: int) -> list:
     seeds = clip_seeds(config.seed, len(audio))
     out = []
     for window, seed in zip(audio, seeds):
-        step = draw_noise_mix(mix.bank, mix.snr_db, len(window) / rate,
-                              np.random.default_rng(seed))
-        out.append(np.clip(mix_noise(window, step, rate), -1.0, 1.0).astype(np.float32))
+        mixed, _ = noisy_copy(window, mix, rate, np.random.default_rng(seed))
+        out.append(mixed.astype(np.float32))
     return out
 
 
@@ -196,20 +199,15 @@ def embedder(model: PropNet, settings, healthy: int, progress):
         rows = np.empty((len(audio), 2 * model.kwargs["channels"][-1]))
         fault_logits = np.empty(len(audio))
         # Windows of one length batch together (a recording of short clips has several).
-        by_length: dict = {}
-        for i, a in enumerate(audio):
-            by_length.setdefault(len(a), []).append(i)
-        batches = [members[k:k + BATCH] for members in by_length.values()
-                   for k in range(0, len(members), BATCH)]
+        batches = equal_shape_batches([len(a) for a in audio], BATCH)
         with torch.inference_mode():
             for batch in tqdm(batches, desc=desc, unit="batch",
                               disable=progress_disabled(progress)):
                 specs = torch.stack([spectrogram(audio[i], settings) for i in batch])
                 embedding = model.embed(specs)
-                logits = model.head(embedding).double()
-                others = torch.cat([logits[:, :healthy], logits[:, healthy + 1:]], dim=1)
                 rows[batch] = embedding.double().numpy()
-                fault_logits[batch] = (torch.logsumexp(others, dim=1) - logits[:, healthy]).numpy()
+                fault_logits[batch] = fault_log_odds(model.head(embedding).double(),
+                                                     healthy).numpy()
         return rows, fault_logits
 
     return embed

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from diag.online.detect import DEFAULT_HOP_S
-from propsim.datasets.noise_bank import AUDIO_SUFFIXES
+from diag.recordings.importer import audio_files, find_files
 from propsim.io.audio import read_audio, resample
 from propsim.io.console import progress_disabled
 from propsim.io.errors import UserError
@@ -54,22 +54,12 @@ class Recording:
 
 
 def find_audio_files(paths) -> list[Path]:
-    """Every audio file named or under a named folder, each once, in a stable order."""
-    found: list[Path] = []
+    """Every audio file named or under a named folder, each once, in a stable order (``diag
+    import``'s own search); a folder holding none is refused."""
     for given in map(Path, paths):
-        if given.is_dir():
-            inside = sorted(p for p in given.rglob("*")
-                            if p.is_file() and p.suffix.lower() in AUDIO_SUFFIXES)
-            if not inside:
-                raise UserError(f"{given}: folder holds no audio files "
-                                f"({', '.join(AUDIO_SUFFIXES)})")
-            found += inside
-        elif given.is_file():
-            found.append(given)
-        else:
-            raise UserError(f"{given}: no such file or folder")
-    unique = list(dict.fromkeys(p.resolve() for p in found))
-    return [Path(p) for p in unique]
+        if given.is_dir() and not audio_files(given):
+            raise UserError(f"{given}: folder holds no audio files")
+    return [path for _, path in find_files([str(p) for p in paths])]
 
 
 def read_recording(path: Path, rate: int) -> Recording:

@@ -16,13 +16,12 @@ from tqdm import tqdm
 
 from diag.core.data import Dataset, load_dataset
 from diag.core.features import FeatureSettings
-from propsim.datasets.noise_bank import NoiseMix, draw_noise_mix
+from propsim.datasets.noise_bank import NoiseMix, noisy_copy
 from propsim.datasets.seeds import clip_seeds
 from propsim.io.audio import load_audio, write_wav
 from propsim.io.console import progress_disabled
 from propsim.io.dataset_folder import new_dataset_folder, write_manifest
 from propsim.physics.distractor import add, draw_distractor
-from propsim.physics.noise_mix import mix_noise
 
 SAMPLE_RATE = FeatureSettings().sample_rate
 
@@ -48,9 +47,8 @@ def distract_dataset(data: Dataset | str | Path, out: str | Path, per_clip: int 
                     drawn = draw_distractor(rng, seconds)
                     mixed = add(samples, SAMPLE_RATE, drawn)
                 else:
-                    drawn = draw_noise_mix(noise.bank, noise.snr_db, seconds, rng)
+                    mixed, drawn = noisy_copy(samples, noise, SAMPLE_RATE, rng)
                     drawn["kind"] = "noise_file"
-                    mixed = np.clip(mix_noise(samples, drawn, SAMPLE_RATE), -1, 1)
                 name = f"clips/{n:05d}_{drawn['kind']}_{clip.path.stem[:60]}.wav"
                 write_wav(staging / name, mixed, SAMPLE_RATE)
                 rows.append({"path": name, "label": clip.label,

@@ -101,7 +101,7 @@ def import_recordings(sources: Sequence[str], out: str | Path, settings: Setting
     settings.check()
     out = Path(out)
     labeller = _labeller(settings)
-    files = _find_files(sources)
+    files = find_files(sources)
     _check_disk(files, settings, out)
     result = Result(out)
     previous = _previous_import(out, sources, settings)
@@ -133,7 +133,7 @@ def audio_files(folder: str | Path) -> list[Path]:
             and not any(part.startswith(".") for part in p.relative_to(root).parts)]
 
 
-def _find_files(sources: Sequence[str]) -> list[tuple[str, Path]]:
+def find_files(sources: Sequence[str]) -> list[tuple[str, Path]]:
     """(source argument, file) pairs in a fixed order: sources as given, folders sorted."""
     if not sources:
         raise UserError("no source given")

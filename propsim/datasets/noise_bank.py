@@ -36,7 +36,14 @@ from propsim.io.audio import read_audio
 from propsim.io.audio_blocks import BLOCK, LONG_S, file_info, mono_blocks, scan_audio
 from propsim.io.errors import UserError
 from propsim.physics.distractor import draw_distractor
-from propsim.physics.noise_mix import REALDATA, REALDATA_VARIABLE, SYNTHETIC, realdata_root, rms
+from propsim.physics.noise_mix import (
+    REALDATA,
+    REALDATA_VARIABLE,
+    SYNTHETIC,
+    mix_noise,
+    realdata_root,
+    rms,
+)
 
 BUILT_IN = ("esc50-train", "esc50-test", "soundscape", "real")
 DEFAULT_SNR_DB = (-5.0, 20.0)  # drone re noise; low end: noise as loud as a far drone
@@ -136,6 +143,14 @@ def draw_noise_mix(bank: NoiseBank, snr_db: tuple[float, float], duration_s: flo
     spare = max(0.0, bank.durations_s[index] - duration_s)
     return {"bank": bank.root, "spec": bank.spec, "file": bank.files[index],
             "offset_s": float(rng.uniform(0.0, spare)), "snr_db": snr}
+
+
+def noisy_copy(samples: np.ndarray, mix: NoiseMix, fs: int,
+               rng: np.random.Generator) -> tuple[np.ndarray, dict]:
+    """``samples`` with a noise step drawn from ``mix`` mixed in, clipped to full scale, and the
+    step: one copy of a clip in other noise, for training, enrolment and ``diag distract``."""
+    step = draw_noise_mix(mix.bank, mix.snr_db, len(samples) / fs, rng)
+    return np.clip(mix_noise(samples, step, fs), -1.0, 1.0), step
 
 
 def _built_in(spec: str, root: Path) -> NoiseBank:
