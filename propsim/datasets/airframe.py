@@ -144,6 +144,18 @@ class Variation:
 
 
 @dataclass(frozen=True)
+class Unevenness:
+    """A healthy airframe's own unevenness, the same on every flight: how mismatched each
+    rotor's blades are, which of them are heavier, and each rotor's steady trim. A real drone
+    carries these from one flight to the next, where ``variation`` draws them anew per clip;
+    with them, only a change against the drone's own sound tells a fault. One value per rotor,
+    in the order of the rotors."""
+    blade_mismatch_db: tuple[float, ...] = spec(ge=-200, le=0)  # as residual_imbalance_db
+    rpm_trim_pct: tuple[float, ...] = spec(ge=-10, le=10)  # offset from the rotors' mean speed
+    pattern_seed: int = spec(0, ge=0, le=2**32 - 1)  # draws which blades are heavier, once
+
+
+@dataclass(frozen=True)
 class Airframe:
     name: str = spec(slug=True)  # part of every clip's file name
     mass_kg: float = spec(gt=0, le=100)
@@ -160,9 +172,16 @@ class Airframe:
     variation: Variation = field(default_factory=Variation)
     severity: Severity = field(default_factory=Severity)  # of propsim.physics.damage's kinds
     recording: Recording | None = None  # propsim.physics.recording's chain; off if absent
+    unevenness: Unevenness | None = None  # the healthy drone's own; drawn per clip if absent
     source: str | None = None  # the file it came from, for error messages
 
     def problem(self):
+        if self.unevenness is not None:
+            for key in ("blade_mismatch_db", "rpm_trim_pct"):
+                values = getattr(self.unevenness, key)
+                if len(values) != self.rotors.count:
+                    return (f"unevenness.{key}", f"one value per rotor: {self.rotors.count} "
+                            f"rotors, got {len(values)}")
         if self.environment.kind == "room":
             outside = self._microphone_outside_room()
             if outside:
@@ -212,7 +231,7 @@ class Airframe:
         return out
 
 
-_LATER_SECTIONS = {"severity": Severity, "recording": lambda: None}
+_LATER_SECTIONS = {"severity": Severity, "recording": lambda: None, "unevenness": lambda: None}
 
 
 def parse_airframe(data: dict, source: str = "<airframe>") -> Airframe:

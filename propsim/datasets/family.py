@@ -32,6 +32,7 @@ from propsim.physics.rotor import GRAVITY, INCH
 FAMILIES = builtin_folder("propsim", "configs", "families")
 SIMILAR_DIAMETER = 0.15  # a draw this close to an excluded airframe (same rotors and blades) is
 MAX_REDRAWS = 50  # redrawn, at most this many times
+OWN_ROTOR_DB = 4.0  # a member's rotors' blade mismatch lies within this of the member's level
 MAX_AIRFRAMES = 10_000  # members of one fleet: each is a YAML file and a few dozen clips at least
 
 
@@ -62,6 +63,12 @@ class Family:
     # family sets them: tried once (with the soundscape mixed in too), the model learnt less.
     rotor_spread_pct: Range | None = spec(None, ge=0, le=10)
     rpm_wander_pct: Range | None = spec(None, ge=0, le=10)
+    # each member's own healthy unevenness (airframe ``unevenness``), drawn once per member:
+    # its blades' mismatch level from this range (one level per airframe, each rotor within
+    # OWN_ROTOR_DB of it), which blades are heavier, and each rotor's trim (sigma own_trim_pct).
+    # None: mismatch drawn anew per clip, as before. Drawn last, so other members' draws stay.
+    own_unevenness_db: Range | None = spec(None, ge=-200, le=0)
+    own_trim_pct: float = spec(1.5, ge=0, le=10)
     # share of members built as coaxial pairs (a Y6 where 3 or 6 rotors were drawn, else an
     # X8); drawn only when above 0, so older families keep their draws and bytes
     coaxial_share: float = spec(0.0, ge=0, le=1)
@@ -201,7 +208,21 @@ def airframe_data(family: Family, name: str, rng) -> dict:
         "severity": {k: list(getattr(family.severity, k)) for k in DAMAGE_KINDS},
         **({} if family.recording is None else {"recording": to_dict(family.recording)}),
         **({"variation": variation} if variation else {}),
+        **({} if family.own_unevenness_db is None
+           else {"unevenness": _own_unevenness(family, count, rng)}),
     }
+
+
+def _own_unevenness(family: Family, rotors: int, rng) -> dict:
+    """A member's ``unevenness`` section: the same blades and trim on every flight."""
+    low, high = family.own_unevenness_db
+    level = rng.uniform(low, high)
+    mismatch = np.clip(level + rng.uniform(-OWN_ROTOR_DB, OWN_ROTOR_DB, rotors), low, high)
+    trim = rng.normal(0.0, family.own_trim_pct, rotors)
+    trim = np.clip(trim - trim.mean(), -10.0, 10.0)  # about the rotors' mean speed
+    return {"blade_mismatch_db": [round(float(v), 2) for v in mismatch],
+            "rpm_trim_pct": [round(float(v), 3) for v in trim],
+            "pattern_seed": int(rng.integers(2**32))}
 
 
 def _variation(family: Family, rng) -> dict:

@@ -110,9 +110,17 @@ def sample_recipe(frame: Airframe, condition: str, thrust: str, seed: int,
     prop = frame.propeller
     rpm_nominal = hover_rpm(level * weight_n / n, prop.diameter_in, prop.thrust_coefficient)
     rpm_reference = hover_rpm(weight_n / n, prop.diameter_in, prop.thrust_coefficient)
+    imbalance = draws.pop("residual_imbalance_db")
+    own = frame.unevenness
+    if own is not None:  # the drone's own, on every flight; the draws above still happen, so
+        spread = spread + np.asarray(own.rpm_trim_pct) / 100  # every later draw stays the same
+        imbalance = list(own.blade_mismatch_db)
     rotors = [{"position_m": (centre + p).tolist(), "rpm": rpm_nominal * (1 + s),
                "residual_imbalance_db": r}
-              for p, s, r in zip(body, spread, draws.pop("residual_imbalance_db"))]
+              for p, s, r in zip(body, spread, imbalance)]
+    if own is not None:  # absent without one: recipe as before
+        for index, rotor in enumerate(rotors):
+            rotor["blade_gains"], rotor["imbalance_phase"] = own_blades(own, index, prop.blades)
     pairs = coaxial_pairs(frame)
     for _, lower in pairs:  # in the upper one's slipstream: faster for its share of thrust
         rotors[lower]["rpm"] *= frame.rotors.coaxial.lower_rpm_factor
@@ -146,6 +154,17 @@ def sample_recipe(frame: Airframe, condition: str, thrust: str, seed: int,
         "noise_colour": frame.background.colour, "waveform_seed": waveform_seed, **draws,
         **later,
     }
+
+
+def own_blades(own, rotor: int, blades: int) -> tuple[list[float], float]:
+    """Rotor ``rotor``'s blades, fixed for the airframe: each blade's share of the tone (1 plus
+    its mismatch times a pattern drawn once from ``pattern_seed``, as synth draws one per clip
+    for an airframe without its own), and the angle of its mass imbalance to that pattern."""
+    pattern = np.random.default_rng(np.random.SeedSequence(own.pattern_seed,
+                                                           spawn_key=(rotor,)))
+    mismatch = 10 ** (own.blade_mismatch_db[rotor] / 20)
+    gains = 1 + mismatch * pattern.standard_normal(blades)
+    return gains.tolist(), float(pattern.uniform(0.0, 2 * np.pi))
 
 
 def fault_physics(frame: Airframe, rotor: int, length_in: float,

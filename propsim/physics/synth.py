@@ -169,7 +169,10 @@ def rotor_signal(recipe: dict, index: int, grid: SampleGrid, shaft_hz: np.ndarra
     phases = np.exp(2j * np.pi * rng.uniform(size=draws + 4))
     jitter = 10 ** (rng.normal(0.0, recipe["harmonic_jitter_db"], draws) / 20)
     residual = 10 ** (rotor["residual_imbalance_db"] / 20)
-    gains = 1 + residual * rng.standard_normal(blades)
+    gains = 1 + residual * rng.standard_normal(blades)  # drawn always: later draws stay
+    if "blade_gains" in rotor:  # the airframe's own mismatch, the same on every flight; its
+        gains = np.asarray(rotor["blade_gains"])  # mass imbalance sits at a fixed angle to it
+        phases[-1] = phases[0] * np.exp(1j * rotor["imbalance_phase"])
     orders = np.arange(1, int(HIGHEST_TONE * fs / top_hz) + 1)
     tonal = angle.read(tone_table(recipe, gains, orders, phases, jitter, residual))
     noise = fast_broadband(rng, grid.length, BROADBAND_CORNER_HZ, fs)
