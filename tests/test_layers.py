@@ -18,7 +18,7 @@ LAYERS = [
     ("diag.enrolment",),  # a drone's own detector from its healthy recordings
     ("diag.experiments.common", "diag.experiments.config"),
     ("diag.experiments.paper", "diag.experiments.real", "diag.experiments.transfer",
-     "diag.experiments.fleet_model"),
+     "diag.experiments.fleet_model", "diag.experiments.enrol"),
     ("propsim.cli", "diag.cli"),  # the two command lines, over everything
 ]
 PACKAGES = ("propsim", "diag")  # their __init__ holds only the version (and the env's registration)

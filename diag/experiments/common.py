@@ -70,17 +70,20 @@ def settings_key(relevant: dict) -> str:
     return hashlib.sha256(json.dumps(relevant, sort_keys=True).encode()).hexdigest()[:16]
 
 
-def cached_seed(name: str, seed: int, run_dir: Path, key: str, what: str, compute) -> dict:
+def cached_seed(name: str, seed: int, run_dir: Path, key: str, what: str, compute,
+                part: str = "") -> dict:
     """A seed's result: from ``run_dir/seeds/seed<N>.json`` when it was made with the same
     experiment ``key``, else ``compute()`` (timed) and saved there, so that an interrupted run
-    loses one seed at most."""
-    saved = run_dir / "seeds" / f"seed{seed}.json"
+    loses one seed at most. A seed made of several parts saves each as
+    ``seed<N>_<part>.json``, and loses one part at most."""
+    saved = run_dir / "seeds" / f"seed{seed}{'_' + part if part else ''}.json"
+    label = f"seed {seed}" + (f" {part}" if part else "")
     if saved.exists():
         result = json.loads(saved.read_text())
         if result.get("experiment_key") == key:
-            say(f"{name}: seed {seed} already done ({saved})")
+            say(f"{name}: {label} already done ({saved})")
             return result
-    say(f"{name}: seed {seed}: {what}")
+    say(f"{name}: {label}: {what}")
     started = time.perf_counter()
     result = {"seed": seed, "experiment_key": key, **compute()}
     result["wall_s"] = round(time.perf_counter() - started, 1)

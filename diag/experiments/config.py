@@ -115,6 +115,16 @@ def experiment_kind_of(path: str | Path | None):
     return load_yaml_file(path).get("kind")  # a mapping, or load_yaml_file says why not
 
 
+REALDATA_VARIABLE = "PROPDIAG_REALDATA"  # where real recordings are, if not in the file
+
+
+@dataclass(frozen=True)
+class Drone:
+    """A real drone's recordings: a folder under the recordings root, and its blade count."""
+    folder: str
+    blades: int = spec(ge=2, le=6)
+
+
 @dataclass(frozen=True)
 class Clips:
     """Clips per thrust level of each condition."""

@@ -14,7 +14,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from diag.experiments.config import (
+    REALDATA_VARIABLE,
     Clips,
+    Drone,
     ExperimentConfig,
     Generation,
     Training,
@@ -22,14 +24,6 @@ from diag.experiments.config import (
     resolve_path,
 )
 from propsim.io.schema import Range, spec
-
-REALDATA_VARIABLE = "PROPDIAG_REALDATA"  # where the recordings are, if not in the file
-
-
-@dataclass(frozen=True)
-class Drone:
-    folder: str  # under the recordings root
-    blades: int = spec(ge=2, le=6)
 
 
 @dataclass(frozen=True)

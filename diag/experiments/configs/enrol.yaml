@@ -1,0 +1,31 @@
+# The enrolment benchmark (`diag run enrol`), on the ICSV31 AI Challenge's and DCASE Task 2's
+# terms: each drone enrolled on healthy audio alone and scored by ROC-AUC and pAUC (FPR <= 0.1),
+# with false alarms and detections at the threshold enrolment sets without test data. About an
+# hour on two CPU cores; every drone of every seed is saved when done and skipped by a rerun.
+name: enrol
+kind: enrol
+description: >
+  Synthetic drones of a family no model was pretrained on (fleet_own: each with its own healthy
+  unevenness), enrolled on 10, 60 and 300 s of healthy flights and judged on flights elsewhere,
+  every damage kind, raw and through ESC-50 fold 4 at 20, 10, 0 and -5 dB; the real Bebop 2
+  and Mambo, each enrolled on some of its recordings and judged on the others. Beside diag
+  enroll: its two halves alone, the naive nearest neighbour on log spectra, and the shaft-order
+  levels against the drone's own.
+enrol_seconds: [10.0, 60.0, 300.0]
+false_alarms: 0.01
+synthetic:
+  family: fleet_own
+  airframes: 20
+  seed: 2026
+  flight_s: 5.0
+  test_s: 2.0
+  healthy_tests: 12
+  faults_per_kind: 4
+real:
+  root: ../shared/realdata
+  drones:
+    - {folder: alemadi/bebop, blades: 3}
+    - {folder: alemadi/membo, blades: 2}
+  enrol_share: 0.6
+test_noise: esc50-test
+seeds: [0, 1, 2]

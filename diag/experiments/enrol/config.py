@@ -1,0 +1,82 @@
+"""An enrolment benchmark (``kind: enrol``, enrol.yaml): every drone enrolled on its own healthy
+audio and judged on other flights or recordings of it, on the ICSV31 and DCASE protocol.
+
+Loaded with the strict loader of ``propsim.io.schema`` like every experiment
+(``diag.experiments.config``).
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from diag.experiments.config import (
+    REALDATA_VARIABLE,
+    Drone,
+    ExperimentConfig,
+    experiment_kind_of,
+)
+from propsim.io.schema import spec
+
+SNR_BANDS = ("raw", "20", "10", "0", "-5")  # how a test clip is heard: raw, or noise at N dB
+
+
+@dataclass(frozen=True)
+class SyntheticDrones:
+    """Drones drawn from a family no pretraining drew, each enrolled on healthy flights in
+    its own conditions and judged on flights elsewhere (another room or outdoors)."""
+    family: str = "fleet_own"
+    airframes: int = spec(20, ge=0, le=1000)
+    seed: int = 2026  # the shipped model's 40 airframes are fleet_uneven's seed 13
+    flight_s: float = spec(5.0, ge=1.0, le=60.0)  # one enrolment flight
+    test_s: float = spec(2.0, ge=1.0, le=10.0)  # one judged flight
+    healthy_tests: int = spec(12, ge=2, le=200)
+    faults_per_kind: int = spec(4, ge=1, le=100)  # judged flights of every damage kind
+
+
+@dataclass(frozen=True)
+class RealDrones:
+    """Real drones, each enrolled on some of its recordings and judged on the others (clips of
+    one source recording never on both sides)."""
+    root: str = "../shared/realdata"
+    drones: tuple[Drone, ...] = ()
+    enrol_share: float = spec(0.6, gt=0, le=0.9)  # of the source recordings, drawn per seed
+    recording_separator: str = "-"  # a clip's file name starts with its recording's name
+    augmented_prefix: str = "mixed_"  # clips the dataset authors mixed: never used
+
+
+@dataclass(frozen=True, kw_only=True)
+class EnrolExperiment(ExperimentConfig):
+    kind: str = spec("enrol", choices=("enrol",))
+    description: str = ""
+    enrol_seconds: tuple[float, ...] = (10.0, 60.0, 300.0)
+    false_alarms: float = spec(0.01, gt=0, le=0.2)  # the rate each threshold is set for
+    synthetic: SyntheticDrones = field(default_factory=SyntheticDrones)
+    real: RealDrones = field(default_factory=RealDrones)
+    # the judged clips heard through this bank at each SNR band (ESC-50 fold 4: never in
+    # enrolment's noise copies); without ../shared the synthetic bank stands in, and says so
+    test_noise: str = "esc50-test"
+    trunk: str = ""  # the embedding model; "" for the shipped fleet model
+    seeds: tuple[int, ...] = (0, 1, 2)
+
+    def problem(self):
+        if not self.seeds:
+            return "seeds", "needs at least one seed"
+        if not self.enrol_seconds or min(self.enrol_seconds) < 10.0:
+            return "enrol_seconds", "each amount at least 10 s (diag enroll's minimum)"
+        if not self.synthetic.airframes and not self.real.drones:
+            return "synthetic.airframes", "no drone to judge: give airframes or real.drones"
+        return None
+
+    def recordings_root(self, override: str | Path | None = None) -> Path:
+        """``override``, else $PROPDIAG_REALDATA, else the file's root."""
+        return Path(override or os.environ.get(REALDATA_VARIABLE) or self.real.root).resolve()
+
+
+def load_enrol_experiment(path: str | Path) -> EnrolExperiment:
+    return EnrolExperiment.load(path)
+
+
+def is_enrol_experiment(path: str | Path | None) -> bool:
+    return experiment_kind_of(path) == "enrol"

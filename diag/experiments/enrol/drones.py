@@ -1,0 +1,195 @@
+"""The drones of an enrolment benchmark: for each, its enrolment audio and the clips it is judged
+on (healthy, faulty, and both heard through noise at every SNR band).
+
+A synthetic drone is a member of a family no model was pretrained on, with its own healthy
+unevenness (airframe ``unevenness``): enrolled on healthy flights in its own conditions and
+judged on flights elsewhere (the other of room and outdoors where its size allows, another
+background, a microphone that moves more), every damage kind at drawn severities. A real drone
+is enrolled on some of its source recordings and judged on the others; its faults are
+propsim's broken blades injected into the judged clips, which measures agreement with
+propsim's faults only.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import soundfile as sf
+
+from diag.enrolment.stand_ins import BASE_BY_BLADES, KINDS
+from diag.online.replay import severity as broken_share
+from propsim.datasets.airframe import Airframe, load_airframe
+from propsim.datasets.family import draw_airframes, load_family
+from propsim.datasets.noise_bank import NoiseMix, noisy_copy
+from propsim.datasets.recipe import sample_recipe
+from propsim.io.audio import read_audio, resample
+from propsim.io.errors import UserError
+from propsim.listening.inject import draw_injection, inject, recipe_signature_db
+from propsim.physics.damage import DAMAGE_KINDS
+from propsim.physics.synth import render
+
+RATE = 16000  # the shipped model's rate; every clip is judged at it
+THRUSTS = ("low", "medium", "high")
+COLOURS = ("white", "pink", "brown")
+TEST_SEED_OFFSET = 500_000
+REAL_MARGIN_S = 1.0  # judged flights never share a seed with enrolment flights
+
+
+@dataclass
+class Judged:
+    """The clips a drone is judged on, each raw; ``bands`` adds every one heard in noise."""
+    healthy: list = field(default_factory=list)
+    faulty: list = field(default_factory=list)
+    kind: list = field(default_factory=list)
+    severity: list = field(default_factory=list)  # share of the blade or loading lost; None
+    signature_db: list = field(default_factory=list)  # the fault against the clip's own noise
+    bands: dict = field(default_factory=dict)  # band -> {"healthy": [...], "faulty": [...]}
+
+
+@dataclass
+class Drone:
+    name: str
+    blades: int
+    enrol_audio: list  # (seconds, samples at RATE): prefixes of it give each enrolment amount
+    judged: Judged
+    synthetic: bool
+    note: str = ""
+    # enrolment counts what its windows cover, a little under a short clip's length: a drone
+    # of 1 s clips is given this much more audio, so that it is enrolled on the amount asked
+    margin_s: float = 0.0
+
+
+def synthetic_drones(config, seed: int) -> list:
+    """The config's synthetic drones (``config`` a ``SyntheticDrones``), flights drawn from
+    ``seed``: the airframes stay, the flights change with the benchmark seed."""
+    if not config.airframes:
+        return []
+    frames = draw_airframes(load_family(config.family), config.airframes, config.seed)
+    return [(frame, 1_000_003 * seed + 10_007 * i) for i, frame in enumerate(frames)]
+
+
+def synthetic_drone(frame: Airframe, flights_seed: int, config, seconds: float) -> Drone:
+    flights = math.ceil(seconds / config.flight_s)
+    enrol = [render(sample_recipe(frame, "healthy", THRUSTS[k % 3], flights_seed + k,
+                                  config.flight_s)) for k in range(flights)]
+    judged = Judged()
+    away = elsewhere(frame)
+    test_seed = flights_seed + TEST_SEED_OFFSET
+    for j in range(config.healthy_tests):
+        judged.healthy.append(render(sample_recipe(away, "healthy", THRUSTS[j % 3],
+                                                   test_seed + j, config.test_s)))
+    kinds = [k for k in (*KINDS, *DAMAGE_KINDS) for _ in range(config.faults_per_kind)]
+    for j, kind in enumerate(kinds):
+        recipe = sample_recipe(away, kind, THRUSTS[j % 3], test_seed + 1000 + j, config.test_s)
+        judged.faulty.append(render(recipe))
+        judged.kind.append(kind)
+        fault = recipe["fault"]
+        judged.severity.append(fault.get("severity", broken_share(recipe)))
+        judged.signature_db.append(recipe_signature_db(recipe))
+    return Drone(frame.name, frame.propeller.blades, [np.asarray(x, np.float32) for x in enrol],
+                 judged, synthetic=True, note=f"judged {_where(frame, away)}")
+
+
+def elsewhere(frame: Airframe) -> Airframe:
+    """The drone flown somewhere else: the other of room and free field (where the drone and
+    microphone fit the rooms), another background colour, three times the microphone jitter."""
+    env = frame.environment
+    other_kind = "room" if env.kind == "free_field" else "free_field"
+    colour = COLOURS[(COLOURS.index(frame.background.colour) + 1) % len(COLOURS)]
+    mic = dataclasses.replace(frame.microphone, jitter_m=min(1.0, 3 * frame.microphone.jitter_m))
+    moved = dataclasses.replace(frame, environment=dataclasses.replace(env, kind=other_kind),
+                                background=dataclasses.replace(frame.background, colour=colour),
+                                microphone=mic)
+    if moved.problem() is None:
+        return moved
+    return dataclasses.replace(moved, environment=env)  # too large for the rooms: outdoors
+
+
+def _where(frame: Airframe, away: Airframe) -> str:
+    return (f"{away.environment.kind.replace('_', ' ')} (enrolled "
+            f"{frame.environment.kind.replace('_', ' ')})")
+
+
+# -- real drones --------------------------------------------------------------------------------
+
+def real_drone(root: Path, drone, config, seed: int, seconds: float) -> Drone:
+    """``drone`` (a ``real.config.Drone``) split by source recording at ``config.enrol_share``
+    (drawn by ``seed``): the enrolment side's clips in drawn order up to ``seconds``, and every
+    clip of the other recordings judged, with stand-ins injected into each."""
+    folder = root / drone.folder
+    files = sorted(p for p in folder.glob("*.wav")
+                   if not p.name.startswith(config.augmented_prefix))
+    if not files:
+        raise UserError(f"{folder}: no recordings (.wav) to enrol a real drone on")
+    groups: dict = {}
+    for f in files:
+        groups.setdefault(f.name.split(config.recording_separator)[0], []).append(f)
+    names = sorted(groups)
+    rng = np.random.default_rng(seed)
+    order = [names[i] for i in rng.permutation(len(names))]
+    cut = max(1, round(config.enrol_share * len(order)))
+    enrol_files = [f for name in order[:cut] for f in groups[name]]
+    enrol, total = [], 0.0
+    for f in enrol_files:
+        if total >= seconds + REAL_MARGIN_S:
+            break
+        enrol.append(read_clip(f).astype(np.float32))
+        total += len(enrol[-1]) / RATE
+    judged = Judged(healthy=[read_clip(f) for name in sorted(order[cut:]) for f in groups[name]])
+    _inject_stand_ins(judged, drone.blades, np.random.default_rng(seed + 1))
+    return Drone(Path(drone.folder).name, drone.blades, enrol, judged, synthetic=False,
+                 note="faults are propsim's broken blades injected into the judged recordings "
+                      "(agreement with propsim's faults, not real breaks)",
+                 margin_s=REAL_MARGIN_S)
+
+
+def _inject_stand_ins(judged: Judged, blades: int, rng) -> None:
+    frame = load_airframe(BASE_BY_BLADES.get(blades, "quad_b"))
+    for clip in judged.healthy:
+        for kind in KINDS:
+            injection = {**draw_injection(frame, kind, rng), "blades": blades}
+            try:
+                audio, heard = inject(clip, RATE, injection)
+            except UserError:  # no blade-pass tone heard in this clip: nothing to break
+                continue
+            judged.faulty.append(audio)
+            judged.kind.append(kind)
+            judged.severity.append(1.0 - frame.damaged_length_in(kind)
+                                   / frame.propeller.diameter_in)
+            judged.signature_db.append(heard["signature_db"])
+
+
+def read_clip(path: Path) -> np.ndarray:
+    samples, rate = read_audio(path, "float64")
+    return resample(samples, rate, RATE)
+
+
+def hear_through_noise(judged: Judged, bank, bands, seed: int) -> None:
+    """Every judged clip mixed with ``bank`` at each SNR band (``raw`` as it is)."""
+    rng = np.random.default_rng(seed)
+    for band in bands:
+        if band == "raw":
+            judged.bands[band] = {"healthy": judged.healthy, "faulty": judged.faulty}
+            continue
+        mix = NoiseMix(bank, (float(band), float(band)))
+        judged.bands[band] = {part: [noisy_copy(np.asarray(x, np.float64), mix, RATE, rng)[0]
+                                     for x in getattr(judged, part)]
+                              for part in ("healthy", "faulty")}
+
+
+def write_enrolment(drone: Drone, seconds: float, folder: Path) -> list[Path]:
+    """The first ``seconds`` of the drone's enrolment audio as wav files for ``diag enroll``."""
+    folder.mkdir(parents=True, exist_ok=True)
+    paths, total = [], 0.0
+    for k, clip in enumerate(drone.enrol_audio):
+        if total >= seconds + drone.margin_s - 1e-9:
+            break
+        path = folder / f"enrol_{k:03d}.wav"
+        sf.write(path, clip, RATE, subtype="FLOAT")
+        paths.append(path)
+        total += len(clip) / RATE
+    return paths

@@ -1,0 +1,116 @@
+"""The detectors an enrolment benchmark compares, each made from one drone's healthy enrolment
+audio alone and giving every clip a score that is 0 at its threshold (set for the asked
+false-alarm rate on the enrolment audio, never on test data) and higher when more faulty.
+
+- ``enrolled``: ``diag enroll`` (diag.enrolment), as a user runs it;
+- ``distance`` and ``fault_logit``: its two halves alone (ranked only: no threshold of their
+  own), to show what each adds;
+- ``naive``: a clip's mean log spectrum, its distance to the nearest enrolled window of
+  another enrolment file;
+- ``shaft_orders``: the shaft-order levels against the blade-pass tone
+  (``diag.core.baseline.order_features``, the rpm heard), in units of the drone's own enrolled
+  spread per order: what a vibration engineer would do first.
+"""
+
+from __future__ import annotations
+
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from diag.core.baseline import order_features
+from diag.core.feature_settings import FeatureSettings
+from diag.core.features import spectrogram
+from diag.core.model_file import LoadedModel, load_model
+from diag.enrolment.enrol import EnrolConfig, enrol, enrolled_threshold
+from diag.experiments.enrol.drones import RATE
+
+WINDOW = RATE  # baselines compare 1 s windows of the enrolment with whole judged clips
+MIN_ORDER_SPREAD_DB = 1.0  # an order steadier than this is not trusted to a finer change
+METHODS = ("enrolled", "distance", "fault_logit", "naive", "shaft_orders")
+THRESHOLDED = ("enrolled", "naive", "shaft_orders")
+
+
+def fit_methods(paths: list[Path], enrol_audio: list, blades: int, trunk: LoadedModel,
+                rate: float, noise: str, seed: int):
+    """For one drone enrolled on ``paths`` (its audio ``enrol_audio``): a function from clips to
+    {method: scores}, and what the enrolment said of itself."""
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "drone.pt"
+        enrol(paths, out, trunk, EnrolConfig(false_alarm_rate=rate, noise=noise, blades=blades,
+                                             seed=seed), progress=False)
+        model = load_model(out)
+    naive = naive_scorer(enrol_audio, rate)
+    shaft_orders = shaft_order_scorer(enrol_audio, blades, rate)
+
+    def judge(clips) -> dict:
+        return {**enrolled_scores(model, clips), "naive": naive(clips),
+                "shaft_orders": shaft_orders(clips)}
+    return judge, dict(model.metrics)
+
+
+def enrolled_scores(loaded: LoadedModel, clips) -> dict:
+    """The enrolled detector's log-odds of "faulty" of each clip, and its two halves (of the
+    clip's first window) in units of the drone's own healthy spread."""
+    detector, settings = loaded.model, loaded.features
+    size = detector.kwargs["window_frames"]
+    out = {"enrolled": [], "distance": [], "fault_logit": []}
+    with torch.inference_mode():
+        for clip in clips:
+            spec = spectrogram(np.asarray(clip, np.float32), settings)[None]
+            out["enrolled"].append(float(detector(spec)[0, 1]))
+            distance, logit = detector.scores(spec[..., :size])
+            out["distance"].append(float((distance - detector.distance_centre)
+                                         / detector.distance_scale))
+            out["fault_logit"].append(float((logit - detector.logit_centre)
+                                            / detector.logit_scale))
+    return {k: np.asarray(v) for k, v in out.items()}
+
+
+def windows_of(enrol_audio: list) -> tuple[list, np.ndarray]:
+    """Non-overlapping 1 s windows of each enrolment file (a shorter file whole), and the file
+    each came from."""
+    windows, owner = [], []
+    for index, clip in enumerate(enrol_audio):
+        starts = range(0, max(1, len(clip) - WINDOW + 1), WINDOW)
+        for start in starts:
+            windows.append(np.asarray(clip[start:start + WINDOW], np.float64))
+            owner.append(index)
+    return windows, np.asarray(owner)
+
+
+def naive_scorer(enrol_audio: list, rate: float):
+    settings = FeatureSettings()
+    log_spectrum = lambda x: spectrogram(np.asarray(x, np.float32), settings).mean(1).numpy()  # noqa: E731
+    windows, owner = windows_of(enrol_audio)
+    features = np.stack([log_spectrum(w) for w in windows])
+    others = owner[:, None] != owner[None]  # never a window of its own file...
+    if not others.any():
+        others = ~np.eye(len(owner), dtype=bool)  # ...unless there is one file only
+    nearest = np.where(others, _distances(features, features), np.inf).min(1)
+    threshold = enrolled_threshold(nearest, rate)
+
+    def score(clips):
+        f = np.stack([log_spectrum(x) for x in clips])
+        return _distances(f, features).min(1) - threshold
+    return score
+
+
+def _distances(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.sqrt(((a[:, None] - b[None]) ** 2).sum(-1))
+
+
+def shaft_order_scorer(enrol_audio: list, blades: int, rate: float):
+    windows, _ = windows_of(enrol_audio)
+    levels = np.stack([order_features(w, RATE, blades) for w in windows])
+    centre = levels.mean(0)
+    scale = np.maximum(levels.std(0), MIN_ORDER_SPREAD_DB)
+
+    def raw(clips):
+        z = (np.stack([order_features(np.asarray(x, np.float64), RATE, blades)
+                       for x in clips]) - centre) / scale
+        return np.sqrt(np.mean(z ** 2, axis=1))
+    threshold = enrolled_threshold(raw(windows), rate)
+    return lambda clips: raw(clips) - threshold

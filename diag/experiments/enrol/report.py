@@ -1,0 +1,141 @@
+"""runs/<name>/report.md of an enrolment benchmark, from ``run.summarise``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from diag.experiments.enrol.config import SNR_BANDS, EnrolExperiment
+from diag.experiments.enrol.methods import METHODS, THRESHOLDED
+from propsim.io.files import write_text
+
+NAMES = {"enrolled": "diag enroll (ours)", "distance": "its distance alone",
+         "fault_logit": "its fault log-odds alone", "naive": "naive nearest neighbour",
+         "shaft_orders": "shaft orders, own levels"}
+TARGET_S = "60"  # the amount the targets are stated at
+SYNTHETIC_TARGETS = (
+    ("auc_audible", 0.97, "ROC-AUC, audible faults (signature >= 0 dB) at SNR >= 0 dB"),
+    ("auc_pooled", 0.90, "ROC-AUC, every fault and SNR band"))
+REAL_FALSE_ALARMS = (("false_alarms.raw", 0.02, "raw"),
+                     ("false_alarms.20", 0.05, "ESC-50 fold 4 at 20 dB"),
+                     ("false_alarms.10", 0.05, "at 10 dB"), ("false_alarms.0", 0.05, "at 0 dB"))
+REAL_DETECTION = ("detected_audible", 0.95)
+
+
+def write_enrol_report(exp: EnrolExperiment, summary: dict, run_dir: Path) -> Path:
+    lines = [f"# {exp.name}", "", exp.description.strip(), "",
+             f"Seeds: {', '.join(map(str, summary['seeds']))}; each figure the mean over seeds "
+             "of the mean over a set's drones (range over seeds in brackets). Thresholds set on "
+             f"enrolment audio alone for {exp.false_alarms:.0%} false alarms. Test noise: "
+             f"{summary['test_noise']}. Wall time {summary['wall_s']:.0f} s.", ""]
+    for name, table in summary["table"].items():
+        lines += _set_section(name, table, summary)
+    lines += ["## Targets (at 60 s of enrolment, mean over seeds)", "", *_verdicts(summary), "",
+              "## Read with care", "",
+              "- Faults of a kind never used in enrolment: `diag enroll` fits no fault at all "
+              "(the stand-ins only fill its report), so every kind above is one it never used; "
+              "leaving a kind out of the stand-ins changes no score.",
+              "- A real drone's faults are propsim's broken blades injected into its judged "
+              "recordings: agreement with propsim's faults, not real breaks.",
+              "- `distance` and `fault_logit` are ranked only (no threshold of their own).", ""]
+    path = run_dir / "report.md"
+    write_text(path, "\n".join(lines) + "\n")
+    return path
+
+
+def _set_section(name: str, table: dict, summary: dict) -> list:
+    drones = summary["drones"][name]
+    if name == "synthetic":
+        family = summary["experiment"]["synthetic"]["family"]
+        lines = [f"## Synthetic drones ({len(drones)} airframes of {family}, never pretrained on)",
+                 "", "Each enrolled on healthy flights in its own conditions and judged on "
+                 "flights in another place (the other of room and outdoors where it fits, "
+                 "another background, a microphone that moves more), every damage kind.", ""]
+    else:
+        lines = [f"## Real drone: {name}", "", summary["notes"][name], ""]
+    head = ("| enrolled | method | AUC all | pAUC all | AUC audible | "
+            + " | ".join(f"AUC {b}" for b in SNR_BANDS) + " | false alarms raw | at 0 dB | "
+            "audible detected |")
+    lines += [head, "|" + "---|" * (head.count("|") - 1)]
+    for amount, methods in table.items():
+        heard = summary["enrolled_s"][name][amount]
+        label = f"{amount} s" + ("" if heard is None or heard["mean"] >= float(amount) - 1
+                                 else f" (had {heard['mean']:.0f} s)")
+        for m in METHODS:
+            f = methods[m]
+            cells = [_cell(f, "auc_pooled"), _cell(f, "pauc_pooled"), _cell(f, "auc_audible"),
+                     *(_cell(f, f"auc.{b}") for b in SNR_BANDS)]
+            cells += ([_cell(f, "false_alarms.raw", pct=True), _cell(f, "false_alarms.0", pct=True),
+                       _cell(f, "detected_audible", pct=True)] if m in THRESHOLDED
+                      else ["", "", ""])
+            lines.append(f"| {label} | {NAMES[m]} | " + " | ".join(cells) + " |")
+    lines += ["", *_by_kind(table), ""]
+    return lines
+
+
+def _by_kind(table: dict) -> list:
+    """AUC by damage kind and severity half at the target amount, every method."""
+    amount = TARGET_S if TARGET_S in table else next(iter(table))
+    keys = sorted(k for k in table[amount]["enrolled"] if k.startswith(("auc_by_kind.",
+                                                                        "auc_by_severity.")))
+    if not keys:
+        return []
+    head = "| method | " + " | ".join(k.split(".", 1)[1] for k in keys) + " |"
+    lines = [f"AUC by damage kind and severity half (SNR >= 0 dB), enrolled on {amount} s:", "",
+             head, "|" + "---|" * (head.count("|") - 1)]
+    for m in METHODS:
+        lines.append(f"| {NAMES[m]} | " + " | ".join(_cell(table[amount][m], k) for k in keys)
+                     + " |")
+    return lines
+
+
+def _verdicts(summary: dict) -> list:
+    out = []
+    for name, table in summary["table"].items():
+        ours = table.get(TARGET_S, {}).get("enrolled")
+        if ours is None:
+            continue
+        checks = (SYNTHETIC_TARGETS if name == "synthetic" else
+                  [(k, t, f"false alarms {w}") for k, t, w in REAL_FALSE_ALARMS]
+                  + [(REAL_DETECTION[0], REAL_DETECTION[1], "audible stand-ins detected")])
+        for key, target, what in checks:
+            value = _value(ours, key)
+            lower_is_better = key.startswith("false_alarms")
+            met = value is not None and (value <= target if lower_is_better else value >= target)
+            sign = "<=" if lower_is_better else ">="
+            out.append(f"- {name}: {what}: {_fmt(value, key)} (target {sign} "
+                       f"{_fmt(target, key)}): {'met' if met else 'NOT met'}")
+        ahead = all(_ahead(table[TARGET_S], key) for key, _, _ in checks)
+        out.append(f"- {name}: ahead of both baselines on these rows: {'yes' if ahead else 'no'}")
+    return out
+
+
+def _ahead(methods: dict, key: str) -> bool:
+    ours = _value(methods["enrolled"], key)
+    lower_is_better = key.startswith("false_alarms")
+    for baseline in ("naive", "shaft_orders"):
+        theirs = _value(methods[baseline], key)
+        if ours is None or theirs is None:
+            continue
+        if (ours > theirs) if lower_is_better else (ours < theirs):
+            return False
+    return True
+
+
+def _value(figures: dict, key: str):
+    stats = figures.get(key)
+    return None if stats is None else stats["mean"]
+
+
+def _fmt(value, key: str) -> str:
+    if value is None:
+        return "-"
+    return f"{100 * value:.1f}%" if key.startswith(("false_alarms", "detected")) else f"{value:.3f}"
+
+
+def _cell(figures: dict, key: str, pct: bool = False) -> str:
+    stats = figures.get(key)
+    if stats is None:
+        return "-"
+    fmt = (lambda v: f"{100 * v:.1f}%") if pct else (lambda v: f"{v:.3f}")
+    spread = f" [{fmt(stats['min'])}-{fmt(stats['max'])}]" if stats["n"] > 1 else ""
+    return fmt(stats["mean"]) + spread
