@@ -61,7 +61,8 @@ COMMANDS: dict[str, Command] = {
     "export": Command("write a model as ONNX (fp32 or int8) for ONNX Runtime on the drone",
                       _export_args, _export),
     "latency": Command("how soon the streaming detector hears a propeller break, and how often "
-                       "it cries wolf", _latency_args, _latency),
+                       "it cries wolf, on twin flights or on flights of the drone's own "
+                       "held-out recordings", _latency_args, _latency),
     "watch": Command("when the streaming detector would raise the alarm on a recording",
                      _watch_args, _watch),
     "import": Command("turn recordings into a dataset folder (clips, labels, manifest)",

@@ -33,9 +33,17 @@ def _rule_settings(args, rule: str) -> dict:
 
 def _latency_args(p) -> None:
     p.add_argument("--model", required=True, metavar="MODEL.pt",
-                   help="model file; its calibrated alarm settings are written beside it")
-    p.add_argument("--airframe", nargs="+", required=True, metavar="AIRFRAME.yaml",
-                   help="airframe file(s) the flights draw from")
+                   help="model file; twin flights write its calibrated alarm settings beside "
+                        "it, --recordings judges by those already there")
+    p.add_argument("--airframe", nargs="+", default=None, metavar="AIRFRAME.yaml",
+                   help="airframe file(s) the twin flights draw from (this or --recordings)")
+    p.add_argument("--recordings", nargs="+", default=None, metavar="DIR|FILE",
+                   help="instead of twin flights: the drone's held-out healthy recordings, "
+                        "joined into flights (each used once), half of them with a break "
+                        "injected; judged by the model's own detector.json, nothing written")
+    p.add_argument("--blades", type=int, default=None,
+                   help="with --recordings: blades per propeller of the injected break "
+                        "(default: the model's enrolment, else 2)")
     p.add_argument("--episodes", type=int, default=None, metavar="N",
                    help="reported flights (needed unless --hours is given)")
     p.add_argument("--hours", type=float, default=None, metavar="H",
@@ -59,8 +67,11 @@ def _latency_args(p) -> None:
                    help="CUSUM drift chosen on calibration flights for fewest misses (default) "
                         "or, among those within the delay and miss targets, the fastest")
     p.add_argument("--seed", type=int, default=0,
-                   help="root seed: flights use seed, seed+1, ... (default 0)")
-    p.add_argument("--flight-s", type=float, default=30.0, help="flight length (default 30)")
+                   help="root seed: twin flights use seed, seed+1, ...; --recordings: their "
+                        "order and the breaks (default 0)")
+    p.add_argument("--flight-s", type=float, default=None,
+                   help="flight length, s (default 30; with --recordings 60, a longer "
+                        "recording is one flight alone)")
     p.add_argument("--every-n-hops", type=int, default=1,
                    help="run the model every n-th hop (default 1)")
     _rule_args(p, watching=False)
@@ -71,6 +82,18 @@ def _latency_args(p) -> None:
 def _latency(args) -> int:
     from diag.online.detector_file import check_kept_settings, write_detector_file
     from diag.online.latency import measure_latency
+    if args.recordings is not None:
+        from diag.cli.recorded_latency import recorded_latency
+
+        return recorded_latency(args)
+    if args.airframe is None:
+        raise UserError("diag latency: give --airframe (twin flights) or --recordings (the "
+                        "drone's own held-out recordings)")
+    if args.blades is not None:
+        raise UserError("diag latency: --blades goes with --recordings; twin flights take "
+                        "the blades of their airframe")
+    if args.flight_s is None:
+        args.flight_s = 30.0
     if args.episodes is None and args.hours is None:
         raise UserError("diag latency: give --episodes N or --hours H")
     workers = 1 if args.workers is None else _positive(args.workers, "workers")

@@ -35,6 +35,18 @@ def flights(tmp_path_factory):
     return {"enrol": enrol, **judged}
 
 
+@pytest.fixture(scope="session")
+def enrolled(flights, tmp_path_factory):
+    """The drone of ``flights`` enrolled on its six flights (synthetic noise copies): a model
+    file, its report and its detector.json, made once for every test that judges with it."""
+    from diag.cli import main
+
+    out = tmp_path_factory.mktemp("enrolled") / "my_drone.pt"
+    assert main(["enroll", str(flights["enrol"]), "--out", str(out), "--noise",
+                 "synthetic"]) == 0
+    return out
+
+
 @pytest.fixture
 def silent(tmp_path):
     path = tmp_path / "silent.wav"

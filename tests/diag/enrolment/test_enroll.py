@@ -23,14 +23,6 @@ def _enrol(capsys, flights, out, *extra):
     return json.loads(captured.out)
 
 
-@pytest.fixture(scope="module")
-def enrolled(flights, tmp_path_factory):
-    out = tmp_path_factory.mktemp("enrolled") / "my_drone.pt"
-    assert main(["enroll", str(flights["enrol"]), "--out", str(out), "--noise",
-                 "synthetic"]) == 0
-    return out
-
-
 @pytest.mark.slow
 def test_enrolment_writes_the_detector_its_alarm_and_its_report(enrolled):
     folder = enrolled.parent
