@@ -8,8 +8,9 @@ from diag.cli.common import _model_or_shipped, _noise_args, _positive
 def _pretrain_args(p) -> None:
     p.add_argument("--data", nargs="+", required=True, metavar="DIR", help="dataset folder(s)")
     p.add_argument("--out", required=True, metavar="MODEL.pt", help="model file to write")
-    p.add_argument("--model", default="propnet", choices=("propnet", "paper_cnn"),
-                   help="architecture: our propnet or the paper's paper_cnn (default propnet)")
+    p.add_argument("--model", default="propnet", choices=("propnet", "paper_cnn", "streamnet"),
+                   help="architecture: our propnet, the paper's paper_cnn, or streamnet, whose "
+                        "streaming cost per hop is the new frames only (default propnet)")
     p.add_argument("--epochs", type=int, default=40, help="most epochs (default 40)")
     p.add_argument("--seed", type=int, default=0, help="seed of splits and training (default 0)")
     p.add_argument("--classes", default="binary", choices=("binary", "three"),

@@ -23,6 +23,7 @@ from diag import __version__
 from diag.core.feature_settings import FeatureSettings, check_features
 from diag.core.model_fields import check_fields, features_of
 from diag.core.models import build_model
+from diag.core.streaming_model import check_stream_fields
 from diag.core.verdict import p_faulty
 from propsim.io import limits
 from propsim.io.errors import UserError
@@ -92,6 +93,7 @@ def load_model(path: str | Path, features: FeatureSettings | None = None) -> Loa
     settings = features_of(path, record)
     if features is not None:
         check_features(settings, features, path)
+    check_stream_fields(path, record["model"], record["model_kwargs"], settings)
     _check_sizes(path, record)
     model = build_model(record["model"], **record["model_kwargs"])
     try:

@@ -14,6 +14,8 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from diag.core.streaming_model import StreamNet
+from diag.core.streaming_model import window_arguments as stream_window_arguments
 from diag.core.verdict import window_starts
 from propsim.io.errors import UserError
 
@@ -230,7 +232,18 @@ def enrolled_score(distance, fault_logit, distance_centre, distance_scale, logit
             + (fault_logit - logit_centre) / logit_scale)
 
 
-MODELS = {"paper_cnn": PaperCNN, "propnet": PropNet, "enrolled": EnrolledDetector}
+MODELS = {"paper_cnn": PaperCNN, "propnet": PropNet, "enrolled": EnrolledDetector,
+          "streamnet": StreamNet}
+
+
+def window_arguments(name: str, settings, window_s: float) -> dict:
+    """What a new model of ``name`` takes from its training window: paper_cnn its input
+    length, streamnet its window and frame rate (diag/core/streaming_model.py), propnet none."""
+    if name == "paper_cnn":
+        return {"n_frames": settings.frames_for_seconds(window_s)}
+    if name == "streamnet":
+        return stream_window_arguments(settings, window_s)
+    return {}
 
 
 def build_model(name: str, **kwargs) -> nn.Module:

@@ -50,9 +50,12 @@ from diag.core.onnx_model import (
     checksums,
     runtime_session,
 )
-from propsim.io.audio import read_audio
+from diag.core.onnx_stream import stream_metadata
+from diag.core.stream_export import trace_step
+from diag.core.streaming_model import is_streaming
+from propsim.io.audio_blocks import read_audio_start
 from propsim.io.errors import UserError
-from propsim.io.files import atomic_path
+from propsim.io.files import atomic_path, shown_at
 from propsim.listening.heard import rotor_heard
 
 OPSET = 17
@@ -78,6 +81,9 @@ def export_onnx(model_path: str | Path, out: str | Path, int8: bool = False,
     out = Path(out)
     _check_request(out, int8, calibration, [model_path, *calibration], force)
     loaded = load_model(model_path)
+    if int8 and is_streaming(loaded):
+        raise UserError(f"{model_path}: --int8 of a streamnet is not supported yet; export "
+                        f"it in fp32 (its step is about 0.2 ms on one core already)")
     # Every calibration clip admitted, and its windows cut, before anything is traced.
     windows = calibration_windows(loaded, calibration_clips(calibration)) if int8 else []
     with scratch_beside(out) as tmp:
@@ -121,6 +127,8 @@ def scratch_beside(out: Path):
                         f"{exc.strerror or exc}") from None
     try:
         yield tmp
+    except OSError as exc:  # a full disk while tracing: the user's output, not the scratch
+        raise shown_at(exc, tmp, out, whole=True) from None
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
 
@@ -181,7 +189,10 @@ def calibration_clips(sources) -> list[Path]:
 
 
 def _trace(loaded: LoadedModel, path) -> None:
-    """The graph written to ``path`` (a file name, or a binary file object)."""
+    """The graph written to ``path`` (a file name, or a binary file object); a streamnet's is
+    its step graph (diag/core/stream_export.py)."""
+    if is_streaming(loaded):
+        return trace_step(loaded, path)
     frames = window_frames(loaded)
     example = torch.zeros(1, loaded.features.n_bins, frames)
     axes = {0: "batch"} if loaded.fixed_frames else {0: "batch", 2: "frames"}
@@ -204,19 +215,28 @@ def calibration_windows(loaded: LoadedModel, files) -> list[np.ndarray]:
     """Back-to-back windows of the model's online size, cut from each clip, at most 256. Each
     clip is admitted as a judged one is (``admission.admitted_spectrogram``: not silent, not
     absurdly loud, the model's band), and must hold a rotor: ranges set on silence or noise
-    are not the drone's, and the int8 model would judge every clip alike."""
+    are not the drone's, and the int8 model would judge every clip alike.
+
+    Only the start of a clip that can give windows is read (``calibration_seconds``): no clip
+    gives more than 256, so a two-hour recording is not read whole for a few minutes of it.
+    The windows kept are halved whenever they reach twice 256, so memory is bounded however
+    many clips there are; a set of up to 512 windows is chosen from exactly as before."""
     frames = window_frames(loaded)
+    seconds = calibration_seconds(loaded.features, frames)
     windows, unheard = [], []
     for path in files:
         try:
-            samples, rate = read_audio(path)
+            samples, rate = read_audio_start(path, seconds)
             spec = admitted_spectrogram(samples, rate, loaded.features, path, spectrogram)
         except UserError as exc:
             raise UserError(f"calibration: {exc}") from None
         heard = rotor_heard(samples, rate)
         if not heard.heard:
             unheard.append(f"{path} ({heard.reason})")
-        windows += [spec[:, i:i + frames] for i in range(0, spec.shape[1] - frames + 1, frames)]
+        windows += [spec[:, i:i + frames].copy()  # a copy: the clip's spectrogram goes
+                    for i in range(0, spec.shape[1] - frames + 1, frames)]
+        if len(windows) > 2 * MAX_CALIBRATION_WINDOWS:
+            windows = windows[::2]
     if unheard:
         raise UserError(f"calibration: no rotor heard in {len(unheard)} of {len(files)} clips, "
                         f"first {unheard[0]}; calibrate on clips of the drone flying")
@@ -225,6 +245,13 @@ def calibration_windows(loaded: LoadedModel, files) -> list[np.ndarray]:
                         f"frames")
     step = max(1, len(windows) // MAX_CALIBRATION_WINDOWS)
     return windows[::step][:MAX_CALIBRATION_WINDOWS]
+
+
+def calibration_seconds(features, frames: int) -> float:
+    """Seconds of a clip that hold ``MAX_CALIBRATION_WINDOWS`` back-to-back windows of
+    ``frames``, and a second more (the resampler's edge, the spectrogram's last frame)."""
+    samples = features.n_fft + (MAX_CALIBRATION_WINDOWS * frames - 1) * features.hop
+    return samples / features.sample_rate + 1.0
 
 
 def _quantise(fp32: Path, int8: Path, windows) -> None:
@@ -313,7 +340,7 @@ def metadata(loaded: LoadedModel, precision: str) -> dict:
         "features": loaded.features.to_dict(), "classes": loaded.classes,
         "fixed_frames": loaded.fixed_frames, "precision": precision,
         "train_config": loaded.train_config, "metrics": loaded.metrics,
-        "source": str(loaded.path)}, default=str))
+        "source": str(loaded.path), **stream_metadata(loaded)}, default=str))
     return {**record, "checksums": checksums(record)}
 
 

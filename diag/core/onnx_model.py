@@ -11,10 +11,18 @@ Opening one checks it as the ``.pt`` loader checks its file: the fields by the s
 (``model_fields``), then against the graph (the input's frequency rows and frames, the output
 ``[batch, classes]``, so a huge declared output is refused before anything runs), then each
 field against the checksum export wrote of it (a class list swapped or a hop changed by hand is
-refused, naming the field), then one run on a zero window, whose output must be class
-probabilities, as every later run's must. Files are judged through the same admission of
-audio as the ``.pt`` path (``admission.predict_rows``): level, rate, no rotor heard, long files
-in blocks.
+refused, naming the field), then one run on a small zero window, whose output must be class
+probabilities, as every later run's must.
+
+Memory is bounded before anything runs, whatever the graph holds: a window's size by
+``MAX_WINDOW_CELLS`` (from the declared shapes and the metadata), and everything a graph
+allocates while it runs by ONNX Runtime's shared CPU arena, capped at ``MAX_RUN_BYTES`` for
+the process (a 3 KB graph that builds a [20000, 20000] tensor inside is refused, not given
+1.6 GB). Nothing is constant-folded when a session opens: ORT's folding allocates outside the
+arena (up to 1 GB per tensor), and our exports are folded already by the exporter.
+
+Files are judged through the same admission of audio as the ``.pt`` path
+(``admission.predict_rows``): level, rate, no rotor heard, long files in blocks.
 """
 
 from __future__ import annotations
@@ -47,7 +55,13 @@ INPUT, OUTPUT = "spectrogram", "probabilities"
 # (onnx_export.single_channel_convolutions) up above its max pool, onto a uint8 max pool that is
 # about 8x slower than the fp32 one; the values are the same either way (a max commutes with
 # quantisation). A graph without QDQ nodes is not touched by it.
-DISABLED_OPTIMIZERS = ["QDQPropagationTransformer"]
+DISABLED_OPTIMIZERS = ["QDQPropagationTransformer", "ConstantFolding"]
+# What one process's graphs may hold while they run: propnet judging a minute of audio in one
+# window needs tens of MB, a batch of windows less; ten times more is a tampered graph.
+MAX_RUN_BYTES = 1 << 30
+MAX_WINDOW_CELLS = 4_000_000  # frequency rows x frames of one window: 16 MB of float32
+PROBE_FRAMES = 256  # the probe of a model that takes any number of frames: at most this many
+_ARENA = {"registered": False}
 INSTALL_HINT = ('ONNX Runtime is not installed: pip install onnxruntime '
                 '(or pip install -e ".[onnx]")')
 
@@ -76,7 +90,7 @@ class OnnxModel:
             out = self.session.run([OUTPUT], {INPUT: batch})[0]
         except Exception as exc:  # ORT's own types, with long texts
             raise UserError(f"{self.path}: ONNX Runtime cannot judge windows of shape "
-                            f"{list(batch.shape)}: {_first_line(exc)}") from None
+                            f"{list(batch.shape)}: {_run_failure(exc)}") from None
         check_probabilities(out, len(batch), len(self.classes), self.path)
         return out
 
@@ -91,6 +105,9 @@ def load_onnx_model(path: str | Path, features: FeatureSettings | None = None,
     # Read first without optimising, so nothing in the graph is folded (allocated) or run
     # before the metadata and the declared shapes are checked.
     unoptimised = runtime_session(path, threads, optimise=False)
+    if [i.name for i in unoptimised.get_inputs()][:1] == ["frames"]:  # a streamnet's step graph
+        from diag.core.onnx_stream import load_stream_onnx
+        return load_stream_onnx(path, features, threads)
     record = _metadata(unoptimised, path)
     settings = features_of(path, record)
     if features is not None:
@@ -101,13 +118,24 @@ def load_onnx_model(path: str | Path, features: FeatureSettings | None = None,
                      "model_kwargs.window_frames", path)
     _check_graph(unoptimised, path, settings, record["classes"], fixed)
     _check_checksums(record, path)
+    frames = window or fixed or min(PROBE_FRAMES, max(1, settings.frames_for_seconds(1.0)))
+    _check_window_size(path, settings.n_bins, frames, "model_kwargs.window_frames" if window
+                       else "fixed_frames" if fixed else "features")
     model = OnnxModel(runtime_session(path, threads), record["model"], settings,
                       list(record["classes"]), fixed, record.get("precision", "fp32"), window,
                       record.get("train_config", {}), record.get("metrics", {}),
                       record.get("version", ""), str(path))
-    frames = model.window_frames or fixed or max(1, settings.frames_for_seconds(1.0))
     model.window_probabilities([np.zeros((settings.n_bins, frames), np.float32)])  # the probe
     return model
+
+
+def _check_window_size(path: Path, rows: int, frames: int, field_name: str) -> None:
+    """A window of the declared size, refused before one is made when it is beyond any model's
+    (a batch of them is made for every run)."""
+    if rows * frames > MAX_WINDOW_CELLS:
+        raise UserError(f"{path}: propdiag metadata {field_name} gives windows of {rows} "
+                        f"frequency rows x {frames} frames, {rows * frames * 4 / 1e6:.3g} MB; "
+                        f"a propdiag model's window holds at most {MAX_WINDOW_CELLS:,} values")
 
 
 def _frames(size, name: str, path: Path) -> int | None:
@@ -129,6 +157,8 @@ def runtime_session(source: Path | bytes, threads: int | None, optimise: bool = 
         raise UserError(INSTALL_HINT) from None
     options = ort.SessionOptions()
     options.log_severity_level = 3  # errors only: a refusal stays one line, without ORT's notes
+    if _bounded_arena(ort):
+        options.add_session_config_entry("session.use_env_allocators", "1")
     if not optimise:
         options.graph_optimization_level = ort.GraphOptimizationLevel.ORT_DISABLE_ALL
     if threads is not None:
@@ -140,6 +170,22 @@ def runtime_session(source: Path | bytes, threads: int | None, optimise: bool = 
     except Exception:  # ORT raises its own types, with long texts, for a file that is not ONNX
         where = "the graph" if isinstance(source, bytes) else source
         raise UserError(f"{where}: not a readable ONNX model") from None
+
+
+def _bounded_arena(ort) -> bool:
+    """Register, once per process, ORT's shared CPU arena capped at ``MAX_RUN_BYTES``; a
+    session that uses it (``session.use_env_allocators``) fails a run that would allocate more,
+    instead of taking the memory. False where it cannot be registered (an ORT without it)."""
+    if not _ARENA["registered"]:
+        try:
+            info = ort.OrtMemoryInfo("Cpu", ort.OrtAllocatorType.ORT_ARENA_ALLOCATOR, 0,
+                                     ort.OrtMemType.DEFAULT)
+            ort.create_and_register_allocator(info, ort.OrtArenaCfg(MAX_RUN_BYTES, -1, -1, -1))
+        except Exception as exc:  # ORT's own types; "already registered" still bounds us
+            if "already" not in str(exc).lower():
+                return False
+        _ARENA["registered"] = True
+    return True
 
 
 def _metadata(session, path: Path) -> dict:
@@ -234,6 +280,15 @@ def check_probabilities(out, rows: int, n_classes: int, path) -> None:
                         f"(values from {out.min():.4g} to {out.max():.4g}, rows summing to "
                         f"{out.sum(axis=1).min():.4g} to {out.sum(axis=1).max():.4g}; each must "
                         f"lie in [0, 1] and each row sum to 1)")
+
+
+def _run_failure(exc: Exception) -> str:
+    """ORT's reason a run failed, in words: the arena's refusal names the cap."""
+    text = str(exc)
+    if "Available memory of" in text:
+        return (f"it needs more than the {MAX_RUN_BYTES / 1e9:.3g} GB a propdiag graph may "
+                f"hold while it runs (a propdiag model needs tens of MB): not a model of ours")
+    return _first_line(exc)
 
 
 def _first_line(exc: Exception) -> str:

@@ -35,7 +35,7 @@ from diag.core.evaluate import score
 from diag.core.feature_settings import MAX_WINDOW_S
 from diag.core.features import FeatureSettings, bin_frequencies, clip_spectrogram
 from diag.core.model_file import check_features, check_room_for_model, load_model, save_model
-from diag.core.models import build_model, clip_probabilities
+from diag.core.models import build_model, clip_probabilities, window_arguments
 from diag.core.noise_copies import with_noise_copies
 from propsim.datasets.noise_bank import DEFAULT_SNR_DB, noise_mix
 from propsim.io.console import progress_disabled
@@ -388,11 +388,10 @@ def _window_frames(model, settings, cfg, clips, specs) -> int:
 
 
 def _model_kwargs(cfg: TrainConfig, settings: FeatureSettings, n_classes: int) -> dict:
-    kwargs = {"n_classes": n_classes, "n_freq": settings.n_bins, **cfg.model_kwargs}
-    if cfg.model == "paper_cnn":
-        kwargs.setdefault("n_frames", settings.frames_for_seconds(cfg.window_s))
-        if kwargs["n_frames"] < 1:
-            raise UserError(f"window_s {cfg.window_s} is shorter than one analysis window")
+    kwargs = {"n_classes": n_classes, "n_freq": settings.n_bins,
+              **window_arguments(cfg.model, settings, cfg.window_s), **cfg.model_kwargs}
+    if min(kwargs.get("n_frames", 1), kwargs.get("window_frames", 1)) < 1:
+        raise UserError(f"window_s {cfg.window_s} is shorter than one analysis window")
     return kwargs
 
 

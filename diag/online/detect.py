@@ -27,6 +27,7 @@ from diag.core.feature_settings import FeatureSettings
 from diag.core.open_model import open_model
 from diag.core.verdict import p_faulty
 from diag.online.detector_file import calibrated_rule, check_hop, read_detector_file
+from diag.online.frame_stream import FrameStream, frame_mean_squares, streams_frames
 from diag.online.recording import first_alarm_in, watchable
 from diag.online.rules import Cusum, KOfN
 from propsim.io.errors import UserError
@@ -53,6 +54,9 @@ class FrameRing:
         self._power: deque = deque(maxlen=self.size)  # (bins,) raw band power per frame
         self._lead: deque = deque(maxlen=self.size)  # energy of each frame's first hop of samples
         self._full = 0.0  # energy of the newest frame's n_fft samples
+        # the frames the last push completed: band power (bins, new), mean square of each
+        # frame's samples (new,); a streaming model encodes these alone (frame_stream.py)
+        self.new_frames = None
 
     @property
     def full(self) -> bool:
@@ -73,6 +77,8 @@ class FrameRing:
             self._lead.append(sq[i * s.hop:(i + 1) * s.hop].sum())
         self._full = sq[(n - 1) * s.hop:(n - 1) * s.hop + s.n_fft].sum()
         self._pending = x[n * s.hop:]
+        energy = np.concatenate([[0.0], np.cumsum(sq)])
+        self.new_frames = (power, frame_mean_squares(energy, n, s.n_fft, s.hop))
         return n
 
     def spectrogram(self):
@@ -145,6 +151,8 @@ class StreamingDetector:
         self.every_n_hops = int(every_n_hops)
         self.healthy_index = self.loaded.classes.index("healthy")
         self.ring = FrameRing(self.features, self.n_frames, self.loaded.backend)
+        # A streaming model encodes each hop's new frames alone; its step keeps the rest.
+        self.stream = FrameStream(self.loaded) if streams_frames(self.loaded) else None
         self.reset()
 
     def _window_frames(self, window_s) -> int:
@@ -179,6 +187,8 @@ class StreamingDetector:
     def reset(self) -> None:
         """Forget the stream: a new flight or file starts from an empty window."""
         self.ring.reset()
+        if self.stream is not None:
+            self.stream.reset()
         self.rule.reset()
         self._full_hops = 0
         self._last = Decision(float("nan"), 0.0, False)
@@ -190,7 +200,8 @@ class StreamingDetector:
             raise UserError(f"hop of {len(samples)} samples is longer than the detector's window "
                             f"of {self.window_samples} ({self.window_s:.3f} s): frames would be "
                             f"dropped unseen; use shorter hops or a longer window_s")
-        self.ring.push(samples)
+        if self.ring.push(samples) and self.stream is not None:
+            self.stream.push(*self.ring.new_frames)
         if not self._judges_now():
             return self._last
         p = self.probability()
@@ -208,6 +219,8 @@ class StreamingDetector:
 
     def probability(self) -> float:
         """The model's P(faulty) for the current window (the window must be full)."""
+        if self.stream is not None:
+            return float(p_faulty(self.stream.probabilities(), self.loaded.classes))
         probs = self.loaded.window_probabilities([self.ring.spectrogram()])
         return float(p_faulty(probs[0], self.loaded.classes))
 

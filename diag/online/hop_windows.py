@@ -19,6 +19,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from diag.online.frame_stream import FrameSpan, frame_log_power, frame_mean_squares, streams_frames
+
 BATCH = 32  # windows per forward pass: on one core, 16 to 32 beat 64 and more (cache size)
 
 
@@ -26,6 +28,7 @@ class HopBatch(NamedTuple):
     ends: np.ndarray  # end sample of each hop, in order
     judged: np.ndarray  # bool per hop: the detector judges its window
     windows: object  # (judged hops, bins, frames) float32, torch or numpy like the ring; or None
+    # (a streaming model's: a FrameSpan, the frames under them, each encoded once)
 
 
 def hop_batches(detector, blocks: Iterable[np.ndarray], hop: int,
@@ -44,6 +47,7 @@ class _Stream:
         self.s, self.n, self.every = detector.features, detector.n_frames, detector.every_n_hops
         self.maths, self.hop = detector.ring.maths, hop
         self.torch = detector.loaded.backend == "torch"
+        self.streaming = streams_frames(detector.loaded)
         self.samples = np.zeros(0, np.float32)
         self.first_frame = 0  # the frame self.samples starts at
         self.hops = 0  # hops already passed on
@@ -80,6 +84,9 @@ class _Stream:
         x = self.samples[at:at + s.n_fft + (hi - lo - 1) * s.hop]
         power = self.maths.band_power(x)  # (bins, hi - lo), as the ring makes them
         energy = np.concatenate([[0.0], np.cumsum(np.square(x, dtype=np.float64))])
+        if self.streaming:
+            mean_squares = frame_mean_squares(energy, hi - lo, s.n_fft, s.hop)
+            return FrameSpan(frame_log_power(power, mean_squares, s.eps), first - lo)
         span = s.n_fft + (n - 1) * s.hop  # samples under one window
         start = (first - lo) * s.hop
         mean_square = np.maximum((energy[start + span] - energy[start]) / span, 1e-24)

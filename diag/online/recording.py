@@ -19,6 +19,7 @@ from tqdm import tqdm
 
 from diag.core.feature_settings import check_rate
 from diag.core.verdict import p_faulty
+from diag.online.frame_stream import FrameSpan, span_probabilities
 from diag.online.hop_windows import hop_batches
 from propsim.io import audio_blocks
 from propsim.io.audio import check_level, check_rms_peak, read_audio, resample
@@ -133,6 +134,9 @@ def hop_decisions(detector, recording: Recording, hop: int, progress=None):
 def _p_faulty(detector, windows) -> list[float]:
     if windows is None:
         return []
+    if isinstance(windows, FrameSpan):  # a streaming model: each frame encoded once
+        return p_faulty(span_probabilities(detector.loaded, windows),
+                        detector.loaded.classes).tolist()
     return p_faulty(detector.loaded.window_probabilities(windows), detector.loaded.classes).tolist()
 
 

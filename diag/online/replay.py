@@ -31,6 +31,13 @@ from diag.core.model_file import p_faulty
 from diag.online.detect import StreamingDetector
 from diag.online.flight import Flight, FlightSettings, draw_flight, load_airframes
 from diag.online.flight_cache import FlightCache, judge_key
+from diag.online.frame_stream import (
+    FrameSpan,
+    frame_log_power,
+    frame_mean_squares,
+    span_probabilities,
+    streams_frames,
+)
 from diag.online.window_judge import TorchJudge, window_judge
 from propsim.physics.synth import render
 
@@ -53,7 +60,8 @@ def flight_probabilities(detector: StreamingDetector, samples: np.ndarray, hop: 
                          batch_size: int = BATCH, judge=None) -> np.ndarray:
     """P(faulty) after each whole hop, as ``detect.hop_probabilities`` gives it (NaN where the
     detector does not judge), from one STFT of the whole flight. ``judge``: a
-    ``window_judge`` (default: the detector's torch model)."""
+    ``window_judge`` (default: the detector's torch model); a streaming model (streamnet)
+    encodes the flight's frames once instead and runs its head per hop (``frame_stream``)."""
     judge = judge or TorchJudge(detector.model)
     s, n = detector.features, detector.n_frames
     samples = np.asarray(samples, np.float32)
@@ -64,6 +72,11 @@ def flight_probabilities(detector: StreamingDetector, samples: np.ndarray, hop: 
     last = int(first[-1]) + n  # frames needed
     power = detector.ring.maths.band_power(samples[: s.n_fft + (last - 1) * s.hop])  # the ring's
     energy = np.concatenate([[0.0], np.cumsum(samples.astype(np.float64) ** 2)])
+    if streams_frames(detector.loaded):  # every frame of the flight encoded once, then heads
+        frames = frame_log_power(power, frame_mean_squares(energy, last, s.n_fft, s.hop), s.eps)
+        probs = span_probabilities(detector.loaded, FrameSpan(frames, first))
+        p[judged] = p_faulty(probs.astype(np.float64), detector.loaded.classes)
+        return p
     span = s.n_fft + (n - 1) * s.hop  # samples under one window
     start = first * s.hop
     mean_square = np.maximum((energy[start + span] - energy[start]) / span, 1e-24)

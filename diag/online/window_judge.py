@@ -13,6 +13,8 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from diag.core.streaming_model import is_streaming
+
 RUNTIMES = ("auto", "onnxruntime", "torch")
 
 
@@ -52,7 +54,9 @@ def window_judge(loaded, runtime: str = "auto", threads: int | None = None):
     is installed, else torch. ``threads``: ONNX Runtime's threads (None: its own choice)."""
     if runtime not in RUNTIMES:
         raise ValueError(f"runtime: one of {RUNTIMES}, got {runtime!r}")
-    if runtime != "torch":
+    # A streaming model's export is its step graph, not a window judge; its replay encodes
+    # each frame once in torch (frame_stream.span_probabilities), which needs no judge.
+    if runtime != "torch" and not is_streaming(loaded):
         try:
             return OnnxJudge(loaded, threads)
         except ImportError:
