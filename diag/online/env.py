@@ -63,6 +63,12 @@ OUTCOMES = ("pending", "true_alarm", "false_alarm", "missed", "correct_rejection
 PAST_KEYS = ("t_s", "alarm_s", "delay_s", "outcome", "airframe", "rotor_rpm")  # every step
 FUTURE_KEYS = ("fault_onset_s", "condition", "faulty_rotor")  # only once the episode has ended
 INFO_KEYS = PAST_KEYS + FUTURE_KEYS
+# The largest reward or penalty, in size. Rewards of 1e200 are finite, but their squares are
+# not: a learner's running return variance (gymnasium's NormalizeReward) turns them into inf
+# and then NaN. No scale of one flight's score needs more than this.
+MAX_REWARD = 1e6
+REWARD_KEYS = ("reward_true_alarm", "penalty_false_alarm", "penalty_missed",
+               "reward_correct_rejection")
 
 
 class PropFaultEnv(gymnasium.Env):
@@ -181,6 +187,8 @@ class PropFaultEnv(gymnasium.Env):
         return self._alarm_s - self.flight.onset_s if self._outcome == "true_alarm" else None
 
     def _final_reward(self) -> float:
+        """Finite by construction: every reward is bounded by MAX_REWARD, the delay is > 0 and
+        finite, so the exponential lies in [0, 1] (exp(-inf) is 0 when tau is tiny)."""
         if self._outcome == "true_alarm":
             return self.rewards["true_alarm"] * math.exp(
                 -self._delay_s() / self.rewards["delay_tau_s"])
@@ -211,11 +219,19 @@ def _check_kwargs(numbers_: dict, pairs: dict, max_steps, reveal_future) -> None
     def number(name, value):
         if isinstance(value, bool) or not isinstance(value, numbers.Real):
             raise UserError(f"{name}: must be a number, got {value!r}")
-        if not math.isfinite(value):
+        try:
+            finite = math.isfinite(value)
+        except OverflowError:  # a whole number too large for a float
+            raise UserError(f"{name}: must be a finite number, got a whole number of about "
+                            f"10^{int(abs(int(value)).bit_length() * math.log10(2))}") from None
+        if not finite:
             raise UserError(f"{name}: must be a finite number, got {value}")
 
     for name, value in numbers_.items():
         number(name, value)
+        if name in REWARD_KEYS and not abs(value) <= MAX_REWARD:
+            raise UserError(f"{name}: must lie between -{MAX_REWARD:g} and {MAX_REWARD:g}, "
+                            f"got {value:.3g}")
     for name, value in pairs.items():
         if not isinstance(value, (list, tuple, np.ndarray)) or len(value) != 2:
             raise UserError(f"{name}: expected two numbers [min, max], got {value!r}")

@@ -35,12 +35,14 @@ import json
 from pathlib import Path
 
 import numpy as np
+from tqdm import tqdm
 
 from diag.online.flight import BASE_THRUST, FAULT_CONDITIONS, draw_thrust_profile
 from propsim.datasets.airframe import Airframe, load_airframe
 from propsim.datasets.recipe import sample_recipe
 from propsim.datasets.seeds import clip_seeds
 from propsim.io.audio import write_wav
+from propsim.io.console import progress_disabled
 from propsim.io.dataset_folder import generated_row, write_manifest
 from propsim.io.errors import UserError
 from propsim.io.files import write_text, yaml_text
@@ -83,8 +85,11 @@ def render_window(frame: Airframe, condition: str, seed: int, clip_s: float = 1.
 
 
 def make_stream_dataset(airframe, out: str | Path, clips_per_class: int = 100,
-                        clip_s: float = 1.0, seed: int = 0, broken_range_s=(0.15, 1.0)) -> Path:
-    """Write the folder ``out``: ``clips_per_class`` healthy and as many faulty windows."""
+                        clip_s: float = 1.0, seed: int = 0, broken_range_s=(0.15, 1.0),
+                        progress: bool | None = None) -> Path:
+    """Write the folder ``out``: ``clips_per_class`` healthy and as many faulty windows.
+    ``progress``: a bar per rendered window (None: only on a terminal); 600 windows take
+    minutes on two cores, and nothing else is printed meanwhile."""
     if int(clips_per_class) != clips_per_class or clips_per_class < 1:
         raise UserError(f"clips_per_class: a whole number >= 1, got {clips_per_class}")
     if not clip_s > 0:
@@ -95,7 +100,8 @@ def make_stream_dataset(airframe, out: str | Path, clips_per_class: int = 100,
         raise UserError(f"{out}: already holds a dataset; use another folder or delete it")
     (out / "clips").mkdir(parents=True, exist_ok=True)
     rows = []
-    for job in clip_plan(int(clips_per_class), seed):
+    plan = clip_plan(int(clips_per_class), seed)
+    for job in tqdm(plan, desc="stream windows", unit="clip", disable=progress_disabled(progress)):
         samples, row = render_window(frame, job["condition"], job["seed"], clip_s, broken_range_s)
         path = f"clips/{job['id']}.wav"
         write_wav(out / path, samples, frame.sample_rate)
@@ -132,7 +138,8 @@ def finetune_stream(model_file, airframe, out, data_dir, clips_per_class: int = 
     loaded = load_model(model_file)
     clip_s = float(loaded.train_config.get("window_s", 1.0))
     if not (Path(data_dir) / "manifest.csv").exists():
-        make_stream_dataset(airframe, data_dir, clips_per_class, clip_s, seed)
+        make_stream_dataset(airframe, data_dir, clips_per_class, clip_s, seed,
+                            progress=config.get("progress"))
     cfg = finetune_config(**{**STREAM_FINETUNE, "val_per_class": val_per_class,
                              "window_s": clip_s, **config})
     return finetune(model_file, data_dir, clips_per_class - val_per_class, out, cfg)
@@ -143,9 +150,10 @@ def run(args) -> int:
     if args.finetune:
         if not args.model_out:
             raise UserError("--finetune needs --model-out")
+        # Bars on a terminal (the render and every epoch), as diag finetune shows them.
         r = finetune_stream(args.finetune, args.airframe, args.model_out, args.out,
                             args.clips_per_class, max(1, args.clips_per_class // 10),
-                            seed=args.seed, progress=False)
+                            seed=args.seed)
         metrics = {k: v for k, v in r["metrics"].items() if k != "history"}
         print(json.dumps({"dataset": args.out, "model": r["model"], "metrics": metrics}))
         return 0

@@ -18,10 +18,16 @@ from pathlib import Path
 from propsim.datasets.airframe import Airframe
 from propsim.datasets.dataset import rendered_job, write_clip
 from propsim.io.errors import UserError
+from propsim.io.processes import TreeReaper
 
 INSTALL_HINT = ("--executor ray needs Ray, which is not installed: pip install \"propdiag[ray]\" "
                 "(from a checkout: pip install -e \".[ray]\")")
 REACH_TIMEOUT_S = 5.0  # Ray itself retries an unreachable head for minutes
+# A Ray head's GCS is a gRPC server: it answers HTTP/2's connection preface with a SETTINGS
+# frame at once. An address that accepts connections but is no Ray head (another service, a
+# proxy) would make Ray retry for minutes, printing its own lines (or its token message).
+HTTP2_PREFACE = b"PRI * HTTP/2.0\r\n\r\nSM\r\n\r\n" + b"\x00\x00\x00\x04\x00\x00\x00\x00\x00"
+SETTINGS_FRAME = 0x04
 IN_FLIGHT_PER_CPU = 2  # queued tasks per CPU: every worker busy, memory bounded at any size
 
 
@@ -46,6 +52,7 @@ class RayExecutor:
         self.address, self.workers = address, workers
         self._ray = _ray()
         self._connected_here = False
+        self._reaper = None
 
     def __enter__(self) -> RayExecutor:
         self._connect()
@@ -88,11 +95,15 @@ class RayExecutor:
         options = dict(include_dashboard=False, log_to_driver=False, configure_logging=False)
         try:
             if self.address is None:
+                # A local Ray's agents outlive a killed driver by a minute; the reaper kills
+                # them with it. No dashboard: nothing is served for a run that ends with it.
+                self._reaper = TreeReaper()
                 ray.init(num_cpus=self.workers, **options)
             else:
                 check_reachable(self.address)
                 ray.init(address=self.address, **options)
         except (ConnectionError, RuntimeError, ValueError) as exc:
+            self._stop_reaper()
             where = self.address or "a local Ray"
             first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
             raise UserError(f"--address {where}: cannot connect to Ray: {first}") from None
@@ -102,6 +113,12 @@ class RayExecutor:
         if self._connected_here:  # a local Ray stops here; a cluster is only left
             self._ray.shutdown()
             self._connected_here = False
+        self._stop_reaper()
+
+    def _stop_reaper(self) -> None:
+        if self._reaper is not None:
+            self._reaper.stop()
+            self._reaper = None
 
 
 def check_reachable(address: str) -> None:
@@ -113,10 +130,27 @@ def check_reachable(address: str) -> None:
         raise UserError(f"--address {address}: expected HOST:PORT of a Ray head "
                         "(ray start --head prints it) or auto")
     try:
-        socket.create_connection((host, int(port)), timeout=REACH_TIMEOUT_S).close()
+        with socket.create_connection((host, int(port)), timeout=REACH_TIMEOUT_S) as conn:
+            conn.sendall(HTTP2_PREFACE)
+            answer = _read_at_least(conn, 9)  # a frame header: length 3, type 1, flags 1, id 4
     except OSError as exc:
         raise UserError(f"--address {address}: no Ray head answers there "
                         f"({exc.strerror or exc}); start one with ray start --head") from None
+    if len(answer) < 9 or answer[3] != SETTINGS_FRAME:
+        raise UserError(f"--address {address}: no Ray head answers there (something accepts "
+                        f"connections but does not speak Ray's protocol); give the HOST:PORT "
+                        f"that ray start --head prints")
+
+
+def _read_at_least(conn: socket.socket, size: int) -> bytes:
+    """Up to ``size`` bytes, fewer when the peer closes (a timeout raises OSError)."""
+    data = b""
+    while len(data) < size:
+        chunk = conn.recv(size - len(data))
+        if not chunk:
+            break
+        data += chunk
+    return data
 
 
 def make_executor(name: str, address: str | None, workers: int):

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from propsim.io.errors import UserError
-from propsim.io.files import umask, unescape_cell, write_csv
+from propsim.io.files import shown_at, shown_text, umask, unescape_cell, write_csv
 from propsim.io.lock import exclusive_lock
 
 REQUIRED = ("path", "label")
@@ -186,5 +186,11 @@ def _staged(out: Path):
         (staging / "clips").mkdir()
         yield staging
         os.replace(staging, out)  # over the empty, locked ``out``: one atomic step
+    except OSError as exc:  # a full disk: named where the user will look, not in staging
+        raise shown_at(exc, staging, out) from None
+    except UserError as exc:
+        if str(staging) not in str(exc):
+            raise
+        raise UserError(shown_text(str(exc), staging, out)) from None
     finally:
         shutil.rmtree(staging, ignore_errors=True)

@@ -112,6 +112,33 @@ class atomic_path:
         return OSError(exc.errno, exc.strerror or str(exc), str(self.path))  # errno picks the class
 
 
+def shown_at(exc: OSError, hidden: Path, shown: Path, whole: bool = False) -> OSError:
+    """``exc`` (same class, errno and reason) naming, for each path it names inside the hidden
+    staging folder ``hidden``, that path at ``shown`` (``.out.x1y2.part/clips/a.wav`` ->
+    ``out/clips/a.wav``), or ``shown`` itself when ``whole`` (a scratch folder whose files all
+    become the one output). The staging name means nothing to a user; ``out`` is theirs."""
+    names = [_moved(exc.filename, hidden, shown, whole),
+             _moved(exc.filename2, hidden, shown, whole)]
+    if names == [exc.filename, exc.filename2]:
+        return exc
+    return OSError(exc.errno, exc.strerror or str(exc), names[0], None, names[1])
+
+
+def shown_text(text: str, hidden: Path, shown: Path) -> str:
+    """A message with the staging folder's name replaced by the destination's."""
+    return text.replace(str(hidden), str(shown))
+
+
+def _moved(name, hidden: Path, shown: Path, whole: bool):
+    if not isinstance(name, (str, os.PathLike)):
+        return name
+    try:
+        inside = Path(name).relative_to(hidden)
+    except ValueError:
+        return name
+    return str(shown if whole else shown / inside)
+
+
 def write_figure(fig, path: Path, **savefig) -> Path:
     """A matplotlib figure saved atomically, its format from the file's suffix."""
     path = Path(path)

@@ -3,6 +3,8 @@
 A pool worker blocked on its task queue never notices that the parent was killed (kill -9
 runs no clean-up), so each worker asks the kernel for SIGKILL when its parent dies (Linux
 ``prctl``), and a watchdog thread checks the parent as well where ``prctl`` is missing.
+Processes a library starts, which run none of our code (a local Ray), are killed by a
+watchdog process instead (``TreeReaper``).
 """
 
 from __future__ import annotations
@@ -32,3 +34,103 @@ def _watch_parent(parent_pid: int) -> None:
     while os.getppid() == parent_pid:
         time.sleep(WATCH_EVERY_S)
     os._exit(1)
+
+
+class TreeReaper:
+    """A watchdog process that kills this process's descendants when this process is killed.
+
+    ``die_with_parent`` needs code in each child; a service started by a library (a local Ray:
+    its GCS, raylet, dashboard and runtime-env agents) runs none of ours. Its agents notice a
+    dead raylet and then wait about a minute on a GCS that is gone, so a ``kill -9`` of the
+    driver left them running. The watchdog, a child of ours that holds the read end of a pipe,
+    keeps a list of our descendants (Linux ``/proc``) every ``WATCH_EVERY_S``; when the pipe
+    closes without ``stop()`` (we died: the kernel closes it for us) it kills them all. Our
+    end of the pipe is not inherited by other children, so only our own death closes it.
+    Where ``/proc`` is missing it does nothing."""
+
+    def __init__(self):
+        import subprocess
+        import sys
+
+        self._process = None
+        if not os.path.isdir("/proc/self"):
+            return
+        code = f"from propsim.io.processes import reap_tree; reap_tree({os.getpid()})"
+        self._process = subprocess.Popen([sys.executable, "-c", code], stdin=subprocess.PIPE,
+                                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                                         start_new_session=True)  # not killed with our group
+
+    def stop(self) -> None:
+        """We end normally: the watchdog leaves our (already stopped) descendants alone."""
+        if self._process is None:
+            return
+        try:
+            self._process.stdin.write(b"stop\n")
+            self._process.stdin.close()
+        except OSError:
+            pass
+        self._process.wait(timeout=10)
+        self._process = None
+
+
+def reap_tree(parent_pid: int) -> None:
+    """The watchdog of ``TreeReaper``: runs in its own process until the pipe on stdin closes."""
+    import select
+
+    me, tree = os.getpid(), {}
+    while True:
+        ready, _, _ = select.select([0], [], [], WATCH_EVERY_S)
+        if ready:
+            data = os.read(0, 64)
+            if b"stop" in data:
+                return
+            if not data:  # the parent is gone: its end of the pipe closed
+                break
+        tree = {**{p: s for p, s in tree.items() if _start_time(p) == s},
+                **descendants(parent_pid, exclude=me)}
+    for pid in set(tree) | set(_descendants_of(set(tree), exclude=me)):
+        if pid in tree and _start_time(pid) != tree[pid]:
+            continue  # that number is another process's now
+        try:
+            os.kill(pid, signal.SIGKILL)
+        except OSError:
+            pass
+
+
+def descendants(pid: int, exclude: int | None = None) -> dict[int, int]:
+    """Every process below ``pid`` now, as {pid: start time} (Linux ``/proc``)."""
+    return _descendants_of({pid}, exclude)
+
+
+def _descendants_of(roots: set, exclude: int | None) -> dict[int, int]:
+    children: dict[int, list] = {}
+    starts = {}
+    for entry in os.listdir("/proc"):
+        if not entry.isdigit():
+            continue
+        stat = _stat(int(entry))
+        if stat is not None:
+            children.setdefault(stat[0], []).append(int(entry))
+            starts[int(entry)] = stat[1]
+    found, todo = {}, list(roots)
+    while todo:
+        for child in children.get(todo.pop(), []):
+            if child != exclude and child not in found:
+                found[child] = starts[child]
+                todo.append(child)
+    return found
+
+
+def _stat(pid: int) -> tuple[int, int] | None:
+    """(parent pid, start time) of a process, None when it is gone."""
+    try:
+        with open(f"/proc/{pid}/stat", "rb") as handle:
+            fields = handle.read().rsplit(b")", 1)[1].split()
+    except (OSError, IndexError):
+        return None
+    return int(fields[1]), int(fields[19])  # ppid, starttime (fields 4 and 22 of stat)
+
+
+def _start_time(pid: int) -> int | None:
+    stat = _stat(pid)
+    return None if stat is None else stat[1]

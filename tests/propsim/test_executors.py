@@ -86,3 +86,54 @@ def test_ray_writes_the_local_bytes_resumes_and_reports_each_clip(tmp_path, quad
         generate(quad_a, on_ray, 1, 0.5, 7, progress=False, executor=ray_executor)
     assert _files(on_ray) == expected
     assert (on_ray / "clips" / "quad_a_prop_b_low_0000.json").stat().st_mtime_ns == kept
+
+
+def _server(reply: bytes | None):
+    """A local port that accepts connections and answers each with ``reply`` (None: says
+    nothing), as another service or a proxy would; returns its address."""
+    import threading
+
+    srv = socket.socket()
+    srv.bind(("127.0.0.1", 0))
+    srv.listen(8)
+
+    def serve():
+        while True:
+            conn, _ = srv.accept()
+            conn.recv(64)
+            if reply is not None:
+                conn.sendall(reply)
+                conn.close()
+
+    threading.Thread(target=serve, daemon=True).start()
+    return f"127.0.0.1:{srv.getsockname()[1]}"
+
+
+@pytest.mark.parametrize("reply, says", [
+    (None, "timed out"),  # accepts, answers nothing: Ray would retry for minutes
+    (b"HTTP/1.1 400 Bad Request\r\n\r\n", "does not speak Ray's protocol"),
+    (b"", "does not speak Ray's protocol"),  # closes at once
+])
+def test_an_address_that_is_no_ray_head_is_one_line_naming_it(reply, says, tmp_path, capsys,
+                                                               monkeypatch):
+    pytest.importorskip("ray")
+    from propsim.datasets import executors
+
+    def no_ray(*args, **kwargs):
+        raise AssertionError("Ray was asked to connect; its own lines would follow")
+
+    monkeypatch.setattr(executors, "REACH_TIMEOUT_S", 0.5)
+    monkeypatch.setattr(sys.modules["ray"], "init", no_ray)
+    address, out = _server(reply), tmp_path / "d"
+    _one_line(capsys, ["generate", "quad_b", "--out", str(out), "--executor", "ray",
+                       "--address", address], f"--address {address}: no Ray head answers there",
+              out)
+    with pytest.raises(executors.UserError, match=says):
+        executors.check_reachable(address)
+
+
+def test_a_grpc_server_s_answer_is_taken_for_a_ray_head():
+    from propsim.datasets.executors import check_reachable
+
+    settings = b"\x00\x00\x00\x04\x00\x00\x00\x00\x00"  # an empty HTTP/2 SETTINGS frame
+    check_reachable(_server(settings))  # no refusal

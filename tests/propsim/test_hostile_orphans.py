@@ -80,3 +80,81 @@ def test_stale_temporaries_and_staging_are_cleaned(tmp_path):
                       __import__("diag.recordings.importer").recordings.importer.Settings(
                           clip_seconds=0.15, label="healthy"))
     assert not staging.exists()
+
+
+# A stand-in for a library's service (a local Ray): a child that starts its own child, then
+# outlives its parent as Ray's agents outlive a killed driver. None of it runs our code.
+SERVICE = ("import subprocess, sys, time; "
+           "subprocess.Popen([sys.executable, '-c', 'import time; time.sleep(60)']); "
+           "time.sleep(60)")
+DRIVER = ("import subprocess, sys, time; from propsim.io.processes import TreeReaper; "
+          "reaper = TreeReaper(); subprocess.Popen([sys.executable, '-c', {service!r}]); "
+          "time.sleep(1.5); {then}; print('ready', flush=True); time.sleep(60)")
+
+
+def _driver_and_its_tree(then: str):
+    from propsim.io.processes import descendants
+
+    code = DRIVER.format(service=SERVICE, then=then)
+    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+    assert proc.stdout.readline().strip() == "ready"
+    tree = [p for p in descendants(proc.pid) if "reap_tree" not in _cmdline(p)]
+    assert len(tree) == 2, tree  # the service and its own child
+    return proc, tree
+
+
+def _cmdline(pid: int) -> str:
+    try:
+        return open(f"/proc/{pid}/cmdline", "rb").read().decode(errors="replace")
+    except OSError:
+        return ""
+
+
+def _gone_within(pids, seconds: float) -> bool:
+    deadline = time.time() + seconds
+    while time.time() < deadline and any(_alive(p) for p in pids):
+        time.sleep(0.1)
+    return not any(_alive(p) for p in pids)
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc/self"), reason="the reaper reads /proc")
+def test_kill_9_of_a_driver_takes_a_library_s_processes_with_it():
+    proc, tree = _driver_and_its_tree("pass")
+    proc.kill()
+    proc.wait()
+    assert _gone_within(tree, 3.0), [p for p in tree if _alive(p)]
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc/self"), reason="the reaper reads /proc")
+def test_a_stopped_reaper_leaves_the_processes_alone():
+    proc, tree = _driver_and_its_tree("reaper.stop()")
+    try:
+        proc.kill()
+        proc.wait()
+        time.sleep(1.0)  # more than the reaper's watch period
+        assert all(_alive(p) for p in tree)
+    finally:
+        for p in tree:
+            os.kill(p, signal.SIGKILL)
+
+
+@pytest.mark.slow
+def test_kill_9_of_a_ray_generate_leaves_no_ray_process(tmp_path):
+    pytest.importorskip("ray")
+    from propsim.io.processes import descendants
+
+    env = {**os.environ, "PROPDIAG_QUIET": "1"}
+    proc = subprocess.Popen([sys.executable, "-m", "propsim.cli", "generate", str(QUAD_B),
+                             "--out", str(tmp_path / "out"), "--clips-per-cell", "30",
+                             "--executor", "ray", "--workers", "1"], env=env)
+    agents = {}
+    for _ in range(600):  # Ray takes seconds to start
+        agents = {p for p in descendants(proc.pid) if "Agent" in _cmdline(p)}
+        if len(agents) >= 2:
+            break
+        time.sleep(0.1)
+    assert agents, "the local Ray never started its agents"
+    tree = [p for p in descendants(proc.pid) if "reap_tree" not in _cmdline(p)]
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert _gone_within(tree, 5.0), [_cmdline(p) for p in tree if _alive(p)]

@@ -78,3 +78,42 @@ def test_finetune_stream_keeps_classes_and_trains_on_windows(pretrained, tmp_pat
     with pytest.raises(UserError, match="val_per_class"):
         finetune_stream(model, "quad_b", out, tmp_path / "windows", clips_per_class=2,
                         val_per_class=2)
+
+
+def test_rendering_windows_shows_a_bar_only_where_asked_or_on_a_terminal(tmp_path, capsys,
+                                                                         monkeypatch):
+    monkeypatch.delenv("PROPDIAG_QUIET", raising=False)  # the test session's silence
+    make_stream_dataset("quad_b", tmp_path / "shown", clips_per_class=1, clip_s=0.2,
+                        progress=True)
+    err = capsys.readouterr().err
+    assert "stream windows" in err and "2/2" in err, err
+    make_stream_dataset("quad_b", tmp_path / "quiet", clips_per_class=1, clip_s=0.2)
+    assert "stream windows" not in capsys.readouterr().err  # not a terminal: no bar
+
+
+def test_finetune_on_stream_windows_leaves_the_bars_to_the_terminal(untrained, tmp_path,
+                                                                    monkeypatch):
+    """diag stream-windows --finetune used to turn every bar off; now the render and the
+    training both get the terminal's default (None), or what the caller asks."""
+    from diag.core import train
+    from diag.online import stream_windows
+
+    asked = {}
+
+    def render(*args, progress=None):
+        asked["render"] = progress
+        (tmp_path / "d").mkdir(exist_ok=True)
+
+    def tune(model_file, data_dir, shots, out, cfg):
+        asked["train"] = cfg.progress
+        return {"model": str(out), "metrics": {}}
+
+    monkeypatch.setattr(stream_windows, "make_stream_dataset", render)
+    monkeypatch.setattr(train, "finetune", tune)
+    assert main(["stream-windows", "quad_b", "--out", str(tmp_path / "d"), "--clips-per-class",
+                 "10", "--finetune", str(untrained), "--model-out",
+                 str(tmp_path / "m.pt")]) == 0
+    assert asked == {"render": None, "train": None}
+    stream_windows.finetune_stream(untrained, "quad_b", tmp_path / "n.pt", tmp_path / "e", 10,
+                                   1, progress=True)
+    assert asked == {"render": True, "train": True}

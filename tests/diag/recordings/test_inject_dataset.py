@@ -128,3 +128,20 @@ def test_the_command_says_how_many_faults_it_left_out_and_why(healthy, tmp_path,
     assert f"{made} injected faulty clips of 8 drawn" in wrote
     assert left_out.startswith(f"left out {8 - made} of 8 faults: {8 - made} below "
                                f"--min-signature-db 15")
+
+
+def test_a_full_disk_names_the_output_folder_not_its_staging(quad_a, tmp_path, capsys,
+                                                             monkeypatch):
+    import errno
+
+    from diag.recordings import distract
+
+    def full(path, samples, rate):
+        raise OSError(errno.ENOSPC, "No space left on device", str(path))
+
+    monkeypatch.setattr(distract, "write_wav", full)
+    out = tmp_path / "e"
+    assert main(["distract", "--data", str(quad_a), "--out", str(out), "--per-clip", "1"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"{out / 'clips'}" in err and ".part" not in err, err
+    assert "No space left on device" in err and not out.exists()

@@ -58,3 +58,35 @@ def test_a_figure_is_written_whole_in_the_suffix_format(tmp_path):
         plt.close(fig)
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert _no_leftovers(tmp_path)
+
+
+def test_an_error_inside_a_staging_folder_names_the_destination():
+    from pathlib import Path
+
+    from propsim.io.files import shown_at
+
+    staging, out = Path("/data/.set.x1y2.part"), Path("/data/set")
+    full = OSError(errno.ENOSPC, "No space left on device", str(staging / "clips" / "a.wav"))
+    named = shown_at(full, staging, out)
+    assert named.errno == errno.ENOSPC and named.filename == str(out / "clips" / "a.wav")
+    assert os_error_line(named).startswith(f"{out / 'clips' / 'a.wav'}: No space left")
+    assert shown_at(full, staging, Path("/m.onnx"), whole=True).filename == "/m.onnx"
+    moved = shown_at(OSError(errno.EXDEV, "cross-device", str(staging), None, str(out)),
+                     staging, out)
+    assert (moved.filename, moved.filename2) == (str(out), str(out))
+    other = OSError(errno.ENOSPC, "No space left on device", "/elsewhere/x")
+    assert shown_at(other, staging, out) is other
+
+
+def test_a_full_disk_while_a_dataset_is_staged_names_the_dataset_and_leaves_nothing(tmp_path):
+    from propsim.io.dataset_folder import new_dataset_folder
+
+    out = tmp_path / "set"
+    with pytest.raises(OSError) as caught, new_dataset_folder(out) as staging:
+        write_text(staging / "clips" / "a.json", "{}")  # fine
+        with atomic_path(staging / "clips" / "b.wav"):
+            raise OSError(errno.ENOSPC, "No space left on device")  # what write() raises
+    line = os_error_line(caught.value)
+    assert line.startswith(f"{out / 'clips' / 'b.wav'}: No space left on device"), line
+    assert ".part" not in line
+    assert list(tmp_path.iterdir()) == []  # no staging folder, no half dataset
