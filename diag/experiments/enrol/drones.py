@@ -98,10 +98,14 @@ def elsewhere(frame: Airframe) -> Airframe:
     """The drone flown somewhere else: the other of room and free field (where the drone and
     microphone fit the rooms), another background colour, three times the microphone jitter."""
     env = frame.environment
-    other_kind = "room" if env.kind == "free_field" else "free_field"
+    if env.kind == "free_field":  # indoors, hovering low enough for the room
+        low, high = env.altitude_m
+        other = dataclasses.replace(env, kind="room", altitude_m=(min(low, 1.0), min(high, 1.8)))
+    else:
+        other = dataclasses.replace(env, kind="free_field")
     colour = COLOURS[(COLOURS.index(frame.background.colour) + 1) % len(COLOURS)]
     mic = dataclasses.replace(frame.microphone, jitter_m=min(1.0, 3 * frame.microphone.jitter_m))
-    moved = dataclasses.replace(frame, environment=dataclasses.replace(env, kind=other_kind),
+    moved = dataclasses.replace(frame, environment=other,
                                 background=dataclasses.replace(frame.background, colour=colour),
                                 microphone=mic)
     if moved.problem() is None:

@@ -51,9 +51,7 @@ def run_enrol(path: str | Path = ENROL_YAML, recordings: str | Path | None = Non
     root = exp.recordings_root(recordings)
     run_dir = Path(exp.runs_dir) / exp.name
     (run_dir / "seeds").mkdir(parents=True, exist_ok=True)
-    key = settings_key({**exp.to_dict(), "runs_dir": None, "workers": None, "data_dir": None,
-                        "source_file": None, "trunk_file": file_digest(Path(trunk_file)),
-                        "bank": bank.describe(), "recordings": str(root)})
+    key = drone_key(exp, file_digest(Path(trunk_file)), bank.describe(), root)
     with exclusive_lock(run_dir, str(run_dir)):  # one writer per run folder
         results = []
         for seed in exp.seeds:
@@ -68,6 +66,20 @@ def run_enrol(path: str | Path = ENROL_YAML, recordings: str | Path | None = Non
         write_enrol_report(exp, summary, run_dir)
         say(f"{exp.name}: done in {summary['wall_s']:.0f} s")
     return run_dir
+
+
+def drone_key(exp: EnrolExperiment, trunk_digest: str, bank: str, root: Path) -> str:
+    """What shapes one drone's saved figures: not the seeds, the number of airframes or the
+    list of real drones (airframe i and a drone's split are the same whatever the others),
+    so a run given more seeds or drones keeps every drone it has done."""
+    settings = exp.to_dict()
+    for name in ("name", "description", "seeds", "workers", "data_dir", "runs_dir",
+                 "source_file"):
+        settings.pop(name)
+    settings["synthetic"].pop("airframes")
+    settings["real"].pop("drones")
+    return settings_key({**settings, "trunk": trunk_digest, "bank": bank,
+                         "recordings": str(root)})
 
 
 def _drones(exp: EnrolExperiment, root: Path, seed: int) -> list:

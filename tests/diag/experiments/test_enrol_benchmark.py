@@ -1,0 +1,126 @@
+"""diag run enrol: the figures' arithmetic, the file's checks, the drones' splits, and a whole
+small run on a synthetic drone and stand-in recordings (resumed without recomputing)."""
+
+import json
+from dataclasses import replace
+
+import numpy as np
+import pytest
+import soundfile as sf
+import yaml
+
+from diag.cli import main
+from diag.experiments.config import EXPERIMENTS, Drone
+from diag.experiments.enrol.config import RealDrones, load_enrol_experiment
+from diag.experiments.enrol.drones import elsewhere, real_drone
+from diag.experiments.enrol.metrics import auc, drone_figures, pauc
+from diag.experiments.enrol.run import drone_key
+from propsim.datasets.airframe import load_airframe
+from propsim.datasets.recipe import sample_recipe
+from propsim.io.errors import UserError
+from propsim.physics.synth import render
+
+
+def test_pauc_is_the_area_up_to_a_tenth_of_false_positives_over_a_tenth():
+    healthy, faulty = np.arange(100.0), np.arange(100.0) + 1000
+    assert pauc(healthy, faulty) == pytest.approx(1.0) and auc(healthy, faulty) == 1.0
+    assert pauc(faulty, healthy) == pytest.approx(0.0)
+    # one faulty clip above every healthy one, one below all: TPR 0.5 from FPR 0
+    assert pauc(np.arange(10.0), np.array([-1.0, 20.0])) == pytest.approx(0.5)
+    rng = np.random.default_rng(0)
+    chance = [pauc(rng.normal(size=400), rng.normal(size=400)) for _ in range(20)]
+    assert np.mean(chance) == pytest.approx(0.05, abs=0.02)
+
+
+def test_figures_count_false_alarms_detections_and_audible_faults():
+    class Judged:
+        kind = ["prop_a", "prop_a", "bent_blade", "bent_blade"]
+        severity = [0.14, 0.14, 0.1, 0.2]
+        signature_db = [3.0, -9.0, 1.0, 2.0]
+    scores = {"raw": {"healthy": np.array([-1.0, -2.0, 0.5, -3.0]),
+                      "faulty": np.array([2.0, -5.0, 1.0, -0.5])},
+              "0": {"healthy": np.array([-1.0, -1.0, -1.0, -1.0]),
+                    "faulty": np.array([1.0, 1.0, 1.0, 1.0])}}
+    f = drone_figures(scores, Judged(), thresholded=True)
+    assert f["false_alarms"] == {"raw": 0.25, "0": 0.0}
+    assert f["detected"] == {"raw": 0.5, "0": 1.0}
+    assert f["audible"] == 3 and f["detected_audible"] == pytest.approx(5 / 6)
+    assert f["auc"]["0"] == 1.0 and set(f["auc_by_kind"]) == {"prop_a", "bent_blade"}
+    assert set(f["auc_by_severity"]) == {"bent_blade mild", "bent_blade harsh"}
+    assert "false_alarms" not in drone_figures(scores, Judged(), thresholded=False)
+
+
+def test_the_shipped_benchmark_loads_and_bad_amounts_are_refused(tmp_path):
+    exp = load_enrol_experiment(EXPERIMENTS / "enrol.yaml")
+    assert exp.enrol_seconds == (10.0, 60.0, 300.0) and exp.synthetic.airframes >= 20
+    assert len(exp.seeds) >= 3 and exp.synthetic.family == "fleet_own"
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(yaml.safe_dump({"name": "x", "kind": "enrol", "enrol_seconds": [5.0]}))
+    with pytest.raises(UserError, match=r"bad.yaml: enrol_seconds: each amount at least 10 s"):
+        load_enrol_experiment(bad)
+
+
+def test_more_seeds_or_drones_keep_the_drones_already_done():
+    exp = load_enrol_experiment(EXPERIMENTS / "enrol.yaml")
+    key = drone_key(exp, "t", "b", EXPERIMENTS)
+    more = replace(exp, seeds=(0, 1, 2, 3, 4),
+                   synthetic=replace(exp.synthetic, airframes=40))
+    assert drone_key(more, "t", "b", EXPERIMENTS) == key
+    assert drone_key(replace(exp, false_alarms=0.05), "t", "b", EXPERIMENTS) != key
+
+
+def test_elsewhere_flies_the_drone_in_the_other_place():
+    for name, there in (("quad_a", "room"), ("hexa_12in", "free_field")):
+        assert elsewhere(load_airframe(name)).environment.kind == there
+    frame = load_airframe("quad_a")
+    away = elsewhere(frame)
+    assert away.problem() is None
+    assert away.background.colour != frame.background.colour
+    assert away.unevenness == frame.unevenness and away.propeller == frame.propeller
+
+
+def _recordings(folder, n_recordings=6, clips=3):
+    """Stand-in recordings of a 2-blade drone, named as the real dataset's (recording-clip)."""
+    frame = load_airframe("quad_b")
+    folder.mkdir(parents=True)
+    for r in range(n_recordings):
+        for k in range(clips):
+            recipe = sample_recipe(frame, "healthy", "medium", 100 * r + k, 2.0)
+            sf.write(folder / f"rec{r:02d}-clip{k}.wav", render(recipe), 16000)
+    (folder / "mixed_rec00-clip0.wav").write_bytes(b"never read")
+
+
+def test_a_real_drone_is_split_by_recording(tmp_path):
+    _recordings(tmp_path / "drone")
+    drone = real_drone(tmp_path, Drone("drone", 2), RealDrones(enrol_share=0.5), 3, 10.0)
+    enrolled_s = sum(len(x) for x in drone.enrol_audio) / 16000
+    assert 10.0 <= enrolled_s <= 12.0  # the amount and a short clip's margin
+    assert len(drone.judged.healthy) == 9  # three recordings of three clips held out
+    assert len(drone.judged.faulty) == len(drone.judged.kind) == len(drone.judged.signature_db)
+
+
+@pytest.mark.slow
+def test_a_small_benchmark_runs_reports_and_resumes(tmp_path, capsys):
+    _recordings(tmp_path / "recordings" / "drone", n_recordings=10)
+    config = tmp_path / "small.yaml"
+    config.write_text(yaml.safe_dump({
+        "name": "small", "kind": "enrol", "enrol_seconds": [10.0],
+        "synthetic": {"airframes": 1, "healthy_tests": 3, "faults_per_kind": 1},
+        "real": {"root": str(tmp_path / "recordings"),
+                 "drones": [{"folder": "drone", "blades": 2}], "enrol_share": 0.5},
+        "test_noise": "synthetic", "seeds": [0], "runs_dir": str(tmp_path / "runs")}))
+    assert main(["run", str(config)]) == 0
+    run = tmp_path / "runs" / "small"
+    metrics = json.loads((run / "metrics.json").read_text())
+    assert set(metrics["table"]) == {"synthetic", "drone"}
+    ours = metrics["table"]["drone"]["10"]["enrolled"]
+    assert 0.0 <= ours["auc_pooled"]["mean"] <= 1.0 and "false_alarms.raw" in ours
+    report = (run / "report.md").read_text()
+    assert "## Real drone: drone" in report and "diag enroll (ours)" in report
+    saved = sorted((run / "seeds").glob("seed0_*.json"))
+    assert len(saved) == 2
+    stamps = [p.stat().st_mtime_ns for p in saved]
+    capsys.readouterr()
+    assert main(["run", str(config)]) == 0
+    assert "already done" in capsys.readouterr().err
+    assert [p.stat().st_mtime_ns for p in saved] == stamps
