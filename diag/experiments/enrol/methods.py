@@ -24,9 +24,11 @@ from diag.core.baseline import order_features
 from diag.core.feature_settings import FeatureSettings
 from diag.core.features import spectrogram
 from diag.core.model_file import LoadedModel, load_model
+from diag.core.models import equal_shape_batches
 from diag.enrolment.enrol import EnrolConfig, enrol, enrolled_threshold
 from diag.experiments.enrol.drones import RATE
 
+BATCH = 64
 WINDOW = RATE  # baselines compare 1 s windows of the enrolment with whole judged clips
 MIN_ORDER_SPREAD_DB = 1.0  # an order steadier than this is not trusted to a finer change
 METHODS = ("enrolled", "distance", "fault_logit", "naive", "shaft_orders")
@@ -53,20 +55,22 @@ def fit_methods(paths: list[Path], enrol_audio: list, blades: int, trunk: Loaded
 
 def enrolled_scores(loaded: LoadedModel, clips) -> dict:
     """The enrolled detector's log-odds of "faulty" of each clip, and its two halves (of the
-    clip's first window) in units of the drone's own healthy spread."""
+    clip's first window) in units of the drone's own healthy spread; clips of one length are
+    judged in one batch."""
     detector, settings = loaded.model, loaded.features
     size = detector.kwargs["window_frames"]
-    out = {"enrolled": [], "distance": [], "fault_logit": []}
+    out = {name: np.empty(len(clips)) for name in ("enrolled", "distance", "fault_logit")}
     with torch.inference_mode():
-        for clip in clips:
-            spec = spectrogram(np.asarray(clip, np.float32), settings)[None]
-            out["enrolled"].append(float(detector(spec)[0, 1]))
-            distance, logit = detector.scores(spec[..., :size])
-            out["distance"].append(float((distance - detector.distance_centre)
-                                         / detector.distance_scale))
-            out["fault_logit"].append(float((logit - detector.logit_centre)
-                                            / detector.logit_scale))
-    return {k: np.asarray(v) for k, v in out.items()}
+        for batch in equal_shape_batches([len(c) for c in clips], BATCH):
+            specs = torch.stack([spectrogram(np.asarray(clips[i], np.float32), settings)
+                                 for i in batch])
+            distance, logit = detector.scores(specs[..., :size])
+            out["enrolled"][batch] = detector(specs)[:, 1].double().numpy()
+            out["distance"][batch] = ((distance - detector.distance_centre)
+                                      / detector.distance_scale).double().numpy()
+            out["fault_logit"][batch] = ((logit - detector.logit_centre)
+                                         / detector.logit_scale).double().numpy()
+    return out
 
 
 def windows_of(enrol_audio: list) -> tuple[list, np.ndarray]:
