@@ -188,7 +188,9 @@ def _bounded_arena(ort) -> bool:
     return True
 
 
-def _metadata(session, path: Path) -> dict:
+def metadata_record(session, path: Path, required: Sequence[str], what: str = "") -> dict:
+    """propdiag's metadata of a graph, parsed: JSON, a mapping with the format marker and every
+    ``required`` key (``what`` names the kind of graph in the refusal)."""
     text = session.get_modelmeta().custom_metadata_map.get(METADATA_KEY)
     if text is None:
         raise UserError(f"{path}: an ONNX model without propdiag's metadata (not made by "
@@ -199,9 +201,14 @@ def _metadata(session, path: Path) -> dict:
         raise UserError(f"{path}: propdiag metadata is not valid JSON") from None
     if not isinstance(record, dict) or record.get("format") != FORMAT:
         raise UserError(f"{path}: propdiag metadata lacks the '{FORMAT}' format marker")
-    missing = [k for k in ("model", "features", "classes") if k not in record]
+    missing = [k for k in required if k not in record]
     if missing:
-        raise UserError(f"{path}: propdiag metadata lacks {', '.join(missing)}")
+        raise UserError(f"{path}: propdiag metadata {what}lacks {', '.join(missing)}")
+    return record
+
+
+def _metadata(session, path: Path) -> dict:
+    record = metadata_record(session, path, ("model", "features", "classes"))
     check_fields(path, record, METADATA_TYPES)
     version = record.get("format_version", 0)
     if version > FORMAT_VERSION:

@@ -17,7 +17,6 @@ one line naming the file and the field.
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -27,14 +26,13 @@ import numpy as np
 from diag.core.feature_settings import FeatureSettings, check_features
 from diag.core.model_fields import check_fields, features_of
 from diag.core.onnx_model import (
-    FORMAT,
     FORMAT_VERSION,
-    METADATA_KEY,
     METADATA_TYPES,
     OUTPUT,
     _check_checksums,
     _first_line,
     check_probabilities,
+    metadata_record,
     runtime_session,
 )
 from diag.core.stream_shapes import ring_frames, state_shapes
@@ -143,21 +141,9 @@ def load_stream_onnx(path: str | Path, features: FeatureSettings | None = None,
 
 
 def _metadata(session, path: Path) -> dict:
-    text = session.get_modelmeta().custom_metadata_map.get(METADATA_KEY)
-    if text is None:
-        raise UserError(f"{path}: an ONNX model without propdiag's metadata (not made by "
-                        f"diag export), so its feature settings are unknown")
-    try:
-        record = json.loads(text)
-    except (json.JSONDecodeError, RecursionError):
-        raise UserError(f"{path}: propdiag metadata is not valid JSON") from None
-    if not isinstance(record, dict) or record.get("format") != FORMAT:
-        raise UserError(f"{path}: propdiag metadata lacks the '{FORMAT}' format marker")
-    missing = [k for k in ("model", "model_kwargs", "features", "classes", "ring_frames",
-                           "frame_rate_hz", "state", "checksums") if k not in record]
-    if missing:
-        raise UserError(f"{path}: propdiag metadata of a streaming graph lacks "
-                        f"{', '.join(missing)}")
+    record = metadata_record(session, path, ("model", "model_kwargs", "features", "classes",
+                                             "ring_frames", "frame_rate_hz", "state",
+                                             "checksums"), "of a streaming graph ")
     check_fields(path, record, {**METADATA_TYPES, "state": list})
     if record.get("format_version") != FORMAT_VERSION:
         raise UserError(f"{path}: ONNX model format {record.get('format_version')!r}; this "

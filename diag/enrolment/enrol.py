@@ -8,7 +8,7 @@
    score adds two measures, each standardised by the drone's own healthy windows: its
    Mahalanobis distance, judged by a Gaussian fitted without its fold, and the trunk's own
    fault log-odds (what the fleet model learnt damage to sound like, read relative to this
-   drone's level rather than propsim's). Measured by scripts/enrol_benchmark.py, the sum
+   drone's level rather than propsim's). Measured by diag run enrol, the sum
    hears synthetic damage that the distance alone misses and keeps the distance's false
    alarms on real drones. The threshold is the quantile of the held-out scores at the asked
    false-alarm rate, never under a normal tail at that rate (``enrolled_threshold``): no

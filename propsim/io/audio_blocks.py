@@ -68,16 +68,22 @@ def mono_blocks(path, block: int, start: int = 0, stop: int | None = None,
             raise UserError(f"{path}: cannot read audio: {_reason(exc)}") from None
 
 
-def read_audio_start(path, seconds: float, dtype: str = "float32") -> tuple[np.ndarray, int]:
-    """``audio.read_audio`` of the file's first ``seconds`` only (all of a shorter file), with
-    its refusals (empty, NaN, rate): what needs only the start of a recording never holds the
-    rest of an hour-long one."""
+def readable_info(path) -> tuple[int, int]:
+    """(rate, frames) of a file read_audio would take: not empty, at a rate it accepts."""
     rate, frames = file_info(path)
     if frames == 0:
         raise UserError(f"{path}: audio file is empty (no samples)")
     if not MIN_RATE_HZ <= rate <= MAX_RATE_HZ:
         raise UserError(f"{path}: sampled at {rate} Hz; audio must be sampled at "
                         f"{MIN_RATE_HZ} to {MAX_RATE_HZ} Hz")
+    return rate, frames
+
+
+def read_audio_start(path, seconds: float, dtype: str = "float32") -> tuple[np.ndarray, int]:
+    """``audio.read_audio`` of the file's first ``seconds`` only (all of a shorter file), with
+    its refusals (empty, NaN, rate): what needs only the start of a recording never holds the
+    rest of an hour-long one."""
+    rate, frames = readable_info(path)
     stop = min(frames, ceil(seconds * rate))
     samples = _joined(mono_blocks(path, BLOCK, 0, stop, dtype)).astype(dtype, copy=False)
     if len(samples) == 0:
@@ -89,12 +95,7 @@ def read_audio_start(path, seconds: float, dtype: str = "float32") -> tuple[np.n
 
 def scan_audio(path, block: int | None = None) -> AudioInfo:
     """One pass over the file: read_audio's refusals (empty, NaN, rate) and its RMS and peak."""
-    rate, frames = file_info(path)
-    if frames == 0:
-        raise UserError(f"{path}: audio file is empty (no samples)")
-    if not MIN_RATE_HZ <= rate <= MAX_RATE_HZ:
-        raise UserError(f"{path}: sampled at {rate} Hz; audio must be sampled at "
-                        f"{MIN_RATE_HZ} to {MAX_RATE_HZ} Hz")
+    rate, frames = readable_info(path)
     energy, peak, count = 0.0, 0.0, 0
     for x in mono_blocks(path, block or BLOCK):
         if not np.isfinite(x).all():
