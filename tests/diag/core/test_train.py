@@ -3,16 +3,15 @@ from pathlib import Path
 import pytest
 import torch
 
+from diag.core.augment import augment, stretch_frequency
 from diag.core.evaluate import evaluate
 from diag.core.features import FeatureSettings, bin_frequencies
 from diag.core.model_file import load_model
 from diag.core.train import (
     TrainConfig,
-    augment,
     finetune,
     finetune_config,
     pretrain,
-    stretch_frequency,
     train_from_scratch,
 )
 from propsim.io.errors import UserError
