@@ -19,6 +19,9 @@ REAL_FALSE_ALARMS = (("false_alarms.raw", 0.02, "raw"),
                      ("false_alarms.20", 0.05, "ESC-50 fold 4 at 20 dB"),
                      ("false_alarms.10", 0.05, "at 10 dB"), ("false_alarms.0", 0.05, "at 0 dB"))
 REAL_DETECTION = ("detected_audible", 0.95)
+# Detectors are compared where no threshold trades false alarms for detections: a baseline
+# that calls more clips faulty catches more faults at its own threshold (the tables show both).
+RANKED = ("auc_pooled", "pauc_pooled", "auc_audible", "pauc_audible")
 
 
 def write_enrol_report(exp: EnrolExperiment, summary: dict, run_dir: Path) -> Path:
@@ -104,8 +107,9 @@ def _verdicts(summary: dict) -> list:
             sign = "<=" if lower_is_better else ">="
             out.append(f"- {name}: {what}: {_fmt(value, key)} (target {sign} "
                        f"{_fmt(target, key)}): {'met' if met else 'NOT met'}")
-        ahead = all(_ahead(table[TARGET_S], key) for key, _, _ in checks)
-        out.append(f"- {name}: ahead of both baselines on these rows: {'yes' if ahead else 'no'}")
+        behind = [key for key in RANKED if not _ahead(table[TARGET_S], key)]
+        out.append(f"- {name}: ahead of both baselines in {', '.join(RANKED)}: "
+                   + ("yes" if not behind else f"no (behind in {', '.join(behind)})"))
     return out
 
 
