@@ -33,6 +33,9 @@ class SyntheticDrones:
     test_s: float = spec(2.0, ge=1.0, le=10.0)  # one judged flight
     healthy_tests: int = spec(12, ge=2, le=200)
     faults_per_kind: int = spec(4, ge=1, le=100)  # judged flights of every damage kind
+    # the ceiling: labelled faulty flights of every kind in the enrolment's own place, which a
+    # classifier on the same embedding is trained on beside the enrolment audio; 0: none
+    ceiling_faults_per_kind: int = spec(8, ge=0, le=100)
 
 
 @dataclass(frozen=True)

@@ -61,6 +61,7 @@ class Drone:
     # enrolment counts what its windows cover, a little under a short clip's length: a drone
     # of 1 s clips is given this much more audio, so that it is enrolled on the amount asked
     margin_s: float = 0.0
+    labelled_faults: list = field(default_factory=list)  # the ceiling's (synthetic drones only)
 
 
 def synthetic_drones(config, seed: int) -> list:
@@ -90,8 +91,13 @@ def synthetic_drone(frame: Airframe, flights_seed: int, config, seconds: float) 
         fault = recipe["fault"]
         judged.severity.append(fault.get("severity", broken_share(recipe)))
         judged.signature_db.append(recipe_signature_db(recipe))
+    labelled = [render(sample_recipe(frame, kind, THRUSTS[j % 3], flights_seed + 2000 + j,
+                                     config.test_s))
+                for j, kind in enumerate(k for k in (*KINDS, *DAMAGE_KINDS)
+                                         for _ in range(config.ceiling_faults_per_kind))]
     return Drone(frame.name, frame.propeller.blades, [np.asarray(x, np.float32) for x in enrol],
-                 judged, synthetic=True, note=f"judged {_where(frame, away)}")
+                 judged, synthetic=True, note=f"judged {_where(frame, away)}",
+                 labelled_faults=labelled)
 
 
 def elsewhere(frame: Airframe) -> Airframe:

@@ -9,7 +9,9 @@ false-alarm rate on the enrolment audio, never on test data) and higher when mor
   another enrolment file;
 - ``shaft_orders``: the shaft-order levels against the blade-pass tone
   (``diag.core.baseline.order_features``, the rpm heard), in units of the drone's own enrolled
-  spread per order: what a vibration engineer would do first.
+  spread per order: what a vibration engineer would do first;
+- ``ceiling`` (synthetic drones): a classifier on the same embedding, shown labelled faulty
+  flights of this drone: what no owner has, and what the embedding can tell at best.
 """
 
 from __future__ import annotations
@@ -31,14 +33,15 @@ from diag.experiments.enrol.drones import RATE
 BATCH = 64
 WINDOW = RATE  # baselines compare 1 s windows of the enrolment with whole judged clips
 MIN_ORDER_SPREAD_DB = 1.0  # an order steadier than this is not trusted to a finer change
-METHODS = ("enrolled", "distance", "fault_logit", "naive", "shaft_orders")
+METHODS = ("enrolled", "distance", "fault_logit", "naive", "shaft_orders", "ceiling")
 THRESHOLDED = ("enrolled", "naive", "shaft_orders")
 
 
 def fit_methods(paths: list[Path], enrol_audio: list, blades: int, trunk: LoadedModel,
-                rate: float, noise: str, seed: int):
+                rate: float, noise: str, seed: int, labelled_faults: list = ()):
     """For one drone enrolled on ``paths`` (its audio ``enrol_audio``): a function from clips to
-    {method: scores}, and what the enrolment said of itself."""
+    {method: scores}, and what the enrolment said of itself. With ``labelled_faults`` (clips
+    of this drone broken) the ceiling is fitted too."""
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "drone.pt"
         enrol(paths, out, trunk, EnrolConfig(false_alarm_rate=rate, noise=noise, blades=blades,
@@ -47,10 +50,51 @@ def fit_methods(paths: list[Path], enrol_audio: list, blades: int, trunk: Loaded
     naive = naive_scorer(enrol_audio, rate)
     shaft_orders = shaft_order_scorer(enrol_audio, blades, rate)
 
+    ceiling = (ceiling_scorer(trunk, enrol_audio, labelled_faults, seed)
+               if len(labelled_faults) else None)
+
     def judge(clips) -> dict:
         return {**enrolled_scores(model, clips), "naive": naive(clips),
-                "shaft_orders": shaft_orders(clips)}
+                "shaft_orders": shaft_orders(clips),
+                **({} if ceiling is None else {"ceiling": ceiling(clips)})}
     return judge, dict(model.metrics)
+
+
+def ceiling_scorer(trunk: LoadedModel, enrol_audio: list, faults: list, seed: int):
+    """What the same embedding tells when shown this drone broken: a logistic regression on
+    the trunk's embeddings of 1 s windows, the enrolment's healthy ones against those of
+    labelled faulty flights of every kind (in the enrolment's own place); a clip scores the
+    mean log-odds of its windows. Ranked only: its threshold would need faulty recordings."""
+    from sklearn.linear_model import LogisticRegression
+    from sklearn.preprocessing import StandardScaler
+
+    healthy, _ = windows_of(enrol_audio)
+    broken, _ = windows_of(faults)
+    rows = embeddings(trunk, healthy + broken)
+    scaler = StandardScaler().fit(rows)
+    classifier = LogisticRegression(C=1.0, max_iter=2000, class_weight="balanced",
+                                    random_state=seed)
+    classifier.fit(scaler.transform(rows), np.r_[np.zeros(len(healthy)), np.ones(len(broken))])
+
+    def score(clips):
+        out = []
+        for clip in clips:
+            windows, _ = windows_of([clip])
+            z = scaler.transform(embeddings(trunk, windows))
+            out.append(float(np.mean(classifier.decision_function(z))))
+        return np.asarray(out)
+    return score
+
+
+def embeddings(trunk: LoadedModel, windows: list) -> np.ndarray:
+    """The trunk's embedding of each window (of one length), in batches."""
+    rows = []
+    with torch.inference_mode():
+        for start in range(0, len(windows), BATCH):
+            specs = torch.stack([spectrogram(np.asarray(w, np.float32), trunk.features)
+                                 for w in windows[start:start + BATCH]])
+            rows.append(trunk.model.embed(specs).double().numpy())
+    return np.concatenate(rows)
 
 
 def enrolled_scores(loaded: LoadedModel, clips) -> dict:

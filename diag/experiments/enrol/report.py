@@ -10,7 +10,8 @@ from propsim.io.files import write_text
 
 NAMES = {"enrolled": "diag enroll (ours)", "distance": "its distance alone",
          "fault_logit": "its fault log-odds alone", "naive": "naive nearest neighbour",
-         "shaft_orders": "shaft orders, own levels"}
+         "shaft_orders": "shaft orders, own levels",
+         "ceiling": "ceiling: shown this drone broken"}
 TARGET_S = "60"  # the amount the targets are stated at
 SYNTHETIC_TARGETS = (
     ("auc_audible", 0.97, "ROC-AUC, audible faults (signature >= 0 dB) at SNR >= 0 dB"),
@@ -39,7 +40,11 @@ def write_enrol_report(exp: EnrolExperiment, summary: dict, run_dir: Path) -> Pa
               "leaving a kind out of the stand-ins changes no score.",
               "- A real drone's faults are propsim's broken blades injected into its judged "
               "recordings: agreement with propsim's faults, not real breaks.",
-              "- `distance` and `fault_logit` are ranked only (no threshold of their own).", ""]
+              "- `distance` and `fault_logit` are ranked only (no threshold of their own).",
+              "- The ceiling (synthetic drones) is a logistic regression on the same embedding, "
+              "trained on the enrolment audio and labelled faulty flights of every kind of this "
+              "drone in its enrolment place: what no owner has. Where it is low too, the "
+              "embedding, not the healthy-only method, is what cannot hear the fault.", ""]
     path = run_dir / "report.md"
     write_text(path, "\n".join(lines) + "\n")
     return path
@@ -63,7 +68,7 @@ def _set_section(name: str, table: dict, summary: dict) -> list:
         heard = summary["enrolled_s"][name][amount]
         label = f"{amount} s" + ("" if heard is None or heard["mean"] >= float(amount) - 1
                                  else f" (had {heard['mean']:.0f} s)")
-        for m in METHODS:
+        for m in (m for m in METHODS if m in methods):
             f = methods[m]
             cells = [_cell(f, "auc_pooled"), _cell(f, "pauc_pooled"), _cell(f, "auc_audible"),
                      *(_cell(f, f"auc.{b}") for b in SNR_BANDS)]
@@ -85,7 +90,7 @@ def _by_kind(table: dict) -> list:
     head = "| method | " + " | ".join(k.split(".", 1)[1] for k in keys) + " |"
     lines = [f"AUC by damage kind and severity half (SNR >= 0 dB), enrolled on {amount} s:", "",
              head, "|" + "---|" * (head.count("|") - 1)]
-    for m in METHODS:
+    for m in (m for m in METHODS if m in table[amount]):
         lines.append(f"| {NAMES[m]} | " + " | ".join(_cell(table[amount][m], k) for k in keys)
                      + " |")
     return lines

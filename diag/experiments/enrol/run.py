@@ -109,7 +109,7 @@ def judge_drone(exp: EnrolExperiment, make, trunk, bank, enrol_noise: str, seed:
             paths = write_enrolment(drone, seconds, Path(tmp) / f"{seconds:g}s")
             audio = drone.enrol_audio[:len(paths)]
             judge, enrolled = fit_methods(paths, audio, drone.blades, trunk, exp.false_alarms,
-                                          enrol_noise, seed)
+                                          enrol_noise, seed, drone.labelled_faults)
             scores = {band: {part: judge(clips) for part, clips in heard.items()}
                       for band, heard in drone.judged.bands.items()}
             out["amounts"][f"{seconds:g}"] = {
@@ -118,7 +118,7 @@ def judge_drone(exp: EnrolExperiment, make, trunk, bank, enrol_noise: str, seed:
                                                      for part, by_method in parts.items()}
                                               for band, parts in scores.items()},
                                              drone.judged, m in THRESHOLDED)
-                            for m in METHODS}}
+                            for m in METHODS if m in scores["raw"]["healthy"]}}
     return out
 
 
@@ -128,7 +128,8 @@ def summarise(exp: EnrolExperiment, results: list, wall_s: float, bank, root: Pa
     sets: dict = {}
     for r in results:
         sets.setdefault("synthetic" if r["synthetic"] else r["drone"], []).append(r)
-    table = {name: {amount: {m: _over_seeds(rows, amount, m) for m in METHODS}
+    table = {name: {amount: {m: _over_seeds(rows, amount, m) for m in METHODS
+                             if m in rows[0]["amounts"][amount]["methods"]}
                     for amount in rows[0]["amounts"]}
              for name, rows in sets.items()}
     return {"experiment": exp.to_dict(), "seeds": list(exp.seeds), "table": table,

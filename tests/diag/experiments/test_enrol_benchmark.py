@@ -105,7 +105,8 @@ def test_a_small_benchmark_runs_reports_and_resumes(tmp_path, capsys):
     config = tmp_path / "small.yaml"
     config.write_text(yaml.safe_dump({
         "name": "small", "kind": "enrol", "enrol_seconds": [10.0],
-        "synthetic": {"airframes": 1, "healthy_tests": 3, "faults_per_kind": 1},
+        "synthetic": {"airframes": 1, "healthy_tests": 3, "faults_per_kind": 1,
+                      "ceiling_faults_per_kind": 1},
         "real": {"root": str(tmp_path / "recordings"),
                  "drones": [{"folder": "drone", "blades": 2}], "enrol_share": 0.5},
         "test_noise": "synthetic", "seeds": [0], "runs_dir": str(tmp_path / "runs")}))
@@ -113,6 +114,8 @@ def test_a_small_benchmark_runs_reports_and_resumes(tmp_path, capsys):
     run = tmp_path / "runs" / "small"
     metrics = json.loads((run / "metrics.json").read_text())
     assert set(metrics["table"]) == {"synthetic", "drone"}
+    assert "ceiling" in metrics["table"]["synthetic"]["10"]  # shown the drone broken
+    assert "ceiling" not in metrics["table"]["drone"]["10"]  # no real drone is
     ours = metrics["table"]["drone"]["10"]["enrolled"]
     assert 0.0 <= ours["auc_pooled"]["mean"] <= 1.0 and "false_alarms.raw" in ours
     report = (run / "report.md").read_text()
