@@ -2,7 +2,7 @@
 
     python bench/bench_latency.py [--model MODEL.pt] [--flights N] [--workers W]
     python bench/bench_latency.py --against TREE --model MODEL.pt [--episodes N] [--repeat R]
-                                  [--after-args="--workers 2"]
+                                  [--after-args="--workers 2"] [--before-model OTHER.pt]
 
 before: what ``diag latency`` did per flight until the fast replay (``env.reset`` renders the
 flight, ``detect.hop_probabilities`` walks it hop by hop through the detector's ring and runs
@@ -27,6 +27,9 @@ side by side and their ratio (best run of each), checks that both flew the same 
 (seed and break time of every reported flight) and gave the same alarms, prints what each
 chose and measured, and the load average. ``--after-args`` adds options to this tree's command
 only (``--after-args="--workers 2"``: with "=", as its value starts with "--"), shown in the table.
+``--before-model OTHER.pt``: TREE judges with this model instead (a tree older than the kind of
+--model cannot open it: streamnet against ee4f2f9's propnet); the flights are still the same,
+the alarms then differ.
 """
 
 from __future__ import annotations
@@ -104,14 +107,15 @@ def same_flights(a: dict, b: dict, keys=("seed", "onset_s")) -> bool:
 
 
 def against(base: Path, model: Path, episodes: int, repeat: int, extra: list,
-            tmp: Path) -> None:
+            tmp: Path, before_model: Path | None = None) -> None:
     here = Path(__file__).resolve().parents[1]
     # A copy of the model: diag latency writes MODEL.detector.json beside it.
     trees = {"before": (base.resolve(), []), "after": (here, extra)}
-    copies = {name: tmp / name / model.name for name in trees}
-    for copy in copies.values():
+    models = {"before": before_model or model, "after": model}
+    copies = {name: tmp / name / models[name].name for name in trees}
+    for name, copy in copies.items():
         copy.parent.mkdir()
-        shutil.copy(model, copy)
+        shutil.copy(models[name], copy)
     loads, runs = [os.getloadavg()[0]], {name: [] for name in trees}
     for _ in range(repeat):
         for name, (tree, args) in trees.items():
@@ -120,7 +124,8 @@ def against(base: Path, model: Path, episodes: int, repeat: int, extra: list,
     flights = 2 * episodes
     best = {name: min(r, key=lambda x: x["wall_s"]) for name, r in runs.items()}
     b, a = best["before"], best["after"]
-    print(f"diag latency --model {model.name} --airframe quad_b --episodes {episodes} --json: "
+    named = model.name if before_model is None else f"{before_model.name} / {model.name}"
+    print(f"diag latency --model {named} --airframe quad_b --episodes {episodes} --json: "
           f"{flights} flights of 30 s ({episodes} reported, {episodes} calibration), every "
           f"default; best of {repeat} run(s), each in a fresh process")
     print(f"  before = {base} ({commit(base)}); after = {here} ({commit(here)})"
@@ -165,6 +170,8 @@ def main() -> None:
     parser.add_argument("--after-args", default="",
                         help='with --against: options for this tree\'s command only, '
                              'e.g. --after-args="--workers 2"')
+    parser.add_argument("--before-model", type=Path, metavar="OTHER",
+                        help="with --against: the model TREE judges with (default --model)")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         model = args.model
@@ -173,8 +180,9 @@ def main() -> None:
             model = save_model(Path(tmp) / "untrained.pt", build_model("propnet").eval(),
                                "propnet", FeatureSettings(), ["healthy", "faulty"])
         if args.against is not None:
+            other = args.before_model and args.before_model.resolve()
             return against(args.against, Path(model).resolve(), args.episodes, args.repeat,
-                           args.after_args.split(), Path(tmp))
+                           args.after_args.split(), Path(tmp), other)
         seeds = range(args.flights)
         slow, ps_before = before(model, seeds)
         torch_cold, _ = after(model, seeds, args.workers, None, "torch")

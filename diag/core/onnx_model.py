@@ -280,13 +280,21 @@ def check_probabilities(out, rows: int, n_classes: int, path) -> None:
         raise UserError(f"{path}: the graph's output {OUTPUT!r} has shape {shape} for {rows} "
                         f"window(s); it must be [{rows}, {n_classes}]")
     out = np.asarray(out, dtype=np.float64)
-    tol = PROBABILITY_TOLERANCE
-    if not (np.isfinite(out).all() and out.min() >= -tol and out.max() <= 1 + tol
-            and np.abs(out.sum(axis=1) - 1).max() <= tol):
+    if not _are_probabilities(out, PROBABILITY_TOLERANCE):
         raise UserError(f"{path}: the graph's output {OUTPUT!r} is not class probabilities "
                         f"(values from {out.min():.4g} to {out.max():.4g}, rows summing to "
                         f"{out.sum(axis=1).min():.4g} to {out.sum(axis=1).max():.4g}; each must "
                         f"lie in [0, 1] and each row sum to 1)")
+
+
+def _are_probabilities(out: np.ndarray, tol: float) -> bool:
+    """Every value finite and in [0, 1], every row summing to 1, each within ``tol``."""
+    if out.size <= 16:  # one stream step's answer: Python floats, a microsecond, not a dozen
+        rows = out.tolist()  # NaN and inf fail the range test
+        return (all(-tol <= v <= 1 + tol for row in rows for v in row)
+                and all(abs(sum(row) - 1) <= tol for row in rows))
+    return bool(np.isfinite(out).all() and out.min() >= -tol and out.max() <= 1 + tol
+                and np.abs(out.sum(axis=1) - 1).max() <= tol)
 
 
 def _run_failure(exc: Exception) -> str:

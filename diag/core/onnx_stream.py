@@ -114,8 +114,11 @@ def is_step_graph(session) -> bool:
 
 def load_stream_onnx(path: str | Path, features: FeatureSettings | None = None,
                      threads: int | None = None) -> OnnxStreamModel:
-    """Open an exported streamnet (module doc), checked before anything runs."""
+    """Open an exported streamnet (module doc), checked before anything runs. ``threads``
+    defaults to one: a step is a few hundred microseconds, which a thread pool only spins on
+    (a quarter more CPU per step with ORT's own choice on two cores)."""
     path = Path(path)
+    threads = 1 if threads is None else threads
     unoptimised = runtime_session(path, threads, optimise=False)
     record = _metadata(unoptimised, path)
     settings = features_of(path, record)

@@ -23,8 +23,6 @@ from typing import NamedTuple
 
 import numpy as np
 
-from diag.core.streaming_model import is_streaming
-
 
 class FrameSpan(NamedTuple):
     frames: object  # (bins, frames) log power per frame, torch or numpy like the frame ring's
@@ -33,7 +31,13 @@ class FrameSpan(NamedTuple):
 
 def streams_frames(loaded) -> bool:
     """Whether the loaded model (torch or ONNX Runtime) encodes frames once."""
-    return is_streaming(loaded) or hasattr(loaded, "run_step")
+    if hasattr(loaded, "run_step"):  # an exported step graph
+        return True
+    if getattr(loaded, "backend", "torch") != "torch":  # ONNX Runtime: no torch imported here
+        return False
+    from diag.core.streaming_model import is_streaming
+
+    return is_streaming(loaded)
 
 
 def frame_log_power(power, mean_square, eps: float):

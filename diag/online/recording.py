@@ -64,9 +64,9 @@ def open_recording(path: str | Path, detector, block: int | None = None) -> Reco
     check_rate(info.rate, detector.features, path)
     target = detector.features.sample_rate
     n_samples = resampled_length(info.frames, info.rate, target)
-    heard = rotor_heard_in_blocks(mono_blocks(path, block), info.rate)
+    rotor = rotor_heard_in_blocks(mono_blocks(path, block), info.rate)
     return Recording(str(path), n_samples, lambda: resampled_blocks(path, info, target, block),
-                     heard)
+                     rotor)
 
 
 def _long(path) -> bool:

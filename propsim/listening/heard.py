@@ -23,9 +23,9 @@ from typing import NamedTuple
 
 import numpy as np
 from scipy.ndimage import median_filter
-from scipy.signal import welch
 
 from propsim.io.audio_blocks import spans
+from propsim.listening.welch import segment_power, welch_density
 
 FMIN_HZ, FMAX_HZ = 60.0, 4000.0  # where blade-pass tones and their first harmonics sit
 SEGMENT_S = 0.128  # Welch segment: 7.8 Hz bins, several segments even in a 0.65 s clip
@@ -58,8 +58,8 @@ def rotor_heard(samples: np.ndarray, sample_rate: int) -> Heard:
 def strongest_tone_db(samples: np.ndarray, sample_rate: int) -> float:
     """The largest excess, in dB, of the power spectrum over its running median (FMIN..FMAX)."""
     nperseg = min(len(samples), int(SEGMENT_S * sample_rate))
-    freqs, power = welch(samples, sample_rate, nperseg=nperseg)
-    return tone_excess_db(freqs, power, sample_rate)
+    total, count = segment_power(samples, nperseg)
+    return tone_excess_db(*welch_density(total / count, nperseg, sample_rate), sample_rate)
 
 
 def tone_excess_db(freqs: np.ndarray, power: np.ndarray, sample_rate: int) -> float:
@@ -78,16 +78,15 @@ def rotor_heard_in_blocks(blocks: Iterable[np.ndarray], sample_rate: int) -> Hea
     nperseg = int(SEGMENT_S * sample_rate)
     step = nperseg - nperseg // 2  # welch's default overlap
     per_span = 256  # segments per span: a few MB whatever the rate
-    total, count, freqs = 0.0, 0, None
+    total, count = 0.0, 0
     for span in spans(blocks, nperseg + (per_span - 1) * step, per_span * step):
         if len(span) < nperseg:
             continue  # a tail that no whole segment fits
-        n = 1 + (len(span) - nperseg) // step
-        freqs, power = welch(span.astype(np.float64), sample_rate, nperseg=nperseg)
-        total, count = total + power * n, count + n
-    if freqs is None:
+        power, n = segment_power(span, nperseg)
+        total, count = total + power, count + n
+    if not count:
         return Heard(False, float("-inf"), "shorter than one Welch segment")
-    tone = tone_excess_db(freqs, total / count, sample_rate)
+    tone = tone_excess_db(*welch_density(total / count, nperseg, sample_rate), sample_rate)
     if tone < TONE_DB:
         return Heard(False, tone, f"no tone stands out of the noise (strongest {tone:.1f} dB "
                                   f"above its neighbourhood; a rotor gives {TONE_DB:g} or more)")

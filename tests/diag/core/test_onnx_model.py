@@ -98,3 +98,19 @@ def test_an_order_tracked_model_judges_alike_on_onnx_runtime(quad_b, tmp_path):
     ours = [r["p_faulty"] for r in onnx_predict(exported, clips)]
     theirs = [r["p_faulty"] for r in torch_predict(pt, clips)]
     assert np.abs(np.array(ours) - theirs).max() < 1e-3
+
+
+@pytest.mark.parametrize("row, ok", [([0.3, 0.7], True), ([1.0005, -0.0005], True),
+                                     ([0.6, 0.6], False), ([1.2, -0.2], False),
+                                     ([np.nan, 0.5], False), ([np.inf, 0.0], False)])
+def test_probabilities_are_checked_alike_for_one_step_and_a_batch(row, ok):
+    from diag.core.onnx_model import check_probabilities
+    from propsim.io.errors import UserError
+
+    for rows in (1, 40):  # one stream step (Python floats) and a batch of windows (numpy)
+        out = np.tile(np.array(row, np.float32), (rows, 1))
+        if ok:
+            check_probabilities(out, rows, 2, "m.onnx")
+        else:
+            with pytest.raises(UserError, match="m.onnx: the graph's output .* not class"):
+                check_probabilities(out, rows, 2, "m.onnx")
