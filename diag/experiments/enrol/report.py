@@ -6,6 +6,7 @@ from pathlib import Path
 
 from diag.experiments.enrol.config import SNR_BANDS, EnrolExperiment
 from diag.experiments.enrol.methods import METHODS, THRESHOLDED
+from diag.experiments.enrol.plots import plot_enrol
 from propsim.io.files import write_text
 
 NAMES = {"enrolled": "diag enroll (ours)", "distance": "its distance alone",
@@ -45,6 +46,8 @@ def write_enrol_report(exp: EnrolExperiment, summary: dict, run_dir: Path) -> Pa
               "trained on the enrolment audio and labelled faulty flights of every kind of this "
               "drone in its enrolment place: what no owner has. Where it is low too, the "
               "embedding, not the healthy-only method, is what cannot hear the fault.", ""]
+    plot_enrol(summary, NAMES, run_dir / "report.png")
+    lines[4:4] = ["![ROC-AUC of every detector](report.png)", ""]
     path = run_dir / "report.md"
     write_text(path, "\n".join(lines) + "\n")
     return path

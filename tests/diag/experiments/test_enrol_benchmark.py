@@ -120,6 +120,7 @@ def test_a_small_benchmark_runs_reports_and_resumes(tmp_path, capsys):
     assert 0.0 <= ours["auc_pooled"]["mean"] <= 1.0 and "false_alarms.raw" in ours
     report = (run / "report.md").read_text()
     assert "## Real drone: drone" in report and "diag enroll (ours)" in report
+    assert (run / "report.png").stat().st_size > 10_000 and "(report.png)" in report
     saved = sorted((run / "seeds").glob("seed0_*.json"))
     assert len(saved) == 2
     stamps = [p.stat().st_mtime_ns for p in saved]
