@@ -23,12 +23,10 @@ import numpy as np
 
 from diag.core.feature_settings import check_rate
 from diag.enrolment.recordings import find_audio_files
-from diag.enrolment.stand_ins import BASE_BY_BLADES, BPF_SEARCH, KINDS
-from propsim.datasets.airframe import load_airframe
+from diag.enrolment.stand_ins import KINDS, inject_stand_in
 from propsim.io.audio import read_audio, resample
 from propsim.io.errors import UserError
 from propsim.listening.heard import rotor_heard
-from propsim.listening.inject import draw_injection, inject
 from propsim.listening.rpm import estimate_bpf
 
 # The break comes between these shares of a flight (the synthetic flights' own window,
@@ -137,11 +135,6 @@ def flight_audio(flight: Flight, read: Callable[[str], np.ndarray]) -> np.ndarra
     return audio
 
 
-def base_airframe(blades: int, base: str | None = None):
-    """The airframe whose broken blades are copied (enrolment's stand-ins' choice)."""
-    return load_airframe(base or BASE_BY_BLADES.get(blades, "quad_b"))
-
-
 def tail_bpf_hz(flight: Flight, recordings: list[HeldOut], rate: int) -> float:
     """The blade-pass tone after the onset: the median of the tones its recordings were heard
     at one by one. Heard over the joined tail instead, the seams' jumps can make a harmonic
@@ -162,14 +155,10 @@ def break_flight(audio: np.ndarray, rate: int, onset_s: float, kind: str, blades
     tail holds no blade-pass tone to put it at. Also what inject heard."""
     onset = int(round(onset_s * rate))
     tail = audio[onset:]
-    injection = draw_injection(frame, kind, rng)
-    injection["blades"] = blades
-    if np.isfinite(bpf_hz):
-        injection["bpf_range_hz"] = [bpf_hz / BPF_SEARCH, bpf_hz * BPF_SEARCH]
-    broken, heard = inject(tail, rate, injection)
+    broken, heard = inject_stand_in(tail, rate, frame, kind, rng, blades, bpf_hz)
     added = broken.astype(np.float64) - tail
     fade = min(len(added), max(1, int(FADE_S * rate)))
     added[:fade] *= np.linspace(0.0, 1.0, fade, endpoint=False)
     out = audio.copy()
     out[onset:] = np.clip(tail + added, -1.0, 1.0)
-    return out, {**heard, "level_db": round(injection["level_db"], 2)}
+    return out, heard

@@ -24,13 +24,13 @@ from tqdm import tqdm
 
 from diag.enrolment.recorded_flights import (
     Flight,
-    base_airframe,
     break_flight,
     flight_audio,
     plan_flights,
     read_held_out,
     tail_bpf_hz,
 )
+from diag.enrolment.stand_ins import base_airframe
 from diag.online.detect import DEFAULT_HOP_S, StreamingDetector, hop_probabilities
 from diag.online.detector_file import check_hop
 from diag.online.latency_metrics import upper_95

@@ -34,9 +34,29 @@ class StandIns:
         return {"kind": self.kind, "signature_db": self.signature_db, "not_made": self.not_made}
 
 
+def base_airframe(blades: int, base: str | None = None):
+    """The airframe whose broken blades are copied: ``base``, else one of that blade count."""
+    return load_airframe(base or BASE_BY_BLADES.get(blades, "quad_b"))
+
+
+def inject_stand_in(samples: np.ndarray, rate: int, frame, kind: str, rng,
+                    blades: int | None = None, bpf_hz: float = float("nan")):
+    """``samples`` with ``frame``'s broken blade of ``kind`` added (``blades`` per propeller
+    when given), its rpm searched within BPF_SEARCH of ``bpf_hz`` when that is known; and what
+    inject heard, with the level drawn. UserError when no blade-pass tone is heard to put the
+    fault at."""
+    injection = draw_injection(frame, kind, rng)
+    if blades is not None:
+        injection["blades"] = blades
+    if np.isfinite(bpf_hz):
+        injection["bpf_range_hz"] = [bpf_hz / BPF_SEARCH, bpf_hz * BPF_SEARCH]
+    audio, heard = inject(samples, rate, injection)
+    return audio, {**heard, "level_db": round(injection["level_db"], 2)}
+
+
 def make_stand_ins(windows, recordings: list, config, rate: int) -> StandIns:
     """One stand-in of every kind from each of up to ``config.stand_in_windows`` windows."""
-    frame = load_airframe(config.base or BASE_BY_BLADES.get(config.blades, "quad_b"))
+    frame = base_airframe(config.blades, config.base)
     n = len(windows.audio)
     picks = np.unique(np.linspace(0, n - 1, min(n, config.stand_in_windows)).round().astype(int))
     rng = np.random.default_rng(config.seed + SEED_OFFSET)
@@ -45,13 +65,10 @@ def make_stand_ins(windows, recordings: list, config, rate: int) -> StandIns:
     for i in picks:
         bpf = recordings[windows.recording[i]].bpf_hz
         for kind in KINDS:
-            injection = draw_injection(frame, kind, rng)
-            if config.base is None:
-                injection["blades"] = config.blades
-            if np.isfinite(bpf):
-                injection["bpf_range_hz"] = [bpf / BPF_SEARCH, bpf * BPF_SEARCH]
             try:
-                audio, heard = inject(windows.audio[i], rate, injection)
+                audio, heard = inject_stand_in(windows.audio[i], rate, frame, kind, rng,
+                                               config.blades if config.base is None else None,
+                                               bpf)
             except UserError:
                 made.not_made += 1
                 continue

@@ -11,6 +11,7 @@ experiment (the paper's here, ``real/config.py``, ``transfer/config.py``) is an
 from __future__ import annotations
 
 import dataclasses
+import os
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TypeVar
@@ -116,6 +117,13 @@ def experiment_kind_of(path: str | Path | None):
 
 
 REALDATA_VARIABLE = "PROPDIAG_REALDATA"  # where real recordings are, if not in the file
+
+
+def recordings_root(configured: str, override: str | Path | None = None) -> Path:
+    """Where an experiment's real recordings are: ``override``, else $PROPDIAG_REALDATA, else
+    the file's ``configured`` root (a relative root is taken from the working folder, as every
+    other path)."""
+    return Path(override or os.environ.get(REALDATA_VARIABLE) or configured).resolve()
 
 
 @dataclass(frozen=True)

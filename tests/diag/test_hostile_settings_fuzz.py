@@ -25,6 +25,7 @@ from diag.online.detector_file import (
 )
 from diag.online.rules import RULES, SETTINGS, rule_problem
 from propsim.io.errors import UserError
+from tests.diag.edits import apply_edits
 
 FUZZ = settings(max_examples=200, deadline=None, derandomize=True,
                 suppress_health_check=[HealthCheck.function_scoped_fixture])
@@ -184,12 +185,7 @@ def test_fuzzed_metadata_with_fresh_checksums_opens_bounded_or_is_refused(export
                                                                           edits):
     model, base = exported
     record = json.loads(json.dumps(base))
-    for key, value in edits:
-        outer, _, inner = key.partition(".")
-        if not inner:
-            record[outer] = value
-        elif isinstance(record.get(outer), dict):
-            record[outer][inner] = value
+    apply_edits(record, edits)
     path = tmp_path / "fuzzed.onnx"
     try:
         _save(model, record, path)

@@ -7,15 +7,14 @@ Loaded with the strict loader of ``propsim.io.schema`` like every experiment
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from diag.experiments.config import (
-    REALDATA_VARIABLE,
     Drone,
     ExperimentConfig,
     experiment_kind_of,
+    recordings_root,
 )
 from propsim.io.schema import spec
 
@@ -73,8 +72,7 @@ class EnrolExperiment(ExperimentConfig):
         return None
 
     def recordings_root(self, override: str | Path | None = None) -> Path:
-        """``override``, else $PROPDIAG_REALDATA, else the file's root."""
-        return Path(override or os.environ.get(REALDATA_VARIABLE) or self.real.root).resolve()
+        return recordings_root(self.real.root, override)
 
 
 def load_enrol_experiment(path: str | Path) -> EnrolExperiment:

@@ -20,15 +20,15 @@ from pathlib import Path
 import numpy as np
 import soundfile as sf
 
-from diag.enrolment.stand_ins import BASE_BY_BLADES, KINDS
+from diag.enrolment.stand_ins import KINDS, base_airframe, inject_stand_in
 from diag.online.replay import severity as broken_share
-from propsim.datasets.airframe import Airframe, load_airframe
+from propsim.datasets.airframe import Airframe
 from propsim.datasets.family import draw_airframes, load_family
 from propsim.datasets.noise_bank import NoiseMix, noisy_copy
 from propsim.datasets.recipe import sample_recipe
 from propsim.io.audio import read_audio, resample
 from propsim.io.errors import UserError
-from propsim.listening.inject import draw_injection, inject, recipe_signature_db
+from propsim.listening.inject import recipe_signature_db
 from propsim.physics.damage import DAMAGE_KINDS
 from propsim.physics.synth import render
 
@@ -158,12 +158,11 @@ def real_drone(root: Path, drone, config, seed: int, seconds: float) -> Drone:
 
 
 def _inject_stand_ins(judged: Judged, blades: int, rng) -> None:
-    frame = load_airframe(BASE_BY_BLADES.get(blades, "quad_b"))
+    frame = base_airframe(blades)
     for clip in judged.healthy:
         for kind in KINDS:
-            injection = {**draw_injection(frame, kind, rng), "blades": blades}
             try:
-                audio, heard = inject(clip, RATE, injection)
+                audio, heard = inject_stand_in(clip, RATE, frame, kind, rng, blades)
             except UserError:  # no blade-pass tone heard in this clip: nothing to break
                 continue
             judged.faulty.append(audio)

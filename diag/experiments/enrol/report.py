@@ -75,8 +75,8 @@ def _set_section(name: str, table: dict, summary: dict) -> list:
             f = methods[m]
             cells = [_cell(f, "auc_pooled"), _cell(f, "pauc_pooled"), _cell(f, "auc_audible"),
                      *(_cell(f, f"auc.{b}") for b in SNR_BANDS)]
-            cells += ([_cell(f, "false_alarms.raw", pct=True), _cell(f, "false_alarms.0", pct=True),
-                       _cell(f, "detected_audible", pct=True)] if m in THRESHOLDED
+            cells += ([_cell(f, "false_alarms.raw"), _cell(f, "false_alarms.0"),
+                       _cell(f, "detected_audible")] if m in THRESHOLDED
                       else ["", "", ""])
             lines.append(f"| {label} | {NAMES[m]} | " + " | ".join(cells) + " |")
     lines += ["", *_by_kind(table), ""]
@@ -139,15 +139,16 @@ def _value(figures: dict, key: str):
 
 
 def _fmt(value, key: str) -> str:
+    """A figure as the report writes it: a share of clips in percent, a ranking to 3 places."""
     if value is None:
         return "-"
     return f"{100 * value:.1f}%" if key.startswith(("false_alarms", "detected")) else f"{value:.3f}"
 
 
-def _cell(figures: dict, key: str, pct: bool = False) -> str:
+def _cell(figures: dict, key: str) -> str:
     stats = figures.get(key)
     if stats is None:
         return "-"
-    fmt = (lambda v: f"{100 * v:.1f}%") if pct else (lambda v: f"{v:.3f}")
-    spread = f" [{fmt(stats['min'])}-{fmt(stats['max'])}]" if stats["n"] > 1 else ""
-    return fmt(stats["mean"]) + spread
+    spread = (f" [{_fmt(stats['min'], key)}-{_fmt(stats['max'], key)}]" if stats["n"] > 1
+              else "")
+    return _fmt(stats["mean"], key) + spread

@@ -9,18 +9,17 @@ and detections of injected and twin faults on clips held out. Loaded with the st
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from diag.experiments.config import (
-    REALDATA_VARIABLE,
     Clips,
     Drone,
     ExperimentConfig,
     Generation,
     Training,
     experiment_kind_of,
+    recordings_root,
     resolve_path,
 )
 from propsim.io.schema import Range, spec
@@ -68,11 +67,7 @@ class RealExperiment(ExperimentConfig):
         return None
 
     def recordings_root(self, override: str | Path | None = None) -> Path:
-        """Where the recordings are: ``override``, else $PROPDIAG_REALDATA, else the file's
-        (a relative root is taken from the working folder, as every other path)."""
-        chosen = override or os.environ.get(REALDATA_VARIABLE) or self.recordings.root
-        path = Path(chosen)
-        return path.resolve()
+        return recordings_root(self.recordings.root, override)
 
     def resolved(self, experiment_file: Path) -> dict:
         return {"base": str(resolve_path(self.base, experiment_file)),

@@ -15,6 +15,7 @@ from diag.cli import main
 from diag.core import admission
 from diag.core.evaluate import predict as torch_predict
 from propsim.io import audio_blocks
+from tests.diag.edits import apply_edits
 
 onnx = pytest.importorskip("onnx")
 ort = pytest.importorskip("onnxruntime")
@@ -360,15 +361,8 @@ JSON = st.recursive(
 def test_fuzzed_metadata_opens_or_is_refused_in_one_line(onnx_models, tmp_path, edits):
     from propsim.io.errors import UserError
 
-    def edit(record):
-        for key, value in edits:
-            outer, _, inner = key.partition(".")
-            if not inner:
-                record[outer] = value
-            elif isinstance(record.get(outer), dict):
-                record[outer][inner] = value
-
-    bad = _tampered(onnx_models[0], tmp_path / "fuzzed.onnx", edit)
+    bad = _tampered(onnx_models[0], tmp_path / "fuzzed.onnx",
+                    lambda record: apply_edits(record, edits))
     try:
         load_onnx_model(bad)
     except UserError as exc:

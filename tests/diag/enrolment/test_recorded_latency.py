@@ -12,13 +12,13 @@ from diag.cli import main
 from diag.enrolment.recorded_flights import (
     ONSET_WINDOW,
     HeldOut,
-    base_airframe,
     break_flight,
     flight_audio,
     plan_flights,
     read_held_out,
 )
 from diag.enrolment.recorded_latency import alarm_hops
+from diag.enrolment.stand_ins import base_airframe
 from diag.online.rules import Cusum
 from tests.diag.enrolment.conftest import FS, render_flight
 
