@@ -1,7 +1,7 @@
 # The fleet family's shapes, each member a drone with its own healthy unevenness, the same on
 # every flight (airframe `unevenness`): its blades' mismatch at a level drawn once from -36 to
 # -6 dB, which puts the loudest healthy shaft order that is not a blade-pass harmonic at about
-# -21 to -5 dB against the blade-pass tone (scripts/order_levels.py: the real Mambo -11.0 dB,
+# -22 to -1 dB against the blade-pass tone (scripts/order_levels.py: the real Mambo -11.0 dB,
 # propsim's per-clip draws -21.4 to -16.8 dB), and each rotor's trim. What differs between
 # flights is drawn per clip: speed spread and wander, room, place, microphone jitter, noise,
 # recorder. No model is pretrained on it: diag run enrol judges detectors on drones it never
