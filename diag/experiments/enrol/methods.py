@@ -10,6 +10,11 @@ false-alarm rate on the enrolment audio, never on test data) and higher when mor
 - ``shaft_orders``: the shaft-order levels against the blade-pass tone
   (``diag.core.baseline.order_features``, the rpm heard), in units of the drone's own enrolled
   spread per order: what a vibration engineer would do first;
+- ``shaft_lines``: the prominence of every shaft-order line at half-hertz resolution
+  (``diag.core.shaft_lines``), in units of the drone's own enrolled spread per cell: what the
+  spectrogram's 7.8 Hz bins cannot resolve, where rotors a few per cent apart share a bin;
+- ``enrolled_lines``: ``enrolled`` plus ``shaft_lines``, each in units of its own healthy
+  spread (ranked only: the sum has no threshold of its own);
 - ``ceiling`` (synthetic drones): a classifier on the same embedding, shown labelled faulty
   flights of this drone: what no owner has, and what the embedding can tell at best.
 """
@@ -27,14 +32,17 @@ from diag.core.feature_settings import FeatureSettings
 from diag.core.features import spectrogram
 from diag.core.model_file import LoadedModel, load_model
 from diag.core.models import equal_shape_batches
+from diag.core.shaft_lines import clip_prominence, line_prominence
 from diag.enrolment.enrol import EnrolConfig, enrol, enrolled_threshold
 from diag.experiments.enrol.drones import RATE
 
 BATCH = 64
 WINDOW = RATE  # baselines compare 1 s windows of the enrolment with whole judged clips
 MIN_ORDER_SPREAD_DB = 1.0  # an order steadier than this is not trusted to a finer change
-METHODS = ("enrolled", "distance", "fault_logit", "naive", "shaft_orders", "ceiling")
-THRESHOLDED = ("enrolled", "naive", "shaft_orders")
+MIN_LINE_SPREAD_DB = 0.5  # a cell steadier than this is not trusted to a finer change
+METHODS = ("enrolled", "distance", "fault_logit", "naive", "shaft_orders", "shaft_lines",
+           "enrolled_lines", "ceiling")
+THRESHOLDED = ("enrolled", "naive", "shaft_orders", "shaft_lines")
 
 
 def fit_methods(paths: list[Path], enrol_audio: list, blades: int, trunk: LoadedModel,
@@ -49,13 +57,15 @@ def fit_methods(paths: list[Path], enrol_audio: list, blades: int, trunk: Loaded
         model = load_model(out)
     naive = naive_scorer(enrol_audio, rate)
     shaft_orders = shaft_order_scorer(enrol_audio, blades, rate)
+    shaft_lines, lines_spread = shaft_line_scorer(enrol_audio, blades, rate)
 
     ceiling = (ceiling_scorer(trunk, enrol_audio, labelled_faults, seed)
                if len(labelled_faults) else None)
 
     def judge(clips) -> dict:
-        return {**enrolled_scores(model, clips), "naive": naive(clips),
-                "shaft_orders": shaft_orders(clips),
+        enrolled, lines = enrolled_scores(model, clips), shaft_lines(clips)
+        return {**enrolled, "naive": naive(clips), "shaft_orders": shaft_orders(clips),
+                "shaft_lines": lines, "enrolled_lines": enrolled["enrolled"] + lines / lines_spread,
                 **({} if ceiling is None else {"ceiling": ceiling(clips)})}
     return judge, dict(model.metrics)
 
@@ -157,8 +167,36 @@ def shaft_order_scorer(enrol_audio: list, blades: int, rate: float):
     scale = np.maximum(levels.std(0), MIN_ORDER_SPREAD_DB)
 
     def raw(clips):
-        z = (np.stack([order_features(np.asarray(x, np.float64), RATE, blades)
-                       for x in clips]) - centre) / scale
-        return np.sqrt(np.mean(z ** 2, axis=1))
+        return rms_z(np.stack([order_features(np.asarray(x, np.float64), RATE, blades)
+                               for x in clips]), centre, scale)
     threshold = enrolled_threshold(raw(windows), rate)
     return lambda clips: raw(clips) - threshold
+
+
+def shaft_line_scorer(enrol_audio: list, blades: int, rate: float):
+    """The shaft lines' scorer (0 at its threshold), and the spread of its held-out healthy
+    scores. Each enrolment window is judged by the levels of the other files (every window
+    when there is one file), so the threshold hears what differs between flights."""
+    windows, owner = windows_of(enrol_audio)
+    lines = np.stack([line_prominence(w, RATE, blades) for w in windows])
+    held_out = np.empty(len(windows))
+    for file in np.unique(owner):
+        own = owner == file
+        others = ~own if (~own).any() else own
+        held_out[own] = rms_z(lines[own], *_line_levels(lines[others]))
+    centre, scale = _line_levels(lines)
+    threshold = enrolled_threshold(held_out, rate)
+
+    def score(clips):
+        judged = np.stack([clip_prominence(x, RATE, blades, WINDOW) for x in clips])
+        return rms_z(judged, centre, scale) - threshold
+    return score, max(float(np.std(held_out)), 1e-3)
+
+
+def _line_levels(lines: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    return lines.mean(0), np.maximum(lines.std(0), MIN_LINE_SPREAD_DB)
+
+
+def rms_z(features: np.ndarray, centre: np.ndarray, scale: np.ndarray) -> np.ndarray:
+    """Root mean square over cells of each row's standard score against the drone's own."""
+    return np.sqrt(np.mean(((features - centre) / scale) ** 2, axis=1))

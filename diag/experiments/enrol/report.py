@@ -12,6 +12,8 @@ from propsim.io.files import write_text
 NAMES = {"enrolled": "diag enroll (ours)", "distance": "its distance alone",
          "fault_logit": "its fault log-odds alone", "naive": "naive nearest neighbour",
          "shaft_orders": "shaft orders, own levels",
+         "shaft_lines": "shaft lines at 0.5 Hz, own levels",
+         "enrolled_lines": "diag enroll + shaft lines",
          "ceiling": "ceiling: shown this drone broken"}
 TARGET_S = "60"  # the amount the targets are stated at
 SYNTHETIC_TARGETS = (
@@ -41,7 +43,8 @@ def write_enrol_report(exp: EnrolExperiment, summary: dict, run_dir: Path) -> Pa
               "leaving a kind out of the stand-ins changes no score.",
               "- A real drone's faults are propsim's broken blades injected into its judged "
               "recordings: agreement with propsim's faults, not real breaks.",
-              "- `distance` and `fault_logit` are ranked only (no threshold of their own).",
+              "- `distance`, `fault_logit` and `diag enroll + shaft lines` are ranked only (no "
+              "threshold of their own).",
               "- The ceiling (synthetic drones) is a logistic regression on the same embedding, "
               "trained on the enrolment audio and labelled faulty flights of every kind of this "
               "drone in its enrolment place: what no owner has. Where it is low too, the "

@@ -69,9 +69,10 @@ def run_enrol(path: str | Path = ENROL_YAML, recordings: str | Path | None = Non
 
 
 def drone_key(exp: EnrolExperiment, trunk_digest: str, bank: str, root: Path) -> str:
-    """What shapes one drone's saved figures: not the seeds, the number of airframes or the
-    list of real drones (airframe i and a drone's split are the same whatever the others),
-    so a run given more seeds or drones keeps every drone it has done."""
+    """What shapes one drone's saved figures, the methods compared among them: not the seeds,
+    the number of airframes or the list of real drones (airframe i and a drone's split are the
+    same whatever the others), so a run given more seeds or drones keeps every drone it has
+    done."""
     settings = exp.to_dict()
     for name in ("name", "description", "seeds", "workers", "data_dir", "runs_dir",
                  "source_file"):
@@ -79,7 +80,7 @@ def drone_key(exp: EnrolExperiment, trunk_digest: str, bank: str, root: Path) ->
     settings["synthetic"].pop("airframes")
     settings["real"].pop("drones")
     return settings_key({**settings, "trunk": trunk_digest, "bank": bank,
-                         "recordings": str(root)})
+                         "recordings": str(root), "methods": list(METHODS)})
 
 
 def _drones(exp: EnrolExperiment, root: Path, seed: int) -> list:
