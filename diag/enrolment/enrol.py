@@ -17,7 +17,9 @@
    are made from windows of every fold and scored the same way, for the report only: they
    say which faults of propsim's kind this drone's own noise would hide, not what a real
    break sounds like.
-5. The detector (``EnrolledDetector``: the trunk, the Gaussian, the threshold) is a model
+5. Each embedded stage is saved beside the model until the model is written, so an
+   interrupted enrolment run again resumes where it stopped (resume.py).
+6. The detector (``EnrolledDetector``: the trunk, the Gaussian, the threshold) is a model
    file like any other, so ``diag predict``, ``diag watch``, ``StreamingDetector`` and ``diag
    export`` take it as they are; the report is written beside it, and the streaming alarm,
    set on the held-out healthy streams (alarm.py), in its ``detector.json``.
@@ -25,6 +27,7 @@
 
 from __future__ import annotations
 
+import sys
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from statistics import NormalDist
@@ -45,6 +48,7 @@ from diag.enrolment.alarm import MARGIN, enrolled_rule
 from diag.enrolment.gaussian import fit_gaussian, fold_of_windows, held_out_distances
 from diag.enrolment.recordings import WINDOW_S, Recording, bpf_disagreement, read_recordings
 from diag.enrolment.report import report_paths, write_report
+from diag.enrolment.resume import StageStore
 from diag.enrolment.stand_ins import make_stand_ins
 from diag.online.detector_file import write_rule_file
 from propsim.datasets.noise_bank import noise_mix, noisy_copy
@@ -97,9 +101,13 @@ def enrol(paths, out: str | Path, trunk: LoadedModel, config: EnrolConfig = Enro
     stand_ins = make_stand_ins(windows, recordings, config, settings.sample_rate)
     healthy = trunk.classes.index("healthy")
     embed = embedder(trunk.model, settings, healthy, progress)
-    raw, raw_logit = embed(windows.audio, "enrol: healthy windows")
-    noisy, noisy_logit = embed(copies, "enrol: noise copies")
-    faulty, faulty_logit = embed(stand_ins.audio, "enrol: stand-ins")
+    stages = StageStore(out, trunk.path, _say)
+    raw, raw_logit = stages("healthy", windows.audio,
+                            lambda audio: embed(audio, "enrol: healthy windows"))
+    noisy, noisy_logit = stages("noise_copies", copies,
+                                lambda audio: embed(audio, "enrol: noise copies"))
+    faulty, faulty_logit = stages("stand_ins", stand_ins.audio,
+                                  lambda audio: embed(audio, "enrol: stand-ins"))
 
     fitted = np.concatenate([raw, noisy])
     fitted_folds = np.concatenate([windows.fold, windows.fold])
@@ -137,6 +145,7 @@ def enrol(paths, out: str | Path, trunk: LoadedModel, config: EnrolConfig = Enro
         for path in report_paths(out):
             path.unlink(missing_ok=True)
         raise
+    stages.finish()
     enrolled_s = sum(r["heard_s"] for r in summary["recordings"])
     write_rule_file(out, rule.describe(), 1, WINDOW_S, "diag enroll",
                     f"its own held-out healthy recordings ({enrolled_s:.0f} s; threshold "
@@ -222,6 +231,10 @@ def build_detector(trunk: PropNet, gaussian, healthy: int, statistics: dict,
     for name, value in values.items():
         getattr(detector, name).copy_(torch.as_tensor(value, dtype=torch.float32))
     return detector.eval()
+
+
+def _say(message: str) -> None:
+    print(f"diag enroll: {message}", file=sys.stderr)
 
 
 def _described(r: Recording, rate: int) -> dict:
