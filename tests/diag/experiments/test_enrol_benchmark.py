@@ -118,6 +118,8 @@ def test_a_small_benchmark_runs_reports_and_resumes(tmp_path, capsys):
     assert "ceiling" not in metrics["table"]["drone"]["10"]  # no real drone is
     ours = metrics["table"]["drone"]["10"]["enrolled"]
     assert 0.0 <= ours["auc_pooled"]["mean"] <= 1.0 and "false_alarms.raw" in ours
+    lines, summed = (metrics["table"]["drone"]["10"][m] for m in ("shaft_lines", "enrolled_lines"))
+    assert "false_alarms.raw" in lines and "false_alarms.raw" not in summed  # ranked only
     report = (run / "report.md").read_text()
     assert "## Real drone: drone" in report and "diag enroll (ours)" in report
     assert (run / "report.png").stat().st_size > 10_000 and "(report.png)" in report
