@@ -30,6 +30,9 @@ class SyntheticDrones:
     seed: int = 2026  # the shipped model's 40 airframes are fleet_uneven's seed 13
     flight_s: float = spec(5.0, ge=1.0, le=60.0)  # one enrolment flight
     test_s: float = spec(2.0, ge=1.0, le=10.0)  # one judged flight
+    # where the judged flights are flown: "elsewhere" (the benchmark), or "same", the
+    # enrolment's own conditions, which measures what the change of place alone costs
+    judged_in: str = spec("elsewhere", choices=("elsewhere", "same"))
     healthy_tests: int = spec(12, ge=2, le=200)
     faults_per_kind: int = spec(4, ge=1, le=100)  # judged flights of every damage kind
     # the ceiling: labelled faulty flights of every kind in the enrolment's own place, which a

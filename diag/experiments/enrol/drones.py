@@ -78,7 +78,7 @@ def synthetic_drone(frame: Airframe, flights_seed: int, config, seconds: float) 
     enrol = [render(sample_recipe(frame, "healthy", THRUSTS[k % 3], flights_seed + k,
                                   config.flight_s)) for k in range(flights)]
     judged = Judged()
-    away = elsewhere(frame)
+    away = elsewhere(frame) if config.judged_in == "elsewhere" else frame
     test_seed = flights_seed + TEST_SEED_OFFSET
     for j in range(config.healthy_tests):
         judged.healthy.append(render(sample_recipe(away, "healthy", THRUSTS[j % 3],
@@ -120,6 +120,8 @@ def elsewhere(frame: Airframe) -> Airframe:
 
 
 def _where(frame: Airframe, away: Airframe) -> str:
+    if away is frame:
+        return f"in its enrolment's own conditions ({frame.environment.kind.replace('_', ' ')})"
     return (f"{away.environment.kind.replace('_', ' ')} (enrolled "
             f"{frame.environment.kind.replace('_', ' ')})")
 

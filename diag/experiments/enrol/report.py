@@ -59,11 +59,14 @@ def write_enrol_report(exp: EnrolExperiment, summary: dict, run_dir: Path) -> Pa
 def _set_section(name: str, table: dict, summary: dict) -> list:
     drones = summary["drones"][name]
     if name == "synthetic":
-        family = summary["experiment"]["synthetic"]["family"]
-        lines = [f"## Synthetic drones ({len(drones)} airframes of {family}, never pretrained on)",
-                 "", "Each enrolled on healthy flights in its own conditions and judged on "
-                 "flights in another place (the other of room and outdoors where it fits, "
-                 "another background, a microphone that moves more), every damage kind.", ""]
+        synthetic = summary["experiment"]["synthetic"]
+        where = ("flights in another place (the other of room and outdoors where it fits, "
+                 "another background, a microphone that moves more)"
+                 if synthetic.get("judged_in", "elsewhere") == "elsewhere" else
+                 "other flights in those same conditions (judged_in: same)")
+        lines = [f"## Synthetic drones ({len(drones)} airframes of {synthetic['family']}, never "
+                 "pretrained on)", "", "Each enrolled on healthy flights in its own conditions "
+                 f"and judged on {where}, every damage kind.", ""]
     else:
         lines = [f"## Real drone: {name}", "", summary["notes"][name], ""]
     head = ("| enrolled | method | AUC all | pAUC all | AUC audible | "

@@ -11,8 +11,8 @@ import yaml
 
 from diag.cli import main
 from diag.experiments.config import EXPERIMENTS, Drone
-from diag.experiments.enrol.config import RealDrones, load_enrol_experiment
-from diag.experiments.enrol.drones import elsewhere, real_drone
+from diag.experiments.enrol.config import RealDrones, SyntheticDrones, load_enrol_experiment
+from diag.experiments.enrol.drones import elsewhere, real_drone, synthetic_drone
 from diag.experiments.enrol.metrics import auc, drone_figures, pauc
 from diag.experiments.enrol.run import drone_key
 from propsim.datasets.airframe import load_airframe
@@ -77,6 +77,21 @@ def test_elsewhere_flies_the_drone_in_the_other_place():
     assert away.problem() is None
     assert away.background.colour != frame.background.colour
     assert away.unevenness == frame.unevenness and away.propeller == frame.propeller
+
+
+def test_judged_in_same_flies_the_judged_flights_where_the_drone_was_enrolled(tmp_path):
+    frame = load_airframe("quad_a")
+    config = SyntheticDrones(healthy_tests=2, faults_per_kind=1, ceiling_faults_per_kind=0,
+                             judged_in="same")
+    drone = synthetic_drone(frame, 0, config, 10.0)
+    assert "own conditions (free field)" in drone.note
+    assert "room (enrolled free field)" in synthetic_drone(
+        frame, 0, replace(config, judged_in="elsewhere"), 10.0).note
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(yaml.safe_dump({"name": "x", "kind": "enrol",
+                                   "synthetic": {"judged_in": "nowhere"}}))
+    with pytest.raises(UserError, match=r"bad.yaml: synthetic.judged_in"):
+        load_enrol_experiment(bad)
 
 
 def _recordings(folder, n_recordings=6, clips=3):
