@@ -46,10 +46,3 @@ def line_prominence(samples: np.ndarray, fs: int, blades: int) -> np.ndarray:
     grid = np.interp(order_grid(blades) * shaft, freqs[keep], prominence)
     return maximum_filter1d(grid, POOL_STEPS)
 
-
-def clip_prominence(samples: np.ndarray, fs: int, blades: int, window: int) -> np.ndarray:
-    """The mean prominence over a clip's non-overlapping windows of ``window`` samples (a
-    shorter clip whole)."""
-    x = np.asarray(samples, dtype=np.float64)
-    starts = range(0, max(1, len(x) - window + 1), window)
-    return np.mean([line_prominence(x[s:s + window], fs, blades) for s in starts], axis=0)

@@ -32,7 +32,7 @@ from diag.core.feature_settings import FeatureSettings
 from diag.core.features import spectrogram
 from diag.core.model_file import LoadedModel, load_model
 from diag.core.models import equal_shape_batches
-from diag.core.shaft_lines import clip_prominence, line_prominence
+from diag.core.shaft_lines import line_prominence
 from diag.enrolment.enrol import EnrolConfig, enrol, enrolled_threshold
 from diag.experiments.enrol.drones import RATE
 
@@ -187,8 +187,9 @@ def shaft_line_scorer(enrol_audio: list, blades: int, rate: float):
     centre, scale = _line_levels(lines)
     threshold = enrolled_threshold(held_out, rate)
 
-    def score(clips):
-        judged = np.stack([clip_prominence(x, RATE, blades, WINDOW) for x in clips])
+    def score(clips):  # a clip's lines: the mean over its windows
+        judged = np.stack([np.mean([line_prominence(w, RATE, blades) for w in windows_of([x])[0]],
+                                   axis=0) for x in clips])
         return rms_z(judged, centre, scale) - threshold
     return score, max(float(np.std(held_out)), 1e-3)
 

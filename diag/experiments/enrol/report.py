@@ -62,7 +62,7 @@ def _set_section(name: str, table: dict, summary: dict) -> list:
         synthetic = summary["experiment"]["synthetic"]
         where = ("flights in another place (the other of room and outdoors where it fits, "
                  "another background, a microphone that moves more)"
-                 if synthetic.get("judged_in", "elsewhere") == "elsewhere" else
+                 if synthetic["judged_in"] == "elsewhere" else
                  "other flights in those same conditions (judged_in: same)")
         lines = [f"## Synthetic drones ({len(drones)} airframes of {synthetic['family']}, never "
                  "pretrained on)", "", "Each enrolled on healthy flights in its own conditions "
