@@ -38,6 +38,7 @@ protocol:
   learning_curve: [0, 2, 5, 10, 20]
   val_per_class: 4
   seeds: [0, 1, 2]
+  snr_bands: 3               # the test set also scored per third of test_snr_db (report.md)
   # leave_one_out: true also tests each airframe from networks pretrained on the fleet plus
   # the other airframes' pools (never its own): about 2.6 times the run time (README)
 training:

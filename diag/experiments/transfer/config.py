@@ -70,6 +70,9 @@ class Protocol:
     # the test set is also scored on its healthy clips and the faults at least this loud
     # against the same clip without the fault (``propsim.listening.inject.recipe_signature_db``)
     audible_db: float = spec(0.0, ge=-60, le=60)
+    # the test set also scored per band of the test noise's drawn SNR: target_data.test_snr_db
+    # cut into this many bands of equal width (slices.py)
+    snr_bands: int = spec(3, ge=1, le=12)
     # each target also scored by networks pretrained (and the baseline fitted) on the fleet plus
     # every other target's pool, never its own: does hearing other real-like airframes help?
     leave_one_out: bool = False
@@ -101,6 +104,11 @@ class TransferExperiment(ExperimentConfig):
             return "targets", "needs at least one held-out airframe"
         if self.propnet_order_bpf_hz and not 20 <= self.propnet_order_bpf_hz <= 2000:
             return "propnet_order_bpf_hz", "must be 0 (plain spectrogram) or lie in 20 to 2000 Hz"
+        lo, hi = self.target_data.test_snr_db
+        if self.protocol.snr_bands > 1 and lo == hi:
+            return "protocol.snr_bands", (f"{self.protocol.snr_bands} bands of a test SNR range "
+                                          f"that is one point ({lo:g} dB): set 1, or widen "
+                                          "target_data.test_snr_db")
         return None
 
     @classmethod

@@ -5,35 +5,33 @@ Stages: generate (or reuse) the fleet and, per held-out airframe, a pool of the 
 (train noise) and a test set (test noise), each with its own seed, so no recording sits on both
 sides; pretrain propnet and paper_cnn on the fleet once; then per seed and airframe a learning
 curve over K shots per class for both networks (fine-tuned from the fleet) and the classical
-shaft-order baseline (fitted on the fleet plus the shots). With ``protocol.leave_one_out`` the
-same again from the fleet plus the other targets' pools (``leave_one_out.py``). Each finished
-seed is kept in ``runs/<name>/seeds/``; a rerun carries on.
+shaft-order baseline (fitted on the fleet plus the shots), and each method's ceiling, trained
+on the airframe's whole pool alone (``ceiling.py``). Every result is scored on the whole test
+set and on its slices: SNR bands, and the faults one could hear apart from the buried ones
+(``slices.py``, ``scoring.py``). With ``protocol.leave_one_out`` the curve again from the fleet
+plus the other targets' pools (``leave_one_out.py``). Each finished seed is kept in
+``runs/<name>/seeds/``; a rerun carries on. The summary is ``summary.py``'s.
 """
 
 from __future__ import annotations
 
 import time
 from dataclasses import replace
-from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
 import yaml
 
 from diag.core.baseline import dataset_features, fit_baseline, order_grid
-from diag.core.data import CLASS_SETS, Dataset, load_dataset, load_datasets, split_counts, targets
-from diag.core.evaluate import evaluate
+from diag.core.data import CLASS_SETS, Dataset, load_dataset, load_datasets, split_counts
 from diag.core.train import TrainConfig, finetune, finetune_config, pretrain
-from diag.experiments.common import (
-    audible,
-    cached_seed,
-    models_made,
-    say,
-    seed_stats,
-    settings_key,
-)
+from diag.experiments.common import cached_seed, say, settings_key
+from diag.experiments.transfer.ceiling import CEILING, ceiling_scores
 from diag.experiments.transfer.config import TransferExperiment, load_transfer_experiment
 from diag.experiments.transfer.leave_one_out import FLEET, left_out, pretraining_sets
+from diag.experiments.transfer.scoring import network_probabilities, scored
+from diag.experiments.transfer.slices import AUDIBLE, SlicedTest, SnrBands, sliced_test_folder
+from diag.experiments.transfer.summary import METHODS, NETWORKS, summarise
 from propsim.datasets.airframe import load_airframe
 from propsim.datasets.dataset import generate
 from propsim.datasets.family import load_family
@@ -42,8 +40,6 @@ from propsim.datasets.noise_bank import noise_mix
 from propsim.io.files import write_json
 
 CLASSES = CLASS_SETS["binary"]
-NETWORKS = ("propnet", "paper_cnn")
-METHODS = NETWORKS + ("baseline",)
 
 
 def run_transfer(path: str | Path, progress: bool | None = None) -> Path:
@@ -151,16 +147,22 @@ class BaselineFeatures:
 
 def run_seed(exp, data, networks, sets, features, seed, models: Path, progress=None) -> dict:
     """Per held-out airframe: each method's test result at every K of the learning curve, from
-    the fleet; with leave_one_out also from the fleet and the other pools (``leave_one_out``)."""
+    the fleet, and its ceiling (``ceiling.py``); with leave_one_out also from the fleet and the
+    other pools (``leave_one_out``)."""
     models.mkdir(parents=True, exist_ok=True)
     fitted_on = {name: load_datasets(folders) for name, folders in sets.items()}
+    bands = SnrBands.even(exp.target_data.test_snr_db, exp.protocol.snr_bands)
     result = {}
     for name, parts in data["targets"].items():
-        pool, test = load_dataset(parts["pool"]), load_dataset(parts["test"])
-        heard = _audible_test(str(parts["test"]), exp.protocol.audible_db)
-        shared = (features, pool, (test, heard), seed, models, progress)
-        result[name] = {**target_curve(exp, networks[FLEET], fitted_on[FLEET], name, *shared),
-                        "audible_faults": _faulty_count(heard), "faults": _faulty_count(test)}
+        pool = load_dataset(parts["pool"])
+        slices = sliced_test_folder(str(parts["test"]), bands.edges, exp.protocol.audible_db)
+        shared = (features, pool, slices, seed, models, progress)
+        result[name] = {
+            **target_curve(exp, networks[FLEET], fitted_on[FLEET], name, *shared),
+            CEILING: ceiling_scores(exp.training, {m: network_features(exp, m) for m in NETWORKS},
+                                    features, pool, slices, name, seed, models, progress),
+            "audible_faults": slices.faults_in(AUDIBLE), "faults": _faulty_count(slices.test),
+            "band_clips": _band_clips(slices, bands), "pool_clips": len(pool)}
         if exp.protocol.leave_one_out:
             out = left_out(name)
             result[name]["leave_one_out"] = target_curve(exp, networks[out], fitted_on[out], out,
@@ -169,11 +171,11 @@ def run_seed(exp, data, networks, sets, features, seed, models: Path, progress=N
 
 
 def target_curve(exp, networks: dict, fitted_on: Dataset, tag: str, features, pool: Dataset,
-                 tests: tuple, seed: int, models: Path, progress=None) -> dict:
-    """Each method's result on ``tests`` (the test set and its audible part) at every K: the
-    ``networks`` fine-tuned on K clips per class of ``pool`` (saved as
+                 slices: SlicedTest, seed: int, models: Path, progress=None) -> dict:
+    """Each method's result on the test set and its ``slices`` at every K (``scoring.scored``):
+    the ``networks`` fine-tuned on K clips per class of ``pool`` (saved as
     ``<model>_<tag>_<K>shots.pt``), the baseline fitted on ``fitted_on`` plus those clips."""
-    test, heard = tests
+    test = slices.test
     curve = {m: {} for m in METHODS}
     for k in exp.protocol.learning_curve:
         for m in NETWORKS:
@@ -185,112 +187,54 @@ def target_curve(exp, networks: dict, fitted_on: Dataset, tag: str, features, po
                                      window_s=exp.training.window_s, new_head=False,
                                      val_per_class=exp.protocol.val_per_class,
                                      evaluate_rest=False, progress=progress))["model"]
-            curve[m][str(k)] = {**_scored(evaluate(model, test)),
-                                "audible": _scored(evaluate(model, heard))}
+            curve[m][str(k)] = scored(*network_probabilities(model, test), slices)
         # the very shots finetune draws (diag.core.data.select_shots)
         shots = split_counts(pool, [k, None], CLASSES, seed)[0] if k else pool.subset([])
         fitted = fitted_on.subset(fitted_on.clips + shots.clips)
         baseline = fit_baseline(fitted, features(fitted), CLASSES)
-        curve["baseline"][str(k)] = {
-            **_baseline_scored(test, baseline.probabilities(features(test)).argmax(axis=1)),
-            "audible": _baseline_scored(
-                heard, baseline.probabilities(features(heard)).argmax(axis=1))}
+        curve["baseline"][str(k)] = scored(baseline.probabilities(features(test)), CLASSES,
+                                           slices)
     return curve
-
-
-@lru_cache(maxsize=16)
-def _audible_test(folder: str, min_signature_db: float) -> Dataset:
-    """``audible`` of a test folder, once per run: it renders every fault twice, and every
-    seed scores the same test set."""
-    return audible(load_dataset(folder), min_signature_db)
 
 
 def _faulty_count(data: Dataset) -> int:
     return sum(c.label == "faulty" for c in data.clips)
 
 
-def _scored(result: dict) -> dict:
-    return {"accuracy": result["accuracy"], "balanced_accuracy": result["balanced_accuracy"],
-            "by_condition": {c: v["accuracy"] for c, v in result.get("by_condition", {}).items()}}
-
-
-def _baseline_scored(test: Dataset, predicted: np.ndarray) -> dict:
-    truth = targets(test, CLASSES)
-    correct = predicted == truth
-    conditions = np.array([c.condition for c in test.clips])
-    return {"accuracy": float(correct.mean()),
-            "balanced_accuracy": float(np.mean([correct[truth == k].mean()
-                                                for k in np.unique(truth)])),
-            "by_condition": {c: float(correct[conditions == c].mean())
-                             for c in sorted(set(conditions))}}
-
-
-def summarise(exp, data, seeds, networks, sets, run_dir: Path, wall_s: float) -> dict:
-    """Mean over seeds of every figure (each seed's figure the mean over held-out airframes),
-    and per airframe; every model file the run made under ``models``."""
-    shots = [str(k) for k in exp.protocol.learning_curve]
-    names = list(data["targets"])
-    conditions = sorted({c for s in seeds for a in names
-                         for c in s["targets"][a]["propnet"][shots[-1]]["by_condition"]})
-    fleet = _curves(seeds, names, shots)
-    heard = {a: f"{seeds[0]['targets'][a]['audible_faults']} of "
-                f"{seeds[0]['targets'][a]['faults']}" for a in names}
-    by_condition = {m: {k: {c: _over(seeds, names, m, k, lambda r, c=c: r["by_condition"][c])
-                            for c in conditions} for k in shots} for m in METHODS}
-    loo = {"leave_one_out": {**_curves(seeds, names, shots, lambda t: t["leave_one_out"]),
-                             "pretrained_models": {a: _paths(networks[left_out(a)])
-                                                   for a in names},
-                             "pretrained_on": {a: list(map(str, sets[left_out(a)]))
-                                               for a in names}}
-           } if exp.protocol.leave_one_out else {}
-    return {"experiment": exp.name, "seeds": list(exp.protocol.seeds), "targets": names,
-            "learning_curve": fleet["learning_curve"], "per_airframe": fleet["per_airframe"],
-            "audible": {"min_signature_db": exp.protocol.audible_db, "faults_heard": heard,
-                        **fleet["audible"]},
-            "by_condition": by_condition, **loo, "noise": data["noise"],
-            "fleet_models": _paths(networks[FLEET]),
-            "models": models_made(run_dir),
-            "wall_s": round(wall_s, 1), "seed_wall_s": [s.get("wall_s") for s in seeds],
-            "config": exp.to_dict()}
-
-
-def _curves(seeds, names, shots, view=lambda target: target) -> dict:
-    """The learning curves of one way of pretraining (``view`` picks its part of a target's
-    result): mean over airframes then seeds, per airframe, and on the audible faults."""
-    def curve(pick, airframes=names):
-        return {m: {k: _over(seeds, airframes, m, k, pick, view) for k in shots}
-                for m in METHODS}
-
-    return {"learning_curve": curve(lambda r: r["accuracy"]),
-            "per_airframe": {a: curve(lambda r: r["accuracy"], [a]) for a in names},
-            "audible": {"learning_curve": curve(lambda r: r["audible"]["accuracy"])}}
-
-
-def _over(seeds, airframes, method, k, pick, view=lambda target: target):
-    """``pick`` of one method at K, mean over ``airframes`` per seed, then over seeds."""
-    return seed_stats([float(np.mean([pick(view(s["targets"][a])[method][k])
-                                      for a in airframes])) for s in seeds])
-
-
-def _paths(models: dict) -> dict:
-    return {m: str(p) for m, p in models.items()}
+def _band_clips(slices: SlicedTest, bands: SnrBands) -> dict:
+    """Healthy and faulty test clips per SNR band: how much each band's figures rest on."""
+    out = {}
+    for label in bands.labels:
+        part = slices.part(label)
+        faulty = _faulty_count(part)
+        out[label] = {"healthy": len(part) - faulty, "faulty": faulty}
+    return out
 
 
 def experiment_key(exp: TransferExperiment) -> str:
     """Changes whenever anything that shapes a seed's results changes (not the seeds list)."""
-    # Options left out at their defaults, so runs made before them keep their cached seeds.
+    return settings_key(_relevant(exp))
+
+
+def pretraining_key(exp: TransferExperiment) -> str:
+    """The key of the pretrained models: the experiment's without leave_one_out, which adds
+    models but changes none, so turning it on keeps the fleet models; nor snr_bands, which
+    only cuts the test sets."""
+    relevant = _relevant(replace(exp, protocol=replace(exp.protocol, leave_one_out=False)))
+    relevant["protocol"].pop("snr_bands")
+    return settings_key(relevant)
+
+
+def _relevant(exp: TransferExperiment) -> dict:
+    """The settings a seed's results depend on. Options left out at their defaults, so runs
+    made before them keep their cached seeds; but snr_bands always in, default or not: seeds
+    saved before it lack the bands, the ceiling and the ROC-AUCs, and must be made again."""
     relevant = {k: v for k, v in exp.to_dict().items()
                 if k not in ("description", "source_file")
                 and not (k == "propnet_order_bpf_hz" and not v)}
     relevant["protocol"] = {k: v for k, v in relevant["protocol"].items()
                             if k != "seeds" and not (k == "leave_one_out" and not v)}
-    return settings_key(relevant)
-
-
-def pretraining_key(exp: TransferExperiment) -> str:
-    """The key of the pretrained models: the experiment's without leave_one_out, which adds
-    models but changes none, so turning it on keeps the fleet models."""
-    return experiment_key(replace(exp, protocol=replace(exp.protocol, leave_one_out=False)))
+    return relevant
 
 
 def _fleet_name(exp: TransferExperiment) -> str:

@@ -59,3 +59,28 @@ def test_leave_one_out_needs_two_targets_and_is_off_unless_given(tmp_path):
     path.write_text("name: t\nkind: transfer\ntargets: [quad_b, quad_a]\n"
                     "protocol: {leave_one_out: true}\n")
     assert load_transfer_experiment(path).protocol.leave_one_out is True
+
+
+@pytest.mark.parametrize("protocol, test_snr, reason", [
+    ("{snr_bands: 0}", "[-5, 5]", "snr_bands"),
+    ("{snr_bands: 2.5}", "[-5, 5]", "snr_bands"),
+    ("{snr_bands: 3}", "[2, 2]", "protocol.snr_bands: 3 bands of a test SNR range that is one")])
+def test_snr_bands_that_cannot_cut_the_test_range_are_refused_in_one_line(
+        tmp_path, capsys, protocol, test_snr, reason):
+    path = tmp_path / "t.yaml"
+    path.write_text(f"name: t\nkind: transfer\ntargets: [quad_b]\nprotocol: {protocol}\n"
+                    f"target_data: {{test_snr_db: {test_snr}}}\n")
+    with pytest.raises(UserError, match=f"t.yaml: .*{reason}"):
+        load_transfer_experiment(path)
+    assert main(["run", str(path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "t.yaml" in err and "snr_bands" in err and len(err.splitlines()) == 1
+
+
+def test_one_snr_band_of_a_point_range_is_allowed_and_three_is_the_default(tmp_path):
+    path = tmp_path / "t.yaml"
+    path.write_text("name: t\nkind: transfer\ntargets: [quad_b]\n")
+    assert load_transfer_experiment(path).protocol.snr_bands == 3
+    path.write_text("name: t\nkind: transfer\ntargets: [quad_b]\nprotocol: {snr_bands: 1}\n"
+                    "target_data: {test_snr_db: [2, 2]}\n")
+    assert load_transfer_experiment(path).protocol.snr_bands == 1

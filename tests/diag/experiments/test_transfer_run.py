@@ -1,6 +1,7 @@
-"""diag run on a kind: transfer experiment, at toy size: the learning curve, the same test
-sets scored again on their healthy clips and the faults one could hear, and each airframe left
-out of a pretraining on the fleet and the other airframes' pools."""
+"""diag run on a kind: transfer experiment, at toy size: the learning curve and its ceiling,
+the same test sets scored again per SNR band and on their healthy clips with the faults one
+could hear and with the buried ones, and each airframe left out of a pretraining on the fleet
+and the other airframes' pools."""
 
 import json
 from pathlib import Path
@@ -48,21 +49,80 @@ def _toy(folder: Path, targets=("quad_b",), **protocol) -> Path:
     return path
 
 
+def _in_unit(stats, allow_none=False) -> bool:
+    """A seed_stats figure whose mean, min and max lie in [0, 1] (None only where allowed)."""
+    if stats is None:
+        return allow_none
+    return all(0 <= stats[key] <= 1 for key in ("mean", "min", "max"))
+
+
 @pytest.mark.slow
-def test_a_toy_transfer_run_scores_all_faults_and_the_audible_ones(tmp_path, monkeypatch):
+def test_a_toy_transfer_run_scores_all_faults_the_audible_ones_the_bands_and_the_ceiling(
+        tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     assert main(["run", str(_toy(tmp_path))]) == 0
-    metrics = json.loads((tmp_path / "runs" / "toy" / "metrics.json").read_text())
+    run = tmp_path / "runs" / "toy"
+    metrics = json.loads((run / "metrics.json").read_text())
     heard, total = map(int, metrics["audible"]["faults_heard"]["quad_b"].split(" of "))
     assert total == 6 and 0 <= heard <= total  # 2 faults per thrust level, 3 levels
+    assert metrics["buried"]["faults_buried"]["quad_b"] == f"{total - heard} of 6"
     assert "leave_one_out" not in metrics and "Leave one airframe out" not in (
-        tmp_path / "runs" / "toy" / "report.md").read_text()
+        run / "report.md").read_text()
+    bands = metrics["snr_bands"]
+    assert list(bands["bands"]) == ["[-5, -1.67)", "[-1.67, 1.67)", "[1.67, 5]"]
+    assert sum(n["healthy"] + n["faulty"] for n in bands["clips"].values()) == 9
     for method in METHODS:
         for k in ("0", "1"):
-            assert 0 <= metrics["audible"]["learning_curve"][method][k]["mean"] <= 1
-            assert 0 <= metrics["learning_curve"][method][k]["mean"] <= 1
-    report = (tmp_path / "runs" / "toy" / "report.md").read_text()
+            assert _in_unit(metrics["audible"]["learning_curve"][method][k])
+            assert _in_unit(metrics["buried"]["learning_curve"][method][k])
+            assert _in_unit(metrics["learning_curve"][method][k])
+            assert _in_unit(metrics["roc_auc"]["learning_curve"][method][k])
+            for part in ("audible", "buried"):  # None only where a part has no fault
+                assert _in_unit(metrics[part]["roc_auc"][method][k], allow_none=True)
+            for label, band in bands["bands"].items():
+                clips = bands["clips"][label]
+                assert _in_unit(band["accuracy"][method][k], allow_none=not sum(clips.values()))
+                assert _in_unit(band["roc_auc"][method][k], allow_none=not all(clips.values()))
+        ceiling = metrics["ceiling"]
+        assert _in_unit(ceiling["accuracy"][method]) and _in_unit(ceiling["roc_auc"][method])
+        assert _in_unit(ceiling["per_airframe"]["quad_b"][method])
+        assert _in_unit(metrics["audible"]["ceiling"]["accuracy"][method])
+        assert _in_unit(metrics["buried"]["ceiling"]["accuracy"][method])
+        for label, band in bands["bands"].items():
+            assert _in_unit(band["ceiling"]["accuracy"][method],
+                            allow_none=not sum(bands["clips"][label].values()))
+    assert metrics["ceiling"]["pool_clips"] == {"quad_b": 9}
+    pool = next(Path("data").glob("quad_b_*_pool_*")).name
+    for network in METHODS[:2]:  # trained from scratch on the target's pool, nothing else
+        model = run / "models" / "seed0" / f"{network}_quad_b_ceiling.pt"
+        record = torch.load(model, weights_only=True)["train_config"]
+        assert [Path(d).name for d in record["datasets"]] == [pool]
+        assert "pretrained_from" not in record
+        assert f"models/seed0/{network}_quad_b_ceiling.pt" in metrics["models"]
+    report = (run / "report.md").read_text()
     assert "the faults one could hear" in report and f"quad_b: {heard} of 6" in report
+    for section in ("## By SNR band", "| propnet | [-1.67, 1.67) dB |", "buried (< 0 dB)",
+                    "ceiling: own pool", "ROC-AUC:"):
+        assert section in report
+    # fewer bands: the seed is made again (its figures change), the pretrained models kept
+    path = _toy(tmp_path, snr_bands=2)
+    capsys.readouterr()
+    assert main(["run", str(path)]) == 0
+    err = capsys.readouterr().err
+    assert "pretraining" not in err and "fine-tuning and testing" in err
+    metrics = json.loads((run / "metrics.json").read_text())
+    assert list(metrics["snr_bands"]["bands"]) == ["[-5, 0)", "[0, 5]"]
+
+
+def test_snr_bands_key_the_seeds_but_not_the_pretrained_models(tmp_path):
+    # a seed saved before the bands (or with other bands) lacks their figures: made again
+    def loaded(name, **option):
+        (tmp_path / name).mkdir()
+        return load_transfer_experiment(_toy(tmp_path / name, **option))
+
+    three, two = loaded("three"), loaded("two", snr_bands=2)
+    assert experiment_key(three) != experiment_key(two)
+    assert pretraining_key(three) == pretraining_key(two)
 
 
 def test_leave_one_out_off_keeps_the_keys_and_on_keeps_the_pretraining_key(tmp_path):
@@ -74,8 +134,9 @@ def test_leave_one_out_off_keeps_the_keys_and_on_keeps_the_pretraining_key(tmp_p
 
     absent, off, on = loaded("absent"), loaded("off", leave_one_out=False), loaded(
         "on", leave_one_out=True)
-    assert experiment_key(absent) == experiment_key(off) == pretraining_key(off)
-    assert experiment_key(on) != experiment_key(off) and pretraining_key(on) == pretraining_key(off)
+    assert experiment_key(absent) == experiment_key(off)
+    assert pretraining_key(absent) == pretraining_key(off) == pretraining_key(on)
+    assert experiment_key(on) != experiment_key(off)
 
 
 @pytest.mark.slow
