@@ -187,10 +187,17 @@ class EnrolledDetector(nn.Module):
 
     def scores(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Mahalanobis distance and the trunk's fault log-odds (batch,) of each input, raw."""
-        embedding = self.trunk.embed(x)
-        z = (embedding - self.centre) / self.scale
+        return self.embedding_scores(self.trunk.embed(x))
+
+    def embedding_scores(self, embedding: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """``scores`` of the trunk's embeddings (batch, dim)."""
+        z = self.standardised(embedding)
         distance = ((z @ self.precision) * z).sum(dim=1).clamp_min(0.0).sqrt()
         return distance, fault_log_odds(self.trunk.head(embedding), self.kwargs["healthy_index"])
+
+    def standardised(self, embedding: torch.Tensor) -> torch.Tensor:
+        """Each embedding dimension in units of the drone's enrolled spread."""
+        return (embedding - self.centre) / self.scale
 
     def score(self, x: torch.Tensor) -> torch.Tensor:
         """The two scores, each in units of the drone's own healthy spread, summed."""
