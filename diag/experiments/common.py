@@ -1,5 +1,9 @@
 """What every experiment kind shares: stage lines, reused datasets, the fleet model, the
-per-seed cache, statistics over seeds and the names of the model files a run writes."""
+per-seed cache, statistics over seeds, the names of the model files a run writes, and the five
+commands a user ran on healthy recordings before ``diag enroll`` (``diag import``, ``propsim
+fit``, ``diag inject``, ``diag distract``, ``diag finetune``; docs/real_recordings.md), in
+process: the real experiment's ``real`` and ``full`` models and the enrolment benchmark's
+``five_commands`` row."""
 
 from __future__ import annotations
 
@@ -10,13 +14,20 @@ import time
 from pathlib import Path
 
 import numpy as np
+import yaml
 
-from diag.core.data import Dataset
-from diag.core.train import TrainConfig, pretrain
+from diag.core.data import Dataset, load_dataset
+from diag.core.train import TrainConfig, finetune_config, pretrain
+from diag.recordings.distract import distract_dataset
+from diag.recordings.importer import Settings, import_recordings
+from diag.recordings.inject import inject_dataset
 from propsim.datasets.airframe import Airframe, load_airframe
 from propsim.datasets.dataset import generate
+from propsim.datasets.noise_bank import NoiseMix
 from propsim.io.dataset_folder import manifest_column
+from propsim.io.drops import drops_line
 from propsim.io.files import write_json
+from propsim.listening.fit import fit_twin, write_twin
 from propsim.listening.inject import recipe_signature_db
 
 FLEET_MODEL = "propnet_fleet.pt"
@@ -132,3 +143,84 @@ def report_headline(report_text: str) -> str:
         elif inside and line.startswith("- "):
             targets.append(line)
     return "\n".join(table + ([""] if table and targets else []) + targets)
+
+
+# -- the five commands, in process ---------------------------------------------------------------
+
+def imported(files: list[Path], out: Path, clip_seconds: float = 60.0) -> Dataset:
+    """``diag import FILES --label healthy --clip-seconds S``: the user's healthy recordings as
+    a dataset folder (60 s: a clip of about 1 s is one clip)."""
+    data = reused(out, lambda: import_recordings(
+        [str(f) for f in files], out, Settings(clip_seconds=clip_seconds, label="healthy")))
+    say_drops(out, "recordings")
+    return data
+
+
+def fitted_twin(recordings: list[Path], base: Airframe, out: Path, seed: int,
+                name: str) -> Airframe:
+    """``propsim fit RECORDINGS --base BASE``: the twin airframe fitted to the healthy
+    recordings, written to ``out`` (reused when there)."""
+    if not out.exists():
+        write_twin(fit_twin(recordings, base, seed=seed, name=name), out)
+    return load_airframe(out)
+
+
+def injected(data: Dataset, twin: Airframe, out: Path, per_clip: int, seed: int,
+             min_signature_db: float | None = None) -> Dataset:
+    """``diag inject``: broken blades of ``twin`` added to every healthy clip at the rpm heard."""
+    made = reused(out, lambda: inject_dataset(data, twin, out, per_clip, seed,
+                                              min_signature_db=min_signature_db))
+    say_drops(out, "healthy clips to inject into")
+    return made
+
+
+def distracted(data: Dataset, out: Path, per_clip: int, seed: int,
+               noise: NoiseMix | None = None) -> Dataset:
+    """``diag distract``: copies of ``data`` with a synthetic distractor added, or with a file
+    of ``noise``."""
+    return reused(out, lambda: distract_dataset(data, out, per_clip, seed, noise=noise))
+
+
+def user_training_sets(train: Dataset, twin: Airframe, out: Path, seed: int,
+                       injected_per_clip: int, min_signature_db: float | None,
+                       distracted_per_clip: int, noise: NoiseMix | None) -> list[Dataset]:
+    """What ``diag finetune`` is given on the user's path (the real experiment's ``real``
+    model): the healthy clips, the faults injected into them (quieter ones than
+    ``min_signature_db`` left out), and both again with sounds that are not the drone added
+    (``distracted_per_clip`` copies of each healthy clip, one of each fault). Each folder under
+    ``out`` is reused when already there."""
+    faults = injected(train, twin, out / "injected_train", injected_per_clip, seed,
+                      min_signature_db)
+    return [train, faults,
+            distracted(train, out / "distracted_train", distracted_per_clip, seed, noise),
+            distracted(faults, out / "distracted_injected", 1, seed + 1, noise)]
+
+
+def user_tune_config(seed: int, epochs: int, window_s: float = 1.0,
+                     progress: bool | None = None) -> TrainConfig:
+    """``diag finetune`` on the user's clips: the whole model tuned, its head kept, every epoch
+    run (a few real clips leave too few to choose an epoch by), each a few hundred crops."""
+    return finetune_config(seed=seed, epochs=epochs, new_head=False, body_lr_scale=1.0,
+                           val_fraction=0.0, min_epoch_clips=256, window_s=window_s,
+                           progress=progress)
+
+
+def say_drops(folder: Path, what: str) -> None:
+    """One stage line for what a made folder left out (each file is in its dataset.yaml)."""
+    made = yaml.safe_load((folder / "dataset.yaml").read_text()) or {}
+    skipped = [(d["file"], d["reason"]) for d in made.get("skipped", [])]
+    if "drops" in made:  # diag inject: faults are drawn per healthy clip
+        total = made["drops"]["faults_drawn"] // max(made["settings"]["per_clip"], 1)
+    else:  # diag import: files
+        total = made.get("files_used", 0) + len(skipped)
+    line = drops_line(skipped, total, what, str(folder / "dataset.yaml"))
+    if line:
+        say(f"{folder.name}: {line}")
+
+
+def reused(out: Path, make) -> Dataset:
+    """The dataset folder ``out``, made by ``make()`` unless a finished one is there (a
+    dataset folder is renamed into place whole, so a manifest means it is complete)."""
+    if not (out / "manifest.csv").exists():
+        make()
+    return load_dataset(out)

@@ -1,7 +1,9 @@
 # The enrolment benchmark (`diag run enrol`), on the ICSV31 AI Challenge's and DCASE Task 2's
 # terms: each drone enrolled on healthy audio alone and scored by ROC-AUC and pAUC (FPR <= 0.1),
 # with false alarms and detections at the threshold enrolment sets without test data. About an
-# hour on two CPU cores; every drone of every seed is saved when done and skipped by a rerun.
+# hour on two CPU cores, and the five commands' fine-tunings beside (baselines below; about 30 s
+# a drone at 60 s on one thread, five times that at 300 s); every drone of every seed is saved
+# when done and skipped by a rerun.
 name: enrol
 kind: enrol
 description: >
@@ -9,8 +11,9 @@ description: >
   unevenness), enrolled on 10, 60 and 300 s of healthy flights and judged on flights elsewhere,
   every damage kind, raw and through ESC-50 fold 4 at 20, 10, 0 and -5 dB; the real Bebop 2
   and Mambo, each enrolled on some of its recordings and judged on the others. Beside diag
-  enroll: its two halves alone, the naive nearest neighbour on log spectra, and the shaft-order
-  levels against the drone's own.
+  enroll: its two halves alone, the naive nearest neighbour on log spectra, the five-command
+  path of today (diag import, propsim fit, diag inject, diag distract, diag finetune on the
+  enrolment audio alone), and the shaft-order levels against the drone's own.
 enrol_seconds: [10.0, 60.0, 300.0]
 false_alarms: 0.01
 synthetic:
@@ -28,4 +31,9 @@ real:
     - {folder: alemadi/membo, blades: 2}
   enrol_share: 0.6
 test_noise: esc50-test
+# optional baselines ([] for none): five_commands, the path of today
+# (diag/experiments/enrol/five_commands.py), one fine-tuning of the shipped fleet model per
+# drone, amount and seed, every one of its epochs run
+baselines: [five_commands]
+five_commands_epochs: 3
 seeds: [0, 1, 2]

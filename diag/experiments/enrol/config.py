@@ -19,6 +19,7 @@ from diag.experiments.config import (
 from propsim.io.schema import spec
 
 SNR_BANDS = ("raw", "20", "10", "0", "-5")  # how a test clip is heard: raw, or noise at N dB
+OPTIONAL_BASELINES = ("five_commands",)  # methods run only when the config's baselines ask
 
 
 @dataclass(frozen=True)
@@ -63,6 +64,12 @@ class EnrolExperiment(ExperimentConfig):
     # enrolment's noise copies); without ../shared the synthetic bank stands in, and says so
     test_noise: str = "esc50-test"
     trunk: str = ""  # the embedding model; "" for the shipped fleet model
+    # the optional baselines beside the others (OPTIONAL_BASELINES; [] for none):
+    # five_commands, the path of today (diag import, propsim fit, diag inject, diag distract,
+    # diag finetune of the trunk on the enrolment audio alone; enrol/five_commands.py), one
+    # fine-tuning per drone, amount and seed, the benchmark's costliest row
+    baselines: tuple[str, ...] = ("five_commands",)
+    five_commands_epochs: int = spec(3, ge=1, le=100)  # diag finetune's epochs, every one run
     seeds: tuple[int, ...] = (0, 1, 2)
 
     def problem(self):
@@ -72,6 +79,10 @@ class EnrolExperiment(ExperimentConfig):
             return "enrol_seconds", "each amount at least 10 s (diag enroll's minimum)"
         if not self.synthetic.airframes and not self.real.drones:
             return "synthetic.airframes", "no drone to judge: give airframes or real.drones"
+        unknown = [b for b in self.baselines if b not in OPTIONAL_BASELINES]
+        if unknown or len(set(self.baselines)) < len(self.baselines):
+            return "baselines", (f"each of {', '.join(OPTIONAL_BASELINES)} at most once, got "
+                                 f"{list(self.baselines)}")
         return None
 
     def recordings_root(self, override: str | Path | None = None) -> Path:

@@ -7,6 +7,10 @@ false-alarm rate on the enrolment audio, never on test data) and higher when mor
   own), to show what each adds;
 - ``naive``: a clip's mean log spectrum, its distance to the nearest enrolled window of
   another enrolment file;
+- ``five_commands``: the path of today before ``diag enroll`` (``five_commands.py``: diag
+  import, propsim fit, diag inject, diag distract, diag finetune of the trunk on the
+  enrolment audio and faults injected into it), the classifier's log-odds of "faulty", its
+  threshold P(faulty) = 0.5 as ``diag predict``'s; fitted when asked (``five_commands_epochs``);
 - ``shaft_orders``: the shaft-order levels against the blade-pass tone
   (``diag.core.baseline.order_features``, the rpm heard), in units of the drone's own enrolled
   spread per order: what a vibration engineer would do first;
@@ -35,21 +39,24 @@ from diag.core.models import equal_shape_batches
 from diag.core.shaft_lines import line_prominence
 from diag.enrolment.enrol import EnrolConfig, enrol, enrolled_threshold
 from diag.experiments.enrol.drones import RATE
+from diag.experiments.enrol.five_commands import five_command_scorer
 
 BATCH = 64
 WINDOW = RATE  # baselines compare 1 s windows of the enrolment with whole judged clips
 MIN_ORDER_SPREAD_DB = 1.0  # an order steadier than this is not trusted to a finer change
 MIN_LINE_SPREAD_DB = 0.5  # a cell steadier than this is not trusted to a finer change
-METHODS = ("enrolled", "distance", "fault_logit", "naive", "shaft_orders", "shaft_lines",
-           "enrolled_lines", "ceiling")
-THRESHOLDED = ("enrolled", "naive", "shaft_orders", "shaft_lines")
+METHODS = ("enrolled", "distance", "fault_logit", "naive", "five_commands", "shaft_orders",
+           "shaft_lines", "enrolled_lines", "ceiling")
+THRESHOLDED = ("enrolled", "naive", "five_commands", "shaft_orders", "shaft_lines")
 
 
 def fit_methods(paths: list[Path], enrol_audio: list, blades: int, trunk: LoadedModel,
-                rate: float, noise: str, seed: int, labelled_faults: list = ()):
+                rate: float, noise: str, seed: int, labelled_faults: list = (),
+                five_commands_epochs: int | None = None):
     """For one drone enrolled on ``paths`` (its audio ``enrol_audio``): a function from clips to
     {method: scores}, and what the enrolment said of itself. With ``labelled_faults`` (clips
-    of this drone broken) the ceiling is fitted too."""
+    of this drone broken) the ceiling is fitted too; with ``five_commands_epochs`` the five
+    commands' classifier, fine-tuned for that many epochs."""
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "drone.pt"
         enrol(paths, out, trunk, EnrolConfig(false_alarm_rate=rate, noise=noise, blades=blades,
@@ -61,12 +68,15 @@ def fit_methods(paths: list[Path], enrol_audio: list, blades: int, trunk: Loaded
 
     ceiling = (ceiling_scorer(trunk, enrol_audio, labelled_faults, seed)
                if len(labelled_faults) else None)
+    optional = {"ceiling": ceiling, "five_commands": (
+        None if five_commands_epochs is None else
+        five_command_scorer(paths, blades, trunk, noise, seed, five_commands_epochs))}
 
     def judge(clips) -> dict:
         enrolled, lines = enrolled_scores(model, clips), shaft_lines(clips)
         return {**enrolled, "naive": naive(clips), "shaft_orders": shaft_orders(clips),
                 "shaft_lines": lines, "enrolled_lines": enrolled["enrolled"] + lines / lines_spread,
-                **({} if ceiling is None else {"ceiling": ceiling(clips)})}
+                **{name: scorer(clips) for name, scorer in optional.items() if scorer is not None}}
     return judge, dict(model.metrics)
 
 

@@ -26,8 +26,14 @@ def plot_enrol(summary: dict, names: dict, path: Path) -> Path:
         for column, name in enumerate(sets):
             _panel(axes[row][column], summary["table"][name], key, names)
             axes[row][column].set_title(f"{name}: {label}" if row == 0 else label, fontsize=8)
-    axes[0][0].legend(fontsize=7, loc="lower right")
-    fig.tight_layout()
+    shown: dict = {}  # one legend under the panels, every method of any panel, none hidden
+    for ax in axes.flat:
+        for handle, label in zip(*ax.get_legend_handles_labels()):
+            shown.setdefault(label, handle)
+    rows = -(-len(shown) // 5)
+    fig.legend(list(shown.values()), list(shown), fontsize=7, loc="lower center", ncol=5,
+               frameon=False)
+    fig.tight_layout(rect=(0, 0.035 * rows, 1, 1))
     write_figure(fig, path, dpi=110)
     plt.close(fig)
     return path

@@ -5,12 +5,14 @@ from __future__ import annotations
 from pathlib import Path
 
 from diag.experiments.enrol.config import SNR_BANDS, EnrolExperiment
+from diag.experiments.enrol.five_commands import CLIP_S, INJECTED_PER_CLIP, MIN_SIGNATURE_DB
 from diag.experiments.enrol.methods import METHODS, THRESHOLDED
 from diag.experiments.enrol.plots import plot_enrol
 from propsim.io.files import write_text
 
 NAMES = {"enrolled": "diag enroll (ours)", "distance": "its distance alone",
          "fault_logit": "its fault log-odds alone", "naive": "naive nearest neighbour",
+         "five_commands": "five commands (fine-tuned)",
          "shaft_orders": "shaft orders, own levels",
          "shaft_lines": "shaft lines at 0.5 Hz, own levels",
          "enrolled_lines": "diag enroll + shaft lines",
@@ -45,6 +47,7 @@ def write_enrol_report(exp: EnrolExperiment, summary: dict, run_dir: Path) -> Pa
               "recordings: agreement with propsim's faults, not real breaks.",
               "- `distance`, `fault_logit` and `diag enroll + shaft lines` are ranked only (no "
               "threshold of their own).",
+              *_five_commands_note(exp),
               "- The ceiling (synthetic drones) is a logistic regression on the same embedding, "
               "trained on the enrolment audio and labelled faulty flights of every kind of this "
               "drone in its enrolment place: what no owner has. Where it is low too, the "
@@ -54,6 +57,19 @@ def write_enrol_report(exp: EnrolExperiment, summary: dict, run_dir: Path) -> Pa
     path = run_dir / "report.md"
     write_text(path, "\n".join(lines) + "\n")
     return path
+
+
+def _five_commands_note(exp: EnrolExperiment) -> list:
+    if "five_commands" not in exp.baselines:
+        return []
+    return ["- Five commands (fine-tuned): the path before `diag enroll` on the enrolment audio "
+            f"alone (`diag import` into {CLIP_S:g} s clips, `propsim fit`, `diag inject` of "
+            f"{INJECTED_PER_CLIP} broken blades per clip at {MIN_SIGNATURE_DB:g} dB or louder, "
+            f"`diag distract`, `diag finetune` of the trunk for {exp.five_commands_epochs} "
+            "epochs; no twin clips), thresholded at P(faulty) = 0.5 "
+            "as `diag predict` is. It is trained on propsim's broken blades injected at the rpm "
+            "heard, the very stand-ins a real drone's judged faults are: there, it is judged on "
+            "the kind of fault it was shown."]
 
 
 def _set_section(name: str, table: dict, summary: dict) -> list:

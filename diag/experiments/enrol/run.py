@@ -22,7 +22,12 @@ from diag.core.model_file import load_model
 from diag.core.shipped_model import shipped_model_path
 from diag.experiments.common import cached_seed, say, seed_stats, settings_key
 from diag.experiments.config import EXPERIMENTS
-from diag.experiments.enrol.config import SNR_BANDS, EnrolExperiment, load_enrol_experiment
+from diag.experiments.enrol.config import (
+    OPTIONAL_BASELINES,
+    SNR_BANDS,
+    EnrolExperiment,
+    load_enrol_experiment,
+)
 from diag.experiments.enrol.drones import (
     hear_through_noise,
     real_drone,
@@ -79,8 +84,15 @@ def drone_key(exp: EnrolExperiment, trunk_digest: str, bank: str, root: Path) ->
         settings.pop(name)
     settings["synthetic"].pop("airframes")
     settings["real"].pop("drones")
+    if "five_commands" not in exp.baselines:  # its epochs shape nothing then
+        settings.pop("five_commands_epochs")
     return settings_key({**settings, "trunk": trunk_digest, "bank": bank,
-                         "recordings": str(root), "methods": list(METHODS)})
+                         "recordings": str(root), "methods": list(methods_of(exp))})
+
+
+def methods_of(exp: EnrolExperiment) -> tuple[str, ...]:
+    """The methods the benchmark compares: every one, less the optional baselines not asked."""
+    return tuple(m for m in METHODS if m not in OPTIONAL_BASELINES or m in exp.baselines)
 
 
 def _drones(exp: EnrolExperiment, root: Path, seed: int) -> list:
@@ -109,8 +121,10 @@ def judge_drone(exp: EnrolExperiment, make, trunk, bank, enrol_noise: str, seed:
         for seconds in sorted(exp.enrol_seconds):
             paths = write_enrolment(drone, seconds, Path(tmp) / f"{seconds:g}s")
             audio = drone.enrol_audio[:len(paths)]
-            judge, enrolled = fit_methods(paths, audio, drone.blades, trunk, exp.false_alarms,
-                                          enrol_noise, seed, drone.labelled_faults)
+            judge, enrolled = fit_methods(
+                paths, audio, drone.blades, trunk, exp.false_alarms, enrol_noise, seed,
+                drone.labelled_faults,
+                exp.five_commands_epochs if "five_commands" in exp.baselines else None)
             scores = {band: {part: judge(clips) for part, clips in heard.items()}
                       for band, heard in drone.judged.bands.items()}
             out["amounts"][f"{seconds:g}"] = {

@@ -28,34 +28,35 @@ from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from diag.core.data import Dataset, load_dataset
 from diag.core.model_file import LoadedModel, load_model
 from diag.core.models import clip_probabilities
-from diag.core.train import FeatureCache, finetune_all, finetune_config
+from diag.core.train import FeatureCache, finetune_all
 from diag.experiments.common import (
     audible,
     cached_seed,
+    distracted,
+    fitted_twin,
     generated,
+    imported,
+    injected,
     models_made,
     pretrain_fleet,
     say,
     seed_stats,
     settings_key,
+    user_training_sets,
+    user_tune_config,
 )
 from diag.experiments.config import Generation
 from diag.experiments.real.config import RealExperiment, load_real_experiment
-from diag.recordings.distract import distract_dataset
-from diag.recordings.importer import Settings, audio_files, import_recordings
-from diag.recordings.inject import inject_dataset
+from diag.recordings.importer import audio_files
 from propsim.datasets.airframe import load_airframe
 from propsim.datasets.noise_bank import NoiseMix, noise_mix
 from propsim.io.dataset_folder import manifest_column
-from propsim.io.drops import drops_line
 from propsim.io.files import write_json
 from propsim.io.lock import exclusive_lock
-from propsim.listening.fit import fit_twin, write_twin
 
 PIPELINES = ("naive", "twin", "real", "full")
 AUDIBLE_DB = 0.0  # an injected fault at least this loud against the clip's noise (signature_db)
@@ -84,7 +85,7 @@ def run_real(path: str | Path, recordings: str | Path | None = None,
                  for f in exp.fleet]
         pretrained = pretrain_fleet(exp.name, fleet, exp.training, exp.seeds[0], run_dir,
                                     _fleet_key(exp), progress)
-        others = {d.folder: _imported(audio_files(root / d.folder), run_dir / "data" /
+        others = {d.folder: imported(audio_files(root / d.folder), run_dir / "data" /
                                       d.folder.replace("/", "_")) for d in exp.recordings.others}
         seeds = [_seed_result(exp, drone, others, pretrained, seed, run_dir, key, progress)
                  for seed in exp.seeds]
@@ -119,12 +120,8 @@ def run_real_seed(exp: RealExperiment, drone: Path, others: dict, pretrained: Pa
                                                  rec.recording_separator, seed)
     data = _seed_data(exp, drone, train_files, held_files, seed, out, progress)
     models = {"naive": pretrained}
-    # No validation split: 20 real clips leave too few to choose an epoch by, so every epoch
-    # runs, each a few hundred crops long.
-    tune = finetune_config(seed=seed, epochs=exp.training.finetune_epochs, new_head=False,
-                           body_lr_scale=1.0, val_fraction=0.0, min_epoch_clips=256,
-                           window_s=exp.training.window_s, progress=progress)
-    real = [data["train"], data["injected_train"], *data["distracted"]]
+    tune = user_tune_config(seed, exp.training.finetune_epochs, exp.training.window_s, progress)
+    real = data["user"]  # diag import, inject and distract's folders, as diag finetune takes them
     for name, parts in (("twin", [data["twin_all"]]), ("real", real),
                         ("full", [*real, data["twin_train"]])):
         models[name] = out / f"propnet_{name}.pt"
@@ -137,7 +134,7 @@ def run_real_seed(exp: RealExperiment, drone: Path, others: dict, pretrained: Pa
                      for s, d in sets.items() if len(d)} for name, model in models.items()}
     twin_train = data["twin_train"].clips
     return {"scores": scores, "train_clips": [str(f.name) for f in train_files],
-            "trained_on": {"injected_faults": len(data["injected_train"]),
+            "trained_on": {"injected_faults": len(data["user"][1]),
                            "twin_faults": sum(c.label == "faulty" for c in twin_train),
                            "twin_healthy": sum(c.label == "healthy" for c in twin_train)},
             "n": {s: len(d) for s, d in sets.items()}, "twin": str(out / "twin.yaml")}
@@ -148,33 +145,26 @@ def _seed_data(exp: RealExperiment, drone: Path, train_files, held_files, seed: 
     """The user's clips, the held-out ones, the twin and its clips, the injected and the
     distracted clips; each folder under ``out`` is reused when already there."""
     rec = exp.recordings
-    train = _imported(train_files, out / "real_train")
-    held = _imported(held_files, out / "real_held")
-    twin_file = out / "twin.yaml"
-    if not twin_file.exists():
-        fitted = fit_twin([c.path for c in _raw(train, rec).clips or train.clips],
-                          load_airframe(exp.base), seed=seed, name=f"{drone.name}_twin")
-        write_twin(fitted, twin_file)
-    twin = load_airframe(twin_file)
+    train = imported(train_files, out / "real_train")
+    held = imported(held_files, out / "real_held")
+    twin = fitted_twin([c.path for c in _raw(train, rec).clips or train.clips],
+                       load_airframe(exp.base), out / "twin.yaml", seed, f"{drone.name}_twin")
     g = exp.twin_data
-    heard = _bank(exp.train_noise, exp.train_noise_snr_db)
     twin_all = load_dataset(generated(twin, g, out, exp.workers, progress))
-    injected_train = _injected(train, twin, out / "injected_train", exp.injected_per_clip, seed,
-                               exp.min_signature_db)
     return {
-        "train": train, "held": held, "twin_all": twin_all, "injected_train": injected_train,
+        "held": held, "twin_all": twin_all,
+        # the user's clips, the faults injected into them, and both with sounds that are not
+        # the drone added
+        "user": user_training_sets(train, twin, out, seed, exp.injected_per_clip,
+                                   exp.min_signature_db, exp.distracted_per_clip,
+                                   _bank(exp.train_noise, exp.train_noise_snr_db)),
         "twin_train": audible(twin_all, exp.min_signature_db),
         "twin_test": load_dataset(generated(twin, Generation(g.clips, g.duration_s,
                                                              g.seed + 7919),
                                             out, exp.workers, progress)),
-        "injected_held": _injected(_raw(held, rec), twin, out / "injected_held", 2, seed + 7919),
-        # the user's clips and their injected faults again, with sounds that are not the drone
-        "distracted": [_distracted(train, out / "distracted_train", exp.distracted_per_clip,
-                                   seed, heard),
-                       _distracted(injected_train, out / "distracted_injected", 1, seed + 1,
-                                   heard)],
-        "held_noise": (_distracted(_raw(held, rec), out / "held_noise", 1, seed + 104729,
-                                   _bank(exp.test_noise, exp.test_noise_snr_db))
+        "injected_held": injected(_raw(held, rec), twin, out / "injected_held", 2, seed + 7919),
+        "held_noise": (distracted(_raw(held, rec), out / "held_noise", 1, seed + 104729,
+                                  _bank(exp.test_noise, exp.test_noise_snr_db))
                        if exp.test_noise else None)}
 
 
@@ -222,53 +212,11 @@ def _seed_result(exp, drone, others, pretrained, seed, run_dir, key, progress) -
                        compute)
 
 
-def _imported(files: list[Path], out: Path) -> Dataset:
-    data = _reused(out, lambda: import_recordings(
-        [str(f) for f in files], out, Settings(clip_seconds=60.0, label="healthy")))
-    _say_drops(out, "recordings")
-    return data
-
-
-def _injected(data: Dataset, twin, out: Path, per_clip: int, seed: int,
-              min_signature_db: float | None = None) -> Dataset:
-    made = _reused(out, lambda: inject_dataset(data, twin, out, per_clip, seed,
-                                               min_signature_db=min_signature_db))
-    _say_drops(out, "healthy clips to inject into")
-    return made
-
-
-def _say_drops(folder: Path, what: str) -> None:
-    """One stage line for what a made folder left out (each file is in its dataset.yaml)."""
-    made = yaml.safe_load((folder / "dataset.yaml").read_text()) or {}
-    skipped = [(d["file"], d["reason"]) for d in made.get("skipped", [])]
-    if "drops" in made:  # diag inject: faults are drawn per healthy clip
-        total = made["drops"]["faults_drawn"] // max(made["settings"]["per_clip"], 1)
-    else:  # diag import: files
-        total = made.get("files_used", 0) + len(skipped)
-    line = drops_line(skipped, total, what, str(folder / "dataset.yaml"))
-    if line:
-        say(f"{folder.name}: {line}")
-
-
-def _distracted(data: Dataset, out: Path, per_clip: int, seed: int,
-                noise: NoiseMix | None = None) -> Dataset:
-    """Copies of ``data`` with a synthetic distractor added, or with a file of ``noise``."""
-    return _reused(out, lambda: distract_dataset(data, out, per_clip, seed, noise=noise))
-
-
 @lru_cache(maxsize=8)
 def _bank(spec: str, snr_db: tuple) -> NoiseMix | None:
     """The noise bank ``spec`` at ``snr_db`` (None for ""), loaded once per run: a bank that
     falls back to the synthetic distractors says so once, not once per seed."""
     return noise_mix(spec, snr_db) if spec else None
-
-
-def _reused(out: Path, make) -> Dataset:
-    """The dataset folder ``out``, made by ``make()`` unless a finished one is there (a
-    dataset folder is renamed into place whole, so a manifest means it is complete)."""
-    if not (out / "manifest.csv").exists():
-        make()
-    return load_dataset(out)
 
 
 def _signatures(folder: Path) -> dict:

@@ -13,8 +13,9 @@ from diag.cli import main
 from diag.experiments.config import EXPERIMENTS, Drone
 from diag.experiments.enrol.config import RealDrones, SyntheticDrones, load_enrol_experiment
 from diag.experiments.enrol.drones import elsewhere, real_drone, synthetic_drone
+from diag.experiments.enrol.methods import THRESHOLDED
 from diag.experiments.enrol.metrics import auc, drone_figures, pauc
-from diag.experiments.enrol.run import drone_key
+from diag.experiments.enrol.run import drone_key, methods_of
 from propsim.datasets.airframe import load_airframe
 from propsim.datasets.recipe import sample_recipe
 from propsim.io.errors import UserError
@@ -67,6 +68,42 @@ def test_more_seeds_or_drones_keep_the_drones_already_done():
                    synthetic=replace(exp.synthetic, airframes=40))
     assert drone_key(more, "t", "b", EXPERIMENTS) == key
     assert drone_key(replace(exp, false_alarms=0.05), "t", "b", EXPERIMENTS) != key
+
+
+def test_the_five_commands_are_compared_when_asked_and_keyed_by_their_epochs():
+    exp = load_enrol_experiment(EXPERIMENTS / "enrol.yaml")
+    assert exp.baselines == ("five_commands",) and exp.five_commands_epochs >= 1
+    assert "five_commands" in methods_of(exp) and "five_commands" in THRESHOLDED
+    key = drone_key(exp, "t", "b", EXPERIMENTS)
+    longer = replace(exp, five_commands_epochs=exp.five_commands_epochs + 1)
+    assert drone_key(longer, "t", "b", EXPERIMENTS) != key
+    without = replace(exp, baselines=())
+    assert "five_commands" not in methods_of(without)
+    assert drone_key(without, "t", "b", EXPERIMENTS) != key
+    # left out, its epochs shape nothing
+    assert (drone_key(replace(without, five_commands_epochs=7), "t", "b", EXPERIMENTS)
+            == drone_key(without, "t", "b", EXPERIMENTS))
+
+
+def test_unknown_or_repeated_baselines_are_refused(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    for baselines in (["five_command"], ["five_commands", "five_commands"], "five_commands"):
+        bad.write_text(yaml.safe_dump({"name": "x", "kind": "enrol", "baselines": baselines}))
+        with pytest.raises(UserError, match=r"bad.yaml: baselines"):
+            load_enrol_experiment(bad)
+
+
+@pytest.mark.parametrize("epochs", [0, -1, 2.5, "many", 1000])
+def test_a_bad_five_commands_epochs_is_one_line_naming_the_field(tmp_path, capsys, epochs):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(yaml.safe_dump({"name": "x", "kind": "enrol", "five_commands_epochs": epochs,
+                                   "runs_dir": str(tmp_path / "runs")}))
+    with pytest.raises(UserError, match=r"bad.yaml: five_commands_epochs"):
+        load_enrol_experiment(bad)
+    assert main(["run", str(bad)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "five_commands_epochs" in err[0]
+    assert not (tmp_path / "runs").exists()
 
 
 def test_elsewhere_flies_the_drone_in_the_other_place():
@@ -124,7 +161,8 @@ def test_a_small_benchmark_runs_reports_and_resumes(tmp_path, capsys):
                       "ceiling_faults_per_kind": 1},
         "real": {"root": str(tmp_path / "recordings"),
                  "drones": [{"folder": "drone", "blades": 2}], "enrol_share": 0.5},
-        "test_noise": "synthetic", "seeds": [0], "runs_dir": str(tmp_path / "runs")}))
+        "test_noise": "synthetic", "five_commands_epochs": 1, "seeds": [0],
+        "runs_dir": str(tmp_path / "runs")}))
     assert main(["run", str(config)]) == 0
     run = tmp_path / "runs" / "small"
     metrics = json.loads((run / "metrics.json").read_text())
@@ -135,8 +173,19 @@ def test_a_small_benchmark_runs_reports_and_resumes(tmp_path, capsys):
     assert 0.0 <= ours["auc_pooled"]["mean"] <= 1.0 and "false_alarms.raw" in ours
     lines, summed = (metrics["table"]["drone"]["10"][m] for m in ("shaft_lines", "enrolled_lines"))
     assert "false_alarms.raw" in lines and "false_alarms.raw" not in summed  # ranked only
+    for drones in ("synthetic", "drone"):  # the five commands, fine-tuned on each drone
+        five = metrics["table"][drones]["10"]["five_commands"]
+        for figure in ("auc_pooled", "pauc_pooled", "auc_audible", "auc.raw", "auc.0"):
+            assert five[figure] is None or 0.0 <= five[figure]["mean"] <= 1.0, figure
+        assert 0.0 <= five["auc_pooled"]["mean"] <= 1.0
+        for figure in ("false_alarms.raw", "false_alarms.0", "detected.raw", "detected_audible"):
+            assert five[figure] is None or 0.0 <= five[figure]["mean"] <= 1.0, figure
+        assert five["false_alarms.raw"] is not None and five["detected.raw"] is not None
     report = (run / "report.md").read_text()
     assert "## Real drone: drone" in report and "diag enroll (ours)" in report
+    five_rows = [r for r in report.splitlines()
+                 if r.startswith("| 10 s | five commands (fine-tuned) |")]
+    assert len(five_rows) == 2 and "Five commands (fine-tuned): the path before" in report
     assert (run / "report.png").stat().st_size > 10_000 and "(report.png)" in report
     saved = sorted((run / "seeds").glob("seed0_*.json"))
     assert len(saved) == 2
