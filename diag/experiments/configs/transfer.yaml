@@ -24,9 +24,9 @@ targets:
   - airframes/coax_y6_12in_outdoor.yaml
 target_data:
   pool: {healthy: 9, prop_a: 1, prop_b: 1, chipped_tip: 2, bent_blade: 2, added_mass: 2,
-         cracked_blade: 2}   # per thrust level: 27 healthy, 30 faulty
+         cracked_blade: 2}   # per thrust level; over the 3: 27 healthy, 30 faulty
   test: {healthy: 4, prop_a: 1, prop_b: 1, chipped_tip: 1, bent_blade: 1, added_mass: 1,
-         cracked_blade: 1}   # per thrust level: 12 healthy, 18 faulty
+         cracked_blade: 1}   # per thrust level; over the 3: 12 healthy, 18 faulty
   duration_s: 1.0
   pool_seed: 101
   test_seed: 202
