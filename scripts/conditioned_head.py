@@ -108,9 +108,7 @@ def window_rows(detector, settings, clip) -> tuple[np.ndarray, np.ndarray, float
     size = detector.kwargs["window_frames"]
     windows = torch.cat([spec[..., a:a + size] for a in window_starts(spec.shape[-1], size)])
     embedding = detector.trunk.embed(windows)
-    distance, logit = detector.embedding_scores(embedding)
-    terms = torch.stack([(distance - detector.distance_centre) / detector.distance_scale,
-                         (logit - detector.logit_centre) / detector.logit_scale], dim=1)
+    terms = torch.stack(detector.in_healthy_units(*detector.embedding_scores(embedding)), dim=1)
     return (detector.standardised(embedding).double().numpy(), terms.double().numpy(),
             float(detector(spec)[0, 1]))
 

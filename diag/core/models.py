@@ -201,8 +201,13 @@ class EnrolledDetector(nn.Module):
 
     def score(self, x: torch.Tensor) -> torch.Tensor:
         """The two scores, each in units of the drone's own healthy spread, summed."""
-        return enrolled_score(*self.scores(x), self.distance_centre, self.distance_scale,
-                              self.logit_centre, self.logit_scale)
+        distance, fault_logit = self.in_healthy_units(*self.scores(x))
+        return distance + fault_logit
+
+    def in_healthy_units(self, distance, fault_logit) -> tuple:
+        """Both raw scores in units of the drone's own held-out healthy spread."""
+        return healthy_units(distance, fault_logit, self.distance_centre, self.distance_scale,
+                             self.logit_centre, self.logit_scale)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """Logits (0, log-odds of faulty). The embedding of a longer stretch is not that of its
@@ -230,13 +235,20 @@ def fault_log_odds(logits: torch.Tensor, healthy: int) -> torch.Tensor:
     return torch.logsumexp(others, dim=1) - logits[:, healthy]
 
 
+def healthy_units(distance, fault_logit, distance_centre, distance_scale, logit_centre,
+                  logit_scale) -> tuple:
+    """Both measures in units of the drone's own healthy spread (torch tensors or numpy arrays
+    alike: enrolment scores held-out windows with the same rule)."""
+    return (distance - distance_centre) / distance_scale, (fault_logit - logit_centre) / logit_scale
+
+
 def enrolled_score(distance, fault_logit, distance_centre, distance_scale, logit_centre,
                    logit_scale):
     """The enrolled detector's score: both measures in units of the drone's own healthy
-    spread, summed (torch tensors or numpy arrays alike: enrolment scores held-out windows
-    with the same rule)."""
-    return ((distance - distance_centre) / distance_scale
-            + (fault_logit - logit_centre) / logit_scale)
+    spread, summed."""
+    distance, fault_logit = healthy_units(distance, fault_logit, distance_centre,
+                                          distance_scale, logit_centre, logit_scale)
+    return distance + fault_logit
 
 
 MODELS = {"paper_cnn": PaperCNN, "propnet": PropNet, "enrolled": EnrolledDetector,

@@ -128,12 +128,10 @@ def enrolled_scores(loaded: LoadedModel, clips) -> dict:
         for batch in equal_shape_batches([len(c) for c in clips], BATCH):
             specs = torch.stack([spectrogram(np.asarray(clips[i], np.float32), settings)
                                  for i in batch])
-            distance, logit = detector.scores(specs[..., :size])
+            distance, logit = detector.in_healthy_units(*detector.scores(specs[..., :size]))
             out["enrolled"][batch] = detector(specs)[:, 1].double().numpy()
-            out["distance"][batch] = ((distance - detector.distance_centre)
-                                      / detector.distance_scale).double().numpy()
-            out["fault_logit"][batch] = ((logit - detector.logit_centre)
-                                         / detector.logit_scale).double().numpy()
+            out["distance"][batch] = distance.double().numpy()
+            out["fault_logit"][batch] = logit.double().numpy()
     return out
 
 
