@@ -108,7 +108,7 @@ def window_rows(detector, settings, clip) -> tuple[np.ndarray, np.ndarray, float
     size = detector.kwargs["window_frames"]
     windows = torch.cat([spec[..., a:a + size] for a in window_starts(spec.shape[-1], size)])
     embedding = detector.trunk.embed(windows)
-    terms = torch.stack(detector.in_healthy_units(*detector.embedding_scores(embedding)), dim=1)
+    terms = detector.in_healthy_units(detector.embedding_scores(embedding))[:, :2]
     return (detector.standardised(embedding).double().numpy(), terms.double().numpy(),
             float(detector(spec)[0, 1]))
 

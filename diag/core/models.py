@@ -145,21 +145,27 @@ class PropNet(nn.Module):
         self.kwargs["n_classes"] = n_classes
 
 
+TERMS = ("distance", "fault_logit", "stand_in")  # the enrolled detector's scores, in order
+
+
 class EnrolledDetector(nn.Module):
     """One drone's own detector (``diag enroll``), judging each window against that drone's own
-    healthy sound with two scores of a pretrained propnet (the trunk), each standardised by the
-    drone's held-out healthy windows:
+    healthy sound with three scores on a pretrained propnet's embedding (the trunk), each
+    standardised by the drone's held-out healthy windows (``TERMS``):
 
     - ``distance``: the Mahalanobis distance of the window's embedding to the enrolled ones,
       which hears any change of the sound (DCASE's and ICSV's healthy-only setting);
     - ``fault_logit``: the trunk's own log-odds of a fault, which on a real healthy drone sits
       far from propsim's healthy, but moves the way propsim's faults move it: relative to the
-      drone's own level it says whether the change looks like damage.
+      drone's own level it says whether the change looks like damage;
+    - ``stand_in``: a linear direction in the standardised embedding that tells this drone's
+      healthy windows from faulty stand-ins made of them (broken blades added at its own rpm):
+      the fleet's idea of damage, learnt again in this drone's own sound.
 
     Their sum past ``threshold`` (set on held-out healthy windows for a stated false-alarm
     rate), in units of ``spread``, is the log-odds of "faulty", so P(faulty) is 0.5 exactly at
     the enrolled threshold and every consumer of a model (predict, watch, the streaming
-    detector, export) uses it unchanged. Nothing here was trained on faults of this drone. The
+    detector, export) uses it unchanged. No recorded fault of this drone is needed. The
     statistics live in buffers, so the model file rebuilds it.
     """
 
@@ -178,36 +184,36 @@ class EnrolledDetector(nn.Module):
         if not 0 <= healthy_index < self.trunk.kwargs["n_classes"]:
             raise UserError(f"enrolled detector: healthy_index {healthy_index} is not a class "
                             f"of its trunk")
+        terms = len(TERMS)
         for name, value in (("centre", torch.zeros(dim)), ("scale", torch.ones(dim)),
-                            ("precision", torch.eye(dim)), ("distance_centre", torch.tensor(0.0)),
-                            ("distance_scale", torch.tensor(1.0)),
-                            ("logit_centre", torch.tensor(0.0)), ("logit_scale", torch.tensor(1.0)),
+                            ("precision", torch.eye(dim)), ("direction", torch.zeros(dim)),
+                            ("offset", torch.tensor(0.0)), ("term_centre", torch.zeros(terms)),
+                            ("term_scale", torch.ones(terms)),
                             ("threshold", torch.tensor(1.0)), ("spread", torch.tensor(1.0))):
             self.register_buffer(name, value)
 
-    def scores(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """Mahalanobis distance and the trunk's fault log-odds (batch,) of each input, raw."""
+    def scores(self, x: torch.Tensor) -> torch.Tensor:
+        """The raw ``TERMS`` (batch, 3) of each input."""
         return self.embedding_scores(self.trunk.embed(x))
 
-    def embedding_scores(self, embedding: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    def embedding_scores(self, embedding: torch.Tensor) -> torch.Tensor:
         """``scores`` of the trunk's embeddings (batch, dim)."""
         z = self.standardised(embedding)
         distance = ((z @ self.precision) * z).sum(dim=1).clamp_min(0.0).sqrt()
-        return distance, fault_log_odds(self.trunk.head(embedding), self.kwargs["healthy_index"])
+        fault_logit = fault_log_odds(self.trunk.head(embedding), self.kwargs["healthy_index"])
+        return torch.stack([distance, fault_logit, z @ self.direction + self.offset], dim=1)
 
     def standardised(self, embedding: torch.Tensor) -> torch.Tensor:
         """Each embedding dimension in units of the drone's enrolled spread."""
         return (embedding - self.centre) / self.scale
 
     def score(self, x: torch.Tensor) -> torch.Tensor:
-        """The two scores, each in units of the drone's own healthy spread, summed."""
-        distance, fault_logit = self.in_healthy_units(*self.scores(x))
-        return distance + fault_logit
+        """The scores, each in units of the drone's own healthy spread, summed."""
+        return self.in_healthy_units(self.scores(x)).sum(dim=1)
 
-    def in_healthy_units(self, distance, fault_logit) -> tuple:
-        """Both raw scores in units of the drone's own held-out healthy spread."""
-        return healthy_units(distance, fault_logit, self.distance_centre, self.distance_scale,
-                             self.logit_centre, self.logit_scale)
+    def in_healthy_units(self, terms: torch.Tensor) -> torch.Tensor:
+        """Raw ``TERMS`` (batch, 3) in units of the drone's own held-out healthy spread."""
+        return healthy_units(terms, self.term_centre, self.term_scale)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """Logits (0, log-odds of faulty). The embedding of a longer stretch is not that of its
@@ -235,20 +241,11 @@ def fault_log_odds(logits: torch.Tensor, healthy: int) -> torch.Tensor:
     return torch.logsumexp(others, dim=1) - logits[:, healthy]
 
 
-def healthy_units(distance, fault_logit, distance_centre, distance_scale, logit_centre,
-                  logit_scale) -> tuple:
-    """Both measures in units of the drone's own healthy spread (torch tensors or numpy arrays
-    alike: enrolment scores held-out windows with the same rule)."""
-    return (distance - distance_centre) / distance_scale, (fault_logit - logit_centre) / logit_scale
-
-
-def enrolled_score(distance, fault_logit, distance_centre, distance_scale, logit_centre,
-                   logit_scale):
-    """The enrolled detector's score: both measures in units of the drone's own healthy
-    spread, summed."""
-    distance, fault_logit = healthy_units(distance, fault_logit, distance_centre,
-                                          distance_scale, logit_centre, logit_scale)
-    return distance + fault_logit
+def healthy_units(terms, centre, scale):
+    """Raw scores (rows, one column per term) in units of the drone's own healthy spread
+    (torch tensors or numpy arrays alike: enrolment scores held-out windows with the same
+    rule)."""
+    return (terms - centre) / scale
 
 
 MODELS = {"paper_cnn": PaperCNN, "propnet": PropNet, "enrolled": EnrolledDetector,

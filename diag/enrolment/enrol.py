@@ -4,22 +4,23 @@
    are left out (recordings.py).
 2. Each window, and a copy of it with real noise mixed in (a noise bank, at a drawn SNR), is
    embedded by a pretrained propnet (the shipped fleet model unless told otherwise).
-3. A Gaussian over those embeddings is the drone's healthy sound (gaussian.py). A window's
-   score adds two measures, each standardised by the drone's own healthy windows: its
-   Mahalanobis distance, judged by a Gaussian fitted without its fold, and the trunk's own
-   fault log-odds (what the fleet model learnt damage to sound like, read relative to this
-   drone's level rather than propsim's). Measured by diag run enrol, the sum
-   hears synthetic damage that the distance alone misses and keeps the distance's false
-   alarms on real drones. The threshold is the quantile of the held-out scores at the asked
+3. Faulty stand-ins (a broken blade's tones added at the rpm heard, propsim.listening.inject)
+   are made from windows of every fold, each with a noise copy of its own.
+4. A Gaussian over the healthy embeddings is the drone's healthy sound (gaussian.py), and a
+   stand-in head (a logistic regression, healthy against stand-ins) the way a broken blade
+   moves this drone's embedding (drone_fit.py). A window's score adds three measures, each
+   standardised by the drone's own held-out healthy windows: its Mahalanobis distance, the
+   trunk's own fault log-odds (what the fleet model learnt damage to sound like, read
+   relative to this drone's level rather than propsim's) and the head's log-odds, each from
+   a fit that never saw the window's fold. Measured by diag run enrol (docs/enrolment.md),
+   each term adds to what the others rank, and the sum keeps the distance's false alarms on
+   real drones. The threshold is the quantile of the held-out scores at the asked
    false-alarm rate, never under a normal tail at that rate (``enrolled_threshold``): no
-   faulty recording is needed.
-4. Faulty stand-ins (a broken blade's tones added at the rpm heard, propsim.listening.inject)
-   are made from windows of every fold and scored the same way, for the report only: they
-   say which faults of propsim's kind this drone's own noise would hide, not what a real
-   break sounds like.
+   recorded fault is needed. The stand-ins' own held-out scores fill the report: which faults
+   of propsim's kind this drone's own noise would hide, not what a real break sounds like.
 5. Each embedded stage is saved beside the model until the model is written, so an
    interrupted enrolment run again resumes where it stopped (resume.py).
-6. The detector (``EnrolledDetector``: the trunk, the Gaussian, the threshold) is a model
+6. The detector (``EnrolledDetector``: the trunk, the Gaussian, the head, the threshold) is a model
    file like any other, so ``diag predict``, ``diag watch``, ``StreamingDetector`` and ``diag
    export`` take it as they are; the report is written beside it, and the streaming alarm,
    set on the held-out healthy streams (alarm.py), in its ``detector.json``.
@@ -40,16 +41,17 @@ from diag.core.model_file import LoadedModel, save_model
 from diag.core.models import (
     EnrolledDetector,
     PropNet,
-    enrolled_score,
     equal_shape_batches,
     fault_log_odds,
+    healthy_units,
 )
 from diag.enrolment.alarm import MARGIN, enrolled_rule
-from diag.enrolment.gaussian import fit_gaussian, fold_of_windows, held_out_distances
+from diag.enrolment.drone_fit import DroneFit, fit_drone, held_out_terms
+from diag.enrolment.gaussian import fold_of_windows, one_flight_caution
 from diag.enrolment.recordings import WINDOW_S, Recording, bpf_disagreement, read_recordings
 from diag.enrolment.report import report_paths, write_report
 from diag.enrolment.resume import StageStore
-from diag.enrolment.stand_ins import make_stand_ins
+from diag.enrolment.stand_ins import SEED_OFFSET, make_stand_ins
 from diag.online.detector_file import write_rule_file
 from propsim.datasets.noise_bank import noise_mix, noisy_copy
 from propsim.datasets.seeds import clip_seeds
@@ -99,6 +101,8 @@ def enrol(paths, out: str | Path, trunk: LoadedModel, config: EnrolConfig = Enro
     windows = cut_windows(recordings, settings.sample_rate)
     copies = noise_copies(windows.audio, config, settings.sample_rate)
     stand_ins = make_stand_ins(windows, recordings, config, settings.sample_rate)
+    stand_in_copies = noise_copies(stand_ins.audio, config, settings.sample_rate,
+                                   config.seed + SEED_OFFSET)
     healthy = trunk.classes.index("healthy")
     embed = embedder(trunk.model, settings, healthy, progress)
     stages = StageStore(out, trunk.path, _say)
@@ -108,20 +112,25 @@ def enrol(paths, out: str | Path, trunk: LoadedModel, config: EnrolConfig = Enro
                                 lambda audio: embed(audio, "enrol: noise copies"))
     faulty, faulty_logit = stages("stand_ins", stand_ins.audio,
                                   lambda audio: embed(audio, "enrol: stand-ins"))
+    faulty_noisy, _ = stages("stand_in_copies", stand_in_copies,
+                             lambda audio: embed(audio, "enrol: stand-ins' noise copies"))
 
     fitted = np.concatenate([raw, noisy])
     fitted_folds = np.concatenate([windows.fold, windows.fold])
-    distances = {name: held_out_distances(fitted, fitted_folds, rows, folds) for name, rows, folds
-                 in (("raw", raw, windows.fold), ("noisy", noisy, windows.fold),
-                     ("faulty", faulty, stand_ins.fold))}
-    standard = standardiser(distances["raw"], raw_logit)
-    held_out = combined(standard, distances["raw"], raw_logit)
-    held_out_noisy = combined(standard, distances["noisy"], noisy_logit)
-    stand_in_scores = combined(standard, distances["faulty"], faulty_logit)
+    broken = np.concatenate([faulty, faulty_noisy])
+    broken_folds = np.concatenate([stand_ins.fold, stand_ins.fold])
+    held_raw, held_noisy, held_faulty = held_out_terms(
+        fitted, fitted_folds, broken, broken_folds,
+        [(raw, raw_logit, windows.fold), (noisy, noisy_logit, windows.fold),
+         (faulty, faulty_logit, stand_ins.fold)], config.seed)
+    standard = standardiser(held_raw)
+    held_out = combined(standard, held_raw)
+    held_out_noisy = combined(standard, held_noisy)
+    stand_in_scores = combined(standard, held_faulty)
     threshold = enrolled_threshold(held_out, config.false_alarm_rate)
     spread = max(float(np.std(held_out)), MIN_SPREAD)
 
-    detector = build_detector(trunk.model, fit_gaussian(fitted), healthy,
+    detector = build_detector(trunk.model, fit_drone(fitted, broken, config.seed), healthy,
                               {**standard, "threshold": threshold, "spread": spread},
                               settings.frames_for_seconds(WINDOW_S))
     rule, peak = enrolled_rule((held_out - threshold) / spread, windows.recording)
@@ -131,7 +140,7 @@ def enrol(paths, out: str | Path, trunk: LoadedModel, config: EnrolConfig = Enro
         "spread": spread, "folds": int(len(np.unique(windows.fold))),
         "held_out": held_out.tolist(), "held_out_noisy": held_out_noisy.tolist(),
         "stand_ins": {**stand_ins.described(), "score": stand_in_scores.tolist()},
-        "caution": bpf_disagreement(recordings), "trunk": trunk.path,
+        "caution": _cautions(recordings, windows), "trunk": trunk.path,
         "config": asdict(config), "alarm": {**rule.describe(), "healthy_peak": peak},
     }
     summary["report"] = str(write_report(summary, out))  # before the model: a model file
@@ -162,18 +171,16 @@ def enrolled_threshold(held_out: np.ndarray, rate: float) -> float:
     return max(empirical, normal)
 
 
-def standardiser(distance: np.ndarray, fault_logit: np.ndarray) -> dict:
-    """Centre and scale of both measures on the drone's held-out healthy windows (the
-    ``EnrolledDetector`` buffers of the same names)."""
-    return {"distance_centre": float(np.mean(distance)),
-            "distance_scale": max(float(np.std(distance)), MIN_SPREAD),
-            "logit_centre": float(np.mean(fault_logit)),
-            "logit_scale": max(float(np.std(fault_logit)), MIN_SPREAD)}
+def standardiser(terms: np.ndarray) -> dict:
+    """Centre and scale of each raw score (``models.TERMS``, one column each) on the drone's
+    held-out healthy windows (the ``EnrolledDetector`` buffers of the same names)."""
+    return {"term_centre": terms.mean(axis=0),
+            "term_scale": np.maximum(terms.std(axis=0), MIN_SPREAD)}
 
 
-def combined(standard: dict, distance: np.ndarray, fault_logit: np.ndarray) -> np.ndarray:
-    """The score ``EnrolledDetector.score`` gives, of held-out distances."""
-    return enrolled_score(distance, fault_logit, **standard)
+def combined(standard: dict, terms: np.ndarray) -> np.ndarray:
+    """The score ``EnrolledDetector.score`` gives, of held-out raw scores."""
+    return healthy_units(terms, standard["term_centre"], standard["term_scale"]).sum(axis=1)
 
 
 def cut_windows(recordings: list[Recording], rate: int) -> Windows:
@@ -187,11 +194,12 @@ def cut_windows(recordings: list[Recording], rate: int) -> Windows:
     return Windows(audio, owner, fold_of_windows(owner, np.asarray(position)))
 
 
-def noise_copies(audio: list, config: EnrolConfig, rate: int) -> list:
-    """One copy of each window with noise of the configured bank mixed in at a drawn SNR:
-    the detector learns that wind, birds or engines over the drone are still healthy."""
+def noise_copies(audio: list, config: EnrolConfig, rate: int, seed: int | None = None) -> list:
+    """One copy of each window with noise of the configured bank mixed in at a drawn SNR
+    (drawn from ``seed``, the config's by default): the detector learns that wind, birds or
+    engines over the drone are still healthy, and a break under them still broken."""
     mix = noise_mix(config.noise, config.noise_snr_db)
-    seeds = clip_seeds(config.seed, len(audio))
+    seeds = clip_seeds(config.seed if seed is None else seed, len(audio))
     out = []
     for window, seed in zip(audio, seeds):
         mixed, _ = noisy_copy(window, mix, rate, np.random.default_rng(seed))
@@ -222,15 +230,22 @@ def embedder(model: PropNet, settings, healthy: int, progress):
     return embed
 
 
-def build_detector(trunk: PropNet, gaussian, healthy: int, statistics: dict,
+def build_detector(trunk: PropNet, fit: DroneFit, healthy: int, statistics: dict,
                    window_frames: int) -> EnrolledDetector:
+    gaussian = fit.gaussian
     detector = EnrolledDetector(dict(trunk.kwargs), len(gaussian.centre), window_frames, healthy)
     detector.trunk.load_state_dict(trunk.state_dict())
     values = {"centre": gaussian.centre, "scale": gaussian.scale,
-              "precision": gaussian.precision, **statistics}
+              "precision": gaussian.precision, "direction": fit.direction,
+              "offset": fit.offset, **statistics}
     for name, value in values.items():
         getattr(detector, name).copy_(torch.as_tensor(value, dtype=torch.float32))
     return detector.eval()
+
+
+def _cautions(recordings: list[Recording], windows: Windows) -> str | None:
+    said = (bpf_disagreement(recordings), one_flight_caution(len(np.unique(windows.recording))))
+    return "; ".join(c for c in said if c) or None
 
 
 def _say(message: str) -> None:

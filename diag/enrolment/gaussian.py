@@ -8,9 +8,9 @@ setting: no faulty sound is needed).
 
 A threshold set on the windows the Gaussian was fitted on would be far too low (each window
 pulls the fit towards itself), so every window is scored by a Gaussian fitted without its own
-fold: runs of whole recordings when there are at least ``MIN_RECORDING_FOLDS``, else
-contiguous stretches of time. What varies between recordings (distance, room, thrust) is then
-inside the threshold, as it will be on a later flight.
+fold (``drone_fit.held_out_terms``): runs of whole recordings when there are at least
+``MIN_RECORDING_FOLDS``, else contiguous stretches of time. What varies between recordings
+(distance, room, thrust) is then inside the threshold, as it will be on a later flight.
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ import numpy as np
 from sklearn.covariance import LedoitWolf
 
 FOLDS = 5
-MIN_RECORDING_FOLDS = 3  # fewer recordings than this: folds are stretches of time instead
+MIN_RECORDING_FOLDS = 2  # fewer recordings than this: folds are stretches of time instead
 SCALE_FLOOR = 1e-2  # of the mean spread: a dimension that never moves is not divided by ~0
 
 
@@ -46,10 +46,22 @@ def distances(gaussian: Gaussian, embeddings: np.ndarray) -> np.ndarray:
     return np.sqrt(np.maximum(np.einsum("ij,jk,ik->i", z, gaussian.precision, z), 0.0))
 
 
+def one_flight_caution(n_recordings: int) -> str | None:
+    """One line when the folds are stretches of one recording: its threshold then hears how
+    one flight varies, not how flights differ."""
+    if n_recordings >= MIN_RECORDING_FOLDS:
+        return None
+    return ("one recording enrolled: the threshold knows how this flight varies, not how one "
+            "flight differs from the next (thrust, place, wind), so a later flight may raise "
+            "more false alarms than asked. Enrol on two or more flights, of other days and "
+            "places where you can")
+
+
 def fold_of_windows(recording: np.ndarray, position: np.ndarray) -> np.ndarray:
     """The fold of each window: its recording's, when there are enough recordings, else the
     stretch of its recording it falls in (``position``: 0 at the start, 1 at the end)."""
-    recording = np.asarray(recording)
+    # Recordings that gave windows, numbered afresh: one with none must not count as a fold.
+    _, recording = np.unique(np.asarray(recording), return_inverse=True)
     n_recordings = int(recording.max()) + 1 if len(recording) else 0
     if n_recordings >= MIN_RECORDING_FOLDS:
         # Runs of neighbouring recordings (in name order, usually the order they were made),
@@ -57,16 +69,3 @@ def fold_of_windows(recording: np.ndarray, position: np.ndarray) -> np.ndarray:
         # threshold hears what differs between flights, as a later flight will.
         return np.minimum(recording * FOLDS // n_recordings, FOLDS - 1)
     return np.minimum((np.asarray(position) * FOLDS).astype(int), FOLDS - 1)
-
-
-def held_out_distances(fitted: np.ndarray, fitted_folds: np.ndarray, scored: np.ndarray,
-                       scored_folds: np.ndarray) -> np.ndarray:
-    """The distance of each ``scored`` row under a Gaussian fitted on the ``fitted`` rows of
-    the other folds: a window, its noise copies and faulty stand-ins made from it are all
-    judged by a Gaussian that never saw their fold."""
-    out = np.full(len(scored), np.nan)
-    for fold in np.unique(scored_folds):
-        judged = scored_folds == fold
-        gaussian = fit_gaussian(fitted[fitted_folds != fold])
-        out[judged] = distances(gaussian, scored[judged])
-    return out

@@ -1,9 +1,10 @@
-"""Faulty stand-ins for the enrolment report: a broken blade's tones added to the drone's own
-healthy windows at the rpm heard in them (propsim.listening.inject).
+"""Faulty stand-ins: a broken blade's tones added to the drone's own healthy windows at the rpm
+heard in them (propsim.listening.inject).
 
-They never train the detector (it is fitted on healthy sound alone); they measure which faults
-of propsim's kind this drone's own noise would hide. Stand-ins are made from windows spread
-over every fold, so each is judged by a Gaussian that never saw the window it was made from.
+They teach the enrolled detector's stand-in head which way a broken blade moves this drone's
+sound (drone_fit.py), and in the report they measure which faults of propsim's kind this
+drone's own noise would hide. Stand-ins are made from windows spread over every fold, so each
+is judged by a fit that never saw the window it was made from.
 """
 
 from __future__ import annotations

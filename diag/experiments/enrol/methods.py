@@ -3,8 +3,8 @@ audio alone and giving every clip a score that is 0 at its threshold (set for th
 false-alarm rate on the enrolment audio, never on test data) and higher when more faulty.
 
 - ``enrolled``: ``diag enroll`` (diag.enrolment), as a user runs it;
-- ``distance`` and ``fault_logit``: its two halves alone (ranked only: no threshold of their
-  own), to show what each adds;
+- ``distance``, ``fault_logit`` and ``stand_in``: its three terms alone (ranked only: no
+  threshold of their own), to show what each adds;
 - ``naive``: a clip's mean log spectrum, its distance to the nearest enrolled window of
   another enrolment file;
 - ``five_commands``: the path of today before ``diag enroll`` (``five_commands.py``: diag
@@ -35,7 +35,7 @@ from diag.core.baseline import order_features
 from diag.core.feature_settings import FeatureSettings
 from diag.core.features import spectrogram
 from diag.core.model_file import LoadedModel, load_model
-from diag.core.models import equal_shape_batches
+from diag.core.models import TERMS, equal_shape_batches
 from diag.core.shaft_lines import line_prominence
 from diag.enrolment.enrol import EnrolConfig, enrol, enrolled_threshold
 from diag.experiments.enrol.drones import RATE
@@ -45,8 +45,8 @@ BATCH = 64
 WINDOW = RATE  # baselines compare 1 s windows of the enrolment with whole judged clips
 MIN_ORDER_SPREAD_DB = 1.0  # an order steadier than this is not trusted to a finer change
 MIN_LINE_SPREAD_DB = 0.5  # a cell steadier than this is not trusted to a finer change
-METHODS = ("enrolled", "distance", "fault_logit", "naive", "five_commands", "shaft_orders",
-           "shaft_lines", "enrolled_lines", "ceiling")
+METHODS = ("enrolled", "distance", "fault_logit", "stand_in", "naive", "five_commands",
+           "shaft_orders", "shaft_lines", "enrolled_lines", "ceiling")
 THRESHOLDED = ("enrolled", "naive", "five_commands", "shaft_orders", "shaft_lines")
 
 
@@ -118,20 +118,20 @@ def embeddings(trunk: LoadedModel, windows: list) -> np.ndarray:
 
 
 def enrolled_scores(loaded: LoadedModel, clips) -> dict:
-    """The enrolled detector's log-odds of "faulty" of each clip, and its two halves (of the
-    clip's first window) in units of the drone's own healthy spread; clips of one length are
-    judged in one batch."""
+    """The enrolled detector's log-odds of "faulty" of each clip, and each of its terms (of
+    the clip's first window) in units of the drone's own healthy spread; clips of one length
+    are judged in one batch."""
     detector, settings = loaded.model, loaded.features
     size = detector.kwargs["window_frames"]
-    out = {name: np.empty(len(clips)) for name in ("enrolled", "distance", "fault_logit")}
+    out = {name: np.empty(len(clips)) for name in ("enrolled", *TERMS)}
     with torch.inference_mode():
         for batch in equal_shape_batches([len(c) for c in clips], BATCH):
             specs = torch.stack([spectrogram(np.asarray(clips[i], np.float32), settings)
                                  for i in batch])
-            distance, logit = detector.in_healthy_units(*detector.scores(specs[..., :size]))
+            terms = detector.in_healthy_units(detector.scores(specs[..., :size])).double()
             out["enrolled"][batch] = detector(specs)[:, 1].double().numpy()
-            out["distance"][batch] = distance.double().numpy()
-            out["fault_logit"][batch] = logit.double().numpy()
+            for k, name in enumerate(TERMS):
+                out[name][batch] = terms[:, k].numpy()
     return out
 
 

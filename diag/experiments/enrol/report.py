@@ -11,7 +11,8 @@ from diag.experiments.enrol.plots import plot_enrol
 from propsim.io.files import write_text
 
 NAMES = {"enrolled": "diag enroll (ours)", "distance": "its distance alone",
-         "fault_logit": "its fault log-odds alone", "naive": "naive nearest neighbour",
+         "fault_logit": "its fault log-odds alone", "stand_in": "its stand-in head alone",
+         "naive": "naive nearest neighbour",
          "five_commands": "five commands (fine-tuned)",
          "shaft_orders": "shaft orders, own levels",
          "shaft_lines": "shaft lines at 0.5 Hz, own levels",
@@ -40,12 +41,14 @@ def write_enrol_report(exp: EnrolExperiment, summary: dict, run_dir: Path) -> Pa
         lines += _set_section(name, table, summary)
     lines += ["## Targets (at 60 s of enrolment, mean over seeds)", "", *_verdicts(summary), "",
               "## Read with care", "",
-              "- Faults of a kind never used in enrolment: `diag enroll` fits no fault at all "
-              "(the stand-ins only fill its report), so every kind above is one it never used; "
-              "leaving a kind out of the stand-ins changes no score.",
+              "- Faults of a kind never used in enrolment: `diag enroll`'s stand-ins are the "
+              "reference paper's two broken blades (prop_a, prop_b) alone, so chipped_tip, "
+              "bent_blade, added_mass and cracked_blade are kinds it never saw (their ROC-AUC "
+              "by kind above).",
               "- A real drone's faults are propsim's broken blades injected into its judged "
               "recordings: agreement with propsim's faults, not real breaks.",
-              "- `distance`, `fault_logit` and `diag enroll + shaft lines` are ranked only (no "
+              "- `distance`, `fault_logit`, `stand_in` and `diag enroll + shaft lines` are ranked "
+              "only (no "
               "threshold of their own).",
               *_five_commands_note(exp),
               "- The ceiling (synthetic drones) is a logistic regression on the same embedding, "

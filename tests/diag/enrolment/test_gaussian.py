@@ -1,14 +1,13 @@
-"""The healthy Gaussian: distances, honest held-out scores, and the folds they come from."""
+"""The healthy Gaussian: distances, and the folds its held-out scores come from."""
 
 import numpy as np
 import pytest
 
 from diag.enrolment.gaussian import (
-    FOLDS,
     distances,
     fit_gaussian,
     fold_of_windows,
-    held_out_distances,
+    one_flight_caution,
 )
 
 
@@ -23,18 +22,6 @@ def test_a_window_like_the_enrolled_ones_is_near_and_a_shifted_one_far():
     assert abs(np.median(near) - 4.0) < 0.6
 
 
-def test_held_out_scores_are_higher_than_the_fitted_ones():
-    """Scored by a Gaussian that saw it, a window looks closer than a new one would: the
-    threshold must come from windows the fit never saw."""
-    rng = np.random.default_rng(1)
-    x = rng.normal(size=(60, 40))  # fewer windows than a minute gives, per dimension
-    folds = np.arange(60) * FOLDS // 60
-    inside = distances(fit_gaussian(x), x)
-    held = held_out_distances(x, folds, x, folds)
-    assert np.mean(held > inside) > 0.9
-    assert np.all(np.isfinite(held))
-
-
 def test_folds_are_runs_of_recordings_or_stretches_of_time():
     recording = np.repeat(np.arange(10), 3)
     assert fold_of_windows(recording, np.zeros(30)).tolist() == np.repeat(
@@ -42,6 +29,15 @@ def test_folds_are_runs_of_recordings_or_stretches_of_time():
     one = np.zeros(10, int)
     position = np.linspace(0, 1, 10)
     assert fold_of_windows(one, position).tolist() == [0, 0, 1, 1, 2, 2, 3, 3, 4, 4]
+    # two flights: each is judged by a fit on the other, as a later flight will be
+    assert fold_of_windows(np.repeat([0, 1], 5), position).tolist() == [0] * 5 + [2] * 5
+    # a recording that gave no window is no fold: recordings 1 and 3 are the two flights
+    assert len(set(fold_of_windows(np.repeat([1, 3], 5), position))) == 2
+
+
+def test_one_recording_is_cautioned_and_two_are_not():
+    assert "one recording enrolled" in one_flight_caution(1)
+    assert one_flight_caution(2) is None
 
 
 def test_the_threshold_is_never_under_a_normal_tail_at_the_rate():

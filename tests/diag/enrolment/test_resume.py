@@ -38,10 +38,11 @@ def test_an_interrupted_enrolment_resumes_where_it_stopped(flights, enrolled, tm
     monkeypatch.setattr(enrol_module, "embedder", counting_embedder)
     capsys.readouterr()
     assert main(args) == 0
-    assert embedded == ["enrol: stand-ins"]  # only what the interruption left undone
+    # only what the interruption left undone
+    assert embedded == ["enrol: stand-ins", "enrol: stand-ins' noise copies"]
     assert "resumed from" in capsys.readouterr().err
     assert not stage_folder(out).exists()  # done: nothing left to resume
 
     resumed, whole = load_model(out).model, load_model(enrolled).model
-    for name in ("threshold", "spread", "distance_centre", "precision"):
+    for name in ("threshold", "spread", "term_centre", "precision", "direction"):
         assert torch.equal(getattr(resumed, name), getattr(whole, name)), name

@@ -1,0 +1,53 @@
+"""What enrolment fits of one drone: honest held-out scores, and a stand-in head that points
+the way the stand-ins move the embedding."""
+
+import numpy as np
+from sklearn.metrics import roc_auc_score
+
+from diag.enrolment.drone_fit import fit_drone, held_out_terms, raw_terms
+from diag.enrolment.gaussian import FOLDS, distances, fit_gaussian
+
+
+def test_held_out_scores_are_higher_than_the_fitted_ones():
+    """Scored by a fit that saw it, a window looks closer than a new one would: the threshold
+    must come from windows the fit never saw."""
+    rng = np.random.default_rng(1)
+    x = rng.normal(size=(60, 40))  # fewer windows than a minute gives, per dimension
+    folds = np.arange(60) * FOLDS // 60
+    inside = distances(fit_gaussian(x), x)
+    [held] = held_out_terms(x, folds, x[:0], folds[:0], [(x, np.zeros(60), folds)])
+    assert np.mean(held[:, 0] > inside) > 0.9
+    assert np.all(np.isfinite(held))
+    assert np.all(held[:, 2] == 0.0)  # no stand-ins: the head adds nothing
+
+
+def test_the_head_scores_held_out_stand_ins_above_held_out_healthy_windows():
+    """Stand-ins move a few dimensions of the embedding; judged by heads fitted without their
+    fold, they score above the healthy windows, far better than by the distance, which hears
+    every direction alike."""
+    rng = np.random.default_rng(2)
+    healthy = rng.normal(size=(100, 64))
+    faulty = rng.normal(size=(100, 64))
+    faulty[:, :4] += 1.5  # a shift of 1.5 spreads in 4 of 64 dimensions
+    folds = np.arange(100) * FOLDS // 100
+    none = np.zeros(100)
+    held, broken = held_out_terms(healthy, folds, faulty, folds,
+                                  [(healthy, none, folds), (faulty, none, folds)])
+    labels = np.r_[np.zeros(100), np.ones(100)]
+    head = roc_auc_score(labels, np.r_[held[:, 2], broken[:, 2]])
+    distance = roc_auc_score(labels, np.r_[held[:, 0], broken[:, 0]])
+    assert head > 0.9 and head > distance + 0.15  # a direction, where the distance hears all
+    assert np.all(held[:, 1] == 0) and np.all(broken[:, 1] == 0)
+
+
+def test_raw_terms_are_distance_log_odds_and_head_in_that_order():
+    rng = np.random.default_rng(3)
+    healthy, faulty = rng.normal(size=(80, 8)), rng.normal(size=(80, 8)) + 0.5
+    fit = fit_drone(healthy, faulty)
+    rows = rng.normal(size=(5, 8))
+    terms = raw_terms(fit, rows, np.arange(5.0))
+    assert np.allclose(terms[:, 0], distances(fit.gaussian, rows))
+    assert terms[:, 1].tolist() == [0.0, 1.0, 2.0, 3.0, 4.0]
+    z = (rows - fit.gaussian.centre) / fit.gaussian.scale
+    assert np.allclose(terms[:, 2], z @ fit.direction + fit.offset)
+    assert np.all(fit.direction[:8] > 0)  # every dimension moved up: the head points up
