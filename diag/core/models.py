@@ -162,7 +162,8 @@ class EnrolledDetector(nn.Module):
       healthy windows from faulty stand-ins made of them (broken blades added at its own rpm):
       the fleet's idea of damage, learnt again in this drone's own sound.
 
-    Their sum past ``threshold`` (set on held-out healthy windows for a stated false-alarm
+    Their sum (by ``term_weight``: the distance is left out when one recording was enrolled)
+    past ``threshold`` (set on held-out healthy windows for a stated false-alarm
     rate), in units of ``spread``, is the log-odds of "faulty", so P(faulty) is 0.5 exactly at
     the enrolled threshold and every consumer of a model (predict, watch, the streaming
     detector, export) uses it unchanged. No recorded fault of this drone is needed. The
@@ -188,7 +189,7 @@ class EnrolledDetector(nn.Module):
         for name, value in (("centre", torch.zeros(dim)), ("scale", torch.ones(dim)),
                             ("precision", torch.eye(dim)), ("direction", torch.zeros(dim)),
                             ("offset", torch.tensor(0.0)), ("term_centre", torch.zeros(terms)),
-                            ("term_scale", torch.ones(terms)),
+                            ("term_scale", torch.ones(terms)), ("term_weight", torch.ones(terms)),
                             ("threshold", torch.tensor(1.0)), ("spread", torch.tensor(1.0))):
             self.register_buffer(name, value)
 
@@ -208,8 +209,9 @@ class EnrolledDetector(nn.Module):
         return (embedding - self.centre) / self.scale
 
     def score(self, x: torch.Tensor) -> torch.Tensor:
-        """The scores, each in units of the drone's own healthy spread, summed."""
-        return self.in_healthy_units(self.scores(x)).sum(dim=1)
+        """The scores, each in units of the drone's own healthy spread, summed by weight."""
+        return enrolled_score(self.scores(x), self.term_centre, self.term_scale,
+                              self.term_weight)
 
     def in_healthy_units(self, terms: torch.Tensor) -> torch.Tensor:
         """Raw ``TERMS`` (batch, 3) in units of the drone's own held-out healthy spread."""
@@ -246,6 +248,12 @@ def healthy_units(terms, centre, scale):
     (torch tensors or numpy arrays alike: enrolment scores held-out windows with the same
     rule)."""
     return (terms - centre) / scale
+
+
+def enrolled_score(terms, centre, scale, weight):
+    """The enrolled detector's score of raw ``TERMS`` (rows): each in units of the drone's
+    own healthy spread, weighted (``drone_fit.term_weights``) and summed."""
+    return (healthy_units(terms, centre, scale) * weight).sum(-1)
 
 
 MODELS = {"paper_cnn": PaperCNN, "propnet": PropNet, "enrolled": EnrolledDetector,

@@ -12,7 +12,8 @@ their noise copies, and faulty stand-ins made of them with theirs):
   (``HEAD_C``) keeps a minute's hundred-odd stand-ins from fitting a direction per noise
   draw in 256 dimensions; the figures barely move between C = 0.01 and 1.
 
-A window's held-out scores (``held_out_terms``) come from a Gaussian and a head fitted
+The three scores are summed (``term_weights``: without the distance when one recording was
+enrolled). A window's held-out scores (``held_out_terms``) come from a Gaussian and a head fitted
 without its fold (``gaussian.fold_of_windows``), and so do those of the stand-ins and noise
 copies made from it: the threshold then hears what a later flight brings, not the fit.
 """
@@ -24,9 +25,21 @@ from typing import NamedTuple
 import numpy as np
 from sklearn.linear_model import LogisticRegression
 
-from diag.enrolment.gaussian import Gaussian, distances, fit_gaussian
+from diag.enrolment.gaussian import Gaussian, distances, fit_gaussian, one_flight
 
 HEAD_C = 0.1  # inverse L2 strength of the stand-in head, on standardised dimensions
+
+
+def term_weights(n_recordings: int) -> np.ndarray:
+    """The weight of each of ``models.TERMS`` in the score: all three, but no distance when
+    one recording was enrolled. Fitted on one flight, the distance's held-out spread is that
+    flight's, and a later flight's thrust, place and wind move it many such spreads: measured
+    on synthetic drones enrolled on one 10 s flight and judged on flights elsewhere, the
+    distance alone called 49% of their healthy clips faulty, the fleet log-odds 8%, and the
+    score without it ranked faults no worse (docs/enrolment.md). From two recordings on, each
+    is judged by a fit on the others and the distance's spread includes what flights differ
+    by."""
+    return np.array([0.0 if one_flight(n_recordings) else 1.0, 1.0, 1.0])
 
 
 class DroneFit(NamedTuple):

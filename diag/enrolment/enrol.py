@@ -41,12 +41,12 @@ from diag.core.model_file import LoadedModel, save_model
 from diag.core.models import (
     EnrolledDetector,
     PropNet,
+    enrolled_score,
     equal_shape_batches,
     fault_log_odds,
-    healthy_units,
 )
 from diag.enrolment.alarm import MARGIN, enrolled_rule
-from diag.enrolment.drone_fit import DroneFit, fit_drone, held_out_terms
+from diag.enrolment.drone_fit import DroneFit, fit_drone, held_out_terms, term_weights
 from diag.enrolment.gaussian import fold_of_windows, one_flight_caution
 from diag.enrolment.recordings import WINDOW_S, Recording, bpf_disagreement, read_recordings
 from diag.enrolment.report import report_paths, write_report
@@ -123,7 +123,8 @@ def enrol(paths, out: str | Path, trunk: LoadedModel, config: EnrolConfig = Enro
         fitted, fitted_folds, broken, broken_folds,
         [(raw, raw_logit, windows.fold), (noisy, noisy_logit, windows.fold),
          (faulty, faulty_logit, stand_ins.fold)], config.seed)
-    standard = standardiser(held_raw)
+    standard = {**standardiser(held_raw),
+                "term_weight": term_weights(len(np.unique(windows.recording)))}
     held_out = combined(standard, held_raw)
     held_out_noisy = combined(standard, held_noisy)
     stand_in_scores = combined(standard, held_faulty)
@@ -180,7 +181,8 @@ def standardiser(terms: np.ndarray) -> dict:
 
 def combined(standard: dict, terms: np.ndarray) -> np.ndarray:
     """The score ``EnrolledDetector.score`` gives, of held-out raw scores."""
-    return healthy_units(terms, standard["term_centre"], standard["term_scale"]).sum(axis=1)
+    return enrolled_score(terms, standard["term_centre"], standard["term_scale"],
+                          standard["term_weight"])
 
 
 def cut_windows(recordings: list[Recording], rate: int) -> Windows:

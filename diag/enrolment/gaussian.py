@@ -46,15 +46,20 @@ def distances(gaussian: Gaussian, embeddings: np.ndarray) -> np.ndarray:
     return np.sqrt(np.maximum(np.einsum("ij,jk,ik->i", z, gaussian.precision, z), 0.0))
 
 
-def one_flight_caution(n_recordings: int) -> str | None:
-    """One line when the folds are stretches of one recording: its threshold then hears how
+def one_flight(n_recordings: int) -> bool:
+    """Whether the folds are stretches of one recording: its held-out scores then hear how
     one flight varies, not how flights differ."""
-    if n_recordings >= MIN_RECORDING_FOLDS:
+    return n_recordings < MIN_RECORDING_FOLDS
+
+
+def one_flight_caution(n_recordings: int) -> str | None:
+    """One line when the folds are stretches of one recording."""
+    if not one_flight(n_recordings):
         return None
     return ("one recording enrolled: the threshold knows how this flight varies, not how one "
-            "flight differs from the next (thrust, place, wind), so a later flight may raise "
-            "more false alarms than asked. Enrol on two or more flights, of other days and "
-            "places where you can")
+            "flight differs from the next (thrust, place, wind), so the distance to its sound "
+            "is left out of the score and a later flight may still raise more false alarms "
+            "than asked. Enrol on two or more flights, of other days and places where you can")
 
 
 def fold_of_windows(recording: np.ndarray, position: np.ndarray) -> np.ndarray:
@@ -63,7 +68,7 @@ def fold_of_windows(recording: np.ndarray, position: np.ndarray) -> np.ndarray:
     # Recordings that gave windows, numbered afresh: one with none must not count as a fold.
     _, recording = np.unique(np.asarray(recording), return_inverse=True)
     n_recordings = int(recording.max()) + 1 if len(recording) else 0
-    if n_recordings >= MIN_RECORDING_FOLDS:
+    if not one_flight(n_recordings):
         # Runs of neighbouring recordings (in name order, usually the order they were made),
         # not every fifth one: clips cut from one flight sit together in one fold, so the
         # threshold hears what differs between flights, as a later flight will.

@@ -11,7 +11,7 @@ description: >
   unevenness), enrolled on 10, 60 and 300 s of healthy flights and judged on flights elsewhere,
   every damage kind, raw and through ESC-50 fold 4 at 20, 10, 0 and -5 dB; the real Bebop 2
   and Mambo, each enrolled on some of its recordings and judged on the others. Beside diag
-  enroll: its two halves alone, the naive nearest neighbour on log spectra, the five-command
+  enroll: its three terms alone, the naive nearest neighbour on log spectra, the five-command
   path of today (diag import, propsim fit, diag inject, diag distract, diag finetune on the
   enrolment audio alone), and the shaft-order levels against the drone's own.
 enrol_seconds: [10.0, 60.0, 300.0]

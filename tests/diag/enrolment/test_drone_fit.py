@@ -4,7 +4,7 @@ the way the stand-ins move the embedding."""
 import numpy as np
 from sklearn.metrics import roc_auc_score
 
-from diag.enrolment.drone_fit import fit_drone, held_out_terms, raw_terms
+from diag.enrolment.drone_fit import fit_drone, held_out_terms, raw_terms, term_weights
 from diag.enrolment.gaussian import FOLDS, distances, fit_gaussian
 
 
@@ -51,3 +51,8 @@ def test_raw_terms_are_distance_log_odds_and_head_in_that_order():
     z = (rows - fit.gaussian.centre) / fit.gaussian.scale
     assert np.allclose(terms[:, 2], z @ fit.direction + fit.offset)
     assert np.all(fit.direction[:8] > 0)  # every dimension moved up: the head points up
+
+
+def test_one_recording_leaves_the_distance_out_and_two_keep_it():
+    assert term_weights(1).tolist() == [0.0, 1.0, 1.0]
+    assert term_weights(2).tolist() == [1.0, 1.0, 1.0]

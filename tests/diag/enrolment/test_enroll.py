@@ -138,3 +138,26 @@ def test_a_second_enrolment_into_the_same_folder_at_once_is_refused(silent, tmp_
     with exclusive_lock(tmp_path, str(tmp_path)):
         code = main(["enroll", str(silent), "--out", str(tmp_path / "m.pt")])
     assert code == 2 and "another run is writing this folder" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_one_long_recording_is_enrolled_without_the_distance_and_cautioned(flights, tmp_path,
+                                                                           capsys):
+    """One file of 15 s: its folds are stretches of one flight, so the distance (whose spread
+    would be that flight's alone) weighs nothing, and both the command and the report say so."""
+    one = tmp_path / "one_flight.wav"
+    sf.write(one, np.concatenate([sf.read(flights["enrol"] / f"flight_{i}.wav")[0]
+                                  for i in range(3)]), FS, subtype="FLOAT")
+    out = tmp_path / "one.pt"
+    assert main(["enroll", str(one), "--out", str(out), "--noise", "synthetic"]) == 0
+    said = capsys.readouterr().out
+    assert "caution: one recording enrolled" in said
+    model = load_model(out).model
+    assert model.term_weight.tolist() == [0.0, 1.0, 1.0]
+    assert "one recording enrolled" in (tmp_path / "one.enrolment.md").read_text()
+    x, _ = sf.read(flights["healthy_a"], dtype="float32")
+    spec = spectrogram(x[:FS], load_model(out).features)[None]
+    with torch.inference_mode():  # the score is the weighted sum the buffers say
+        units = model.in_healthy_units(model.scores(spec))[0]
+        assert float(model.score(spec)[0]) == pytest.approx(float(units[1] + units[2]),
+                                                            abs=1e-5)
