@@ -99,8 +99,7 @@ def load_model(path: str | Path, features: FeatureSettings | None = None) -> Loa
     try:
         model.load_state_dict(record["state_dict"])
     except RuntimeError as exc:
-        raise UserError(f"{path}: weights do not fit model {record['model']}: "
-                        f"{str(exc).splitlines()[0]}") from None
+        raise _weights_do_not_fit(path, record, str(exc).splitlines()[0]) from None
     kwargs = record["model_kwargs"]
     n_freq = kwargs.get("trunk", kwargs).get("n_freq")  # an enrolled detector's is its trunk's
     if n_freq is not None and n_freq != settings.n_bins:
@@ -180,12 +179,18 @@ def _check_sizes(path, record: dict) -> None:
         given = record["state_dict"].get(key)
         if not isinstance(given, torch.Tensor) or tuple(given.shape) != tuple(meta.shape):
             shape = tuple(given.shape) if isinstance(given, torch.Tensor) else given
-            raise UserError(f"{path}: weights do not fit model {record['model']}: {key} is "
-                            f"{shape}, the model needs {tuple(meta.shape)}")
+            raise _weights_do_not_fit(path, record,
+                                      f"{key} is {shape}, the model needs {tuple(meta.shape)}")
     n_out = record["model_kwargs"].get("n_classes", 2)
     if n_out != len(record["classes"]):
         raise UserError(f"{path}: {len(record['classes'])} class names "
                         f"({', '.join(record['classes'])}) for a head of {n_out} outputs")
+
+
+def _weights_do_not_fit(path, record: dict, detail: str) -> UserError:
+    again = ("; enrolled by an older propdiag, whose detector had other terms: enrol the drone "
+             "again (diag enroll)" if record["model"] == "enrolled" else "")
+    return UserError(f"{path}: weights do not fit model {record['model']}: {detail}{again}")
 
 
 def model_file_bytes(model) -> int:

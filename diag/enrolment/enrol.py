@@ -20,9 +20,9 @@
    of propsim's kind this drone's own noise would hide, not what a real break sounds like.
 5. Each embedded stage is saved beside the model until the model is written, so an
    interrupted enrolment run again resumes where it stopped (resume.py).
-6. The detector (``EnrolledDetector``: the trunk, the Gaussian, the head, the threshold) is a model
-   file like any other, so ``diag predict``, ``diag watch``, ``StreamingDetector`` and ``diag
-   export`` take it as they are; the report is written beside it, and the streaming alarm,
+6. The detector (``EnrolledDetector``: the trunk, the Gaussian, the head, the threshold) is a
+   model file like any other, so ``diag predict``, ``diag watch``, ``StreamingDetector`` and
+   ``diag export`` take it as they are; the report is written beside it, and the streaming alarm,
    set on the held-out healthy streams (alarm.py), in its ``detector.json``.
 """
 
@@ -123,8 +123,8 @@ def enrol(paths, out: str | Path, trunk: LoadedModel, config: EnrolConfig = Enro
         fitted, fitted_folds, broken, broken_folds,
         [(raw, raw_logit, windows.fold), (noisy, noisy_logit, windows.fold),
          (faulty, faulty_logit, stand_ins.fold)], config.seed)
-    standard = {**standardiser(held_raw),
-                "term_weight": term_weights(len(np.unique(windows.recording)))}
+    flights = len(np.unique(windows.recording))  # recordings that gave windows
+    standard = {**standardiser(held_raw), "term_weight": term_weights(flights)}
     held_out = combined(standard, held_raw)
     held_out_noisy = combined(standard, held_noisy)
     stand_in_scores = combined(standard, held_faulty)
@@ -141,7 +141,7 @@ def enrol(paths, out: str | Path, trunk: LoadedModel, config: EnrolConfig = Enro
         "spread": spread, "folds": int(len(np.unique(windows.fold))),
         "held_out": held_out.tolist(), "held_out_noisy": held_out_noisy.tolist(),
         "stand_ins": {**stand_ins.described(), "score": stand_in_scores.tolist()},
-        "caution": _cautions(recordings, windows), "trunk": trunk.path,
+        "caution": _cautions(recordings, flights), "trunk": trunk.path,
         "config": asdict(config), "alarm": {**rule.describe(), "healthy_peak": peak},
     }
     summary["report"] = str(write_report(summary, out))  # before the model: a model file
@@ -245,8 +245,8 @@ def build_detector(trunk: PropNet, fit: DroneFit, healthy: int, statistics: dict
     return detector.eval()
 
 
-def _cautions(recordings: list[Recording], windows: Windows) -> str | None:
-    said = (bpf_disagreement(recordings), one_flight_caution(len(np.unique(windows.recording))))
+def _cautions(recordings: list[Recording], flights: int) -> str | None:
+    said = (bpf_disagreement(recordings), one_flight_caution(flights))
     return "; ".join(c for c in said if c) or None
 
 

@@ -161,3 +161,22 @@ def test_one_long_recording_is_enrolled_without_the_distance_and_cautioned(fligh
         units = model.in_healthy_units(model.scores(spec))[0]
         assert float(model.score(spec)[0]) == pytest.approx(float(units[1] + units[2]),
                                                             abs=1e-5)
+
+
+def test_a_detector_enrolled_by_an_older_propdiag_asks_to_enrol_again(tmp_path):
+    """Its two-term buffers do not fit today's three terms: one line that says what to do."""
+    from diag.core.model_file import save_model
+    from diag.core.models import EnrolledDetector
+    from diag.core.shipped_model import shipped_model_path
+    from propsim.io.errors import UserError
+
+    trunk = load_model(shipped_model_path())
+    detector = EnrolledDetector(dict(trunk.model.kwargs), 256, 32)
+    path = save_model(tmp_path / "old.pt", detector, "enrolled", trunk.features,
+                      ["healthy", "faulty"])
+    record = torch.load(path, weights_only=False)
+    for name in ("direction", "offset", "term_centre", "term_scale", "term_weight"):
+        del record["state_dict"][name]
+    torch.save(record, path)
+    with pytest.raises(UserError, match="older propdiag.*enrol the drone again"):
+        load_model(path)
