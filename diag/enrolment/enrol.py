@@ -137,7 +137,8 @@ def enrol(paths, out: str | Path, trunk: LoadedModel, config: EnrolConfig = Enro
     rule, peak = enrolled_rule((held_out - threshold) / spread, windows.recording)
     summary = {
         "recordings": [_described(r, settings.sample_rate) for r in recordings],
-        "windows": len(windows.audio), "window_s": WINDOW_S, "threshold": threshold,
+        "windows": len(windows.audio), "flights": flights, "window_s": WINDOW_S,
+        "threshold": threshold,
         "spread": spread, "folds": int(len(np.unique(windows.fold))),
         "held_out": held_out.tolist(), "held_out_noisy": held_out_noisy.tolist(),
         "stand_ins": {**stand_ins.described(), "score": stand_in_scores.tolist()},

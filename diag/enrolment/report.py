@@ -1,9 +1,9 @@
 """The enrolment report a drone owner reads: ``MODEL.enrolment.md`` and its figure beside it.
 
-Every figure in it comes from held-out windows: each scored by a Gaussian fitted without its
-fold. The stand-ins are propsim's broken blades injected into this drone's own windows, so
-their detection rate says how this detector hears faults of propsim's kind in this drone's
-noise, not how it will hear a real break; the report says so.
+Every figure in it comes from held-out windows: each scored by a fit (the Gaussian and the
+stand-in head) without its fold. The stand-ins are propsim's broken blades injected into this
+drone's own windows, so their detection rate says how this detector hears faults of propsim's
+kind in this drone's noise, not how it will hear a real break; the report says so.
 """
 
 from __future__ import annotations
@@ -14,6 +14,7 @@ import numpy as np
 from sklearn.metrics import roc_auc_score, roc_curve
 
 from diag.enrolment.alarm import MARGIN
+from diag.enrolment.gaussian import one_flight
 from diag.enrolment.stand_ins import KINDS
 from propsim.io.files import write_figure, write_text
 
@@ -61,13 +62,14 @@ def report_lines(summary: dict, model_path, figure_name: str) -> list[str]:
     lines += ["", "## The threshold", "",
               f"Set for {100 * cfg['false_alarm_rate']:g}% false alarms on held-out healthy "
               f"windows ({summary['folds']} folds: "
-              f"{'whole recordings' if len(summary['recordings']) >= 3 else 'stretches of time'}"
-              f", each judged by a Gaussian fitted without it): score {t:.2f}, above which a "
-              f"window reads as faulty (P(faulty) 0.5). A window's score is the sum of two "
-              f"measures, each in units of this drone's own healthy spread: how far its sound "
-              f"sits from the enrolled sound (Mahalanobis distance of its embedding), and how "
-              f"much more like damage the fleet model finds it than this drone's healthy "
-              f"windows.", "",
+              f"{'stretches of time' if one_flight(summary['flights']) else 'whole recordings'}"
+              f", each judged by a fit without it): score {t:.2f}, above which a window reads "
+              f"as faulty (P(faulty) 0.5). A window's score is the sum of three measures, each "
+              f"in units of this drone's own healthy spread: how far its sound sits from the "
+              f"enrolled sound (Mahalanobis distance of its embedding; left out with one "
+              f"recording), how much more like damage the fleet model finds it than this "
+              f"drone's healthy windows, and how far it has moved the way the faulty stand-ins "
+              f"below move this drone's sound.", "",
               f"- held-out healthy windows above it: {100 * np.mean(held > t):.1f}%;",
               f"- the same windows with noise mixed in: {100 * np.mean(noisy > t):.1f}%.", "",
               "A later flight in another place, at another distance or in other noise can sit "
@@ -91,8 +93,10 @@ def stand_in_lines(summary: dict) -> list[str]:
     t = summary["threshold"]
     lines = ["## Faulty stand-ins", "",
              "propsim's broken blades (prop_a: 10 in cut to 8.6 in; prop_b: to 9.6 in) injected "
-             "into this drone's windows at the rpm heard in them. They measure which faults of "
-             "propsim's kind this drone's noise hides, not how a real break will sound. "
+             "into this drone's windows at the rpm heard in them. They teach the detector which "
+             "way a broken blade moves this drone's sound, and, each judged by a fit without "
+             "its fold, measure which faults of propsim's kind this drone's noise hides, not "
+             "how a real break will sound. "
              f"Windows with no blade-pass tone to put a fault at: {s['not_made']}.", ""]
     if not len(scores):
         return lines + ["No stand-in could be made.", ""]
