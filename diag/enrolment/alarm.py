@@ -1,6 +1,6 @@
 """The streaming alarm of an enrolled drone, set on that drone's own held-out healthy sound.
 
-The enrolment windows step by the streaming detector's hop, so each recording's held-out
+The enrolment windows step by the streaming detector's hop, so each flight's held-out
 log-odds (every window judged by a Gaussian that never saw its fold) are the stream ``diag
 watch`` would see on it. The CUSUM threshold is ``MARGIN`` times the highest statistic any of
 those healthy streams reached, and never under the rule's default: a margin over what was
@@ -17,7 +17,8 @@ MARGIN = 2.0
 
 
 def healthy_peak(log_odds: np.ndarray, recording: np.ndarray) -> float:
-    """The highest CUSUM statistic (drift 0) over each recording's stream of log-odds."""
+    """The highest CUSUM statistic (drift 0) over each flight's (``recording``'s) stream of
+    log-odds."""
     rule = Cusum()
     probabilities = 1.0 / (1.0 + np.exp(-np.asarray(log_odds, dtype=np.float64)))
     peaks = [rule.statistics(probabilities[recording == r]).max() for r in np.unique(recording)]

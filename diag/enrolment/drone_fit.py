@@ -12,7 +12,7 @@ their noise copies, and faulty stand-ins made of them with theirs):
   (``HEAD_C``) keeps a minute's hundred-odd stand-ins from fitting a direction per noise
   draw in 256 dimensions; the figures barely move between C = 0.01 and 1.
 
-The three scores are summed (``term_weights``: without the distance when one recording was
+The three scores are summed (``term_weights``: without the distance when one flight was
 enrolled). A window's held-out scores (``held_out_terms``) come from a Gaussian and a head fitted
 without its fold (``gaussian.fold_of_windows``), and so do those of the stand-ins and noise
 copies made from it: the threshold then hears what a later flight brings, not the fit.
@@ -30,16 +30,16 @@ from diag.enrolment.gaussian import Gaussian, distances, fit_gaussian, one_fligh
 HEAD_C = 0.1  # inverse L2 strength of the stand-in head, on standardised dimensions
 
 
-def term_weights(n_recordings: int) -> np.ndarray:
+def term_weights(n_flights: int) -> np.ndarray:
     """The weight of each of ``models.TERMS`` in the score: all three, but no distance when
-    one recording was enrolled. Fitted on one flight, the distance's held-out spread is that
-    flight's, and a later flight's thrust, place and wind move it many such spreads: measured
-    on synthetic drones enrolled on one 10 s flight and judged on flights elsewhere, the
-    distance alone called 49% of their healthy clips faulty, the fleet log-odds 8%, and the
-    score without it ranked faults no worse (docs/enrolment.md). From two recordings on, each
-    is judged by a fit on the others and the distance's spread includes what flights differ
-    by."""
-    return np.array([0.0 if one_flight(n_recordings) else 1.0, 1.0, 1.0])
+    one flight was enrolled (``gaussian.one_flight``). Fitted on one flight, the distance's
+    held-out spread is that flight's, and a later flight's thrust, place and wind move it
+    many such spreads: on 20 synthetic drones enrolled on one 10 s flight and judged on
+    flights elsewhere (3 seeds), the sum with the distance called 35% of their healthy clips
+    faulty and without it 12%, and ranked faults lower with it (ROC-AUC 0.629 against 0.645;
+    docs/enrolment.md, "One recording"). From two flights on, each is judged by a fit on the
+    others, so the distance's spread includes what flights differ by, and it stays."""
+    return np.array([0.0 if one_flight(n_flights) else 1.0, 1.0, 1.0])
 
 
 class DroneFit(NamedTuple):

@@ -86,6 +86,7 @@ class Windows:
 
     audio: list  # float32 arrays of WINDOW_S (a shorter clip whole)
     recording: np.ndarray  # index of its recording
+    flight: np.ndarray  # index of its flight: a recording, or a part of one between silences
     fold: np.ndarray
 
 
@@ -123,7 +124,7 @@ def enrol(paths, out: str | Path, trunk: LoadedModel, config: EnrolConfig = Enro
         fitted, fitted_folds, broken, broken_folds,
         [(raw, raw_logit, windows.fold), (noisy, noisy_logit, windows.fold),
          (faulty, faulty_logit, stand_ins.fold)], config.seed)
-    flights = len(np.unique(windows.recording))  # recordings that gave windows
+    flights = len(np.unique(windows.flight))
     standard = {**standardiser(held_raw), "term_weight": term_weights(flights)}
     held_out = combined(standard, held_raw)
     held_out_noisy = combined(standard, held_noisy)
@@ -134,7 +135,7 @@ def enrol(paths, out: str | Path, trunk: LoadedModel, config: EnrolConfig = Enro
     detector = build_detector(trunk.model, fit_drone(fitted, broken, config.seed), healthy,
                               {**standard, "threshold": threshold, "spread": spread},
                               settings.frames_for_seconds(WINDOW_S))
-    rule, peak = enrolled_rule((held_out - threshold) / spread, windows.recording)
+    rule, peak = enrolled_rule((held_out - threshold) / spread, windows.flight)
     summary = {
         "recordings": [_described(r, settings.sample_rate) for r in recordings],
         "windows": len(windows.audio), "flights": flights, "window_s": WINDOW_S,
@@ -187,14 +188,18 @@ def combined(standard: dict, terms: np.ndarray) -> np.ndarray:
 
 
 def cut_windows(recordings: list[Recording], rate: int) -> Windows:
-    audio, owner, position = [], [], []
+    """The windows of every recording; each flight (a recording, or each part of one between
+    silences) is one of the folds' units, as a whole file is."""
+    audio, owner, flight, position = [], [], [], []
     for index, r in enumerate(recordings):
+        flight.extend(len(set(flight)) + r.flights(rate))
         for start in r.starts:
             audio.append(r.samples[start:start + r.window])
             owner.append(index)
             position.append(start / max(1, len(r.samples) - r.window + 1))
-    owner = np.asarray(owner)
-    return Windows(audio, owner, fold_of_windows(owner, np.asarray(position)))
+    flight = np.asarray(flight, dtype=int)
+    return Windows(audio, np.asarray(owner), flight,
+                   fold_of_windows(flight, np.asarray(position)))
 
 
 def noise_copies(audio: list, config: EnrolConfig, rate: int, seed: int | None = None) -> list:
@@ -258,6 +263,7 @@ def _say(message: str) -> None:
 def _described(r: Recording, rate: int) -> dict:
     return {"path": r.path, "seconds": round(len(r.samples) / rate, 2),
             "heard_s": round(r.heard_s(rate), 2), "windows": len(r.starts),
+            "flights": len(set(r.flights(rate))),
             "unheard_windows": r.unheard_windows,
             "bpf_hz": None if not np.isfinite(r.bpf_hz) else round(r.bpf_hz, 1)}
 

@@ -8,9 +8,10 @@ setting: no faulty sound is needed).
 
 A threshold set on the windows the Gaussian was fitted on would be far too low (each window
 pulls the fit towards itself), so every window is scored by a Gaussian fitted without its own
-fold (``drone_fit.held_out_terms``): runs of whole recordings when there are at least
-``MIN_RECORDING_FOLDS``, else contiguous stretches of time. What varies between recordings
-(distance, room, thrust) is then inside the threshold, as it will be on a later flight.
+fold (``drone_fit.held_out_terms``): runs of whole flights (recordings, or the parts of one
+between silences) when there are at least ``MIN_RECORDING_FOLDS``, else contiguous stretches
+of time. What varies between flights (distance, room, thrust) is then inside the threshold,
+as it will be on a later flight.
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ import numpy as np
 from sklearn.covariance import LedoitWolf
 
 FOLDS = 5
-MIN_RECORDING_FOLDS = 2  # fewer recordings than this: folds are stretches of time instead
+MIN_RECORDING_FOLDS = 2  # fewer flights than this: folds are stretches of time instead
 SCALE_FLOOR = 1e-2  # of the mean spread: a dimension that never moves is not divided by ~0
 
 
@@ -46,31 +47,32 @@ def distances(gaussian: Gaussian, embeddings: np.ndarray) -> np.ndarray:
     return np.sqrt(np.maximum(np.einsum("ij,jk,ik->i", z, gaussian.precision, z), 0.0))
 
 
-def one_flight(n_recordings: int) -> bool:
-    """Whether the folds are stretches of one recording: its held-out scores then hear how
-    one flight varies, not how flights differ."""
-    return n_recordings < MIN_RECORDING_FOLDS
+def one_flight(n_flights: int) -> bool:
+    """Whether the folds are stretches of one flight: its held-out scores then hear how one
+    flight varies, not how flights differ."""
+    return n_flights < MIN_RECORDING_FOLDS
 
 
-def one_flight_caution(n_recordings: int) -> str | None:
-    """One line when the folds are stretches of one recording."""
-    if not one_flight(n_recordings):
+def one_flight_caution(n_flights: int) -> str | None:
+    """One line when the folds are stretches of one flight."""
+    if not one_flight(n_flights):
         return None
-    return ("one recording enrolled: the threshold knows how this flight varies, not how one "
-            "flight differs from the next (thrust, place, wind), so the distance to its sound "
-            "is left out of the score and a later flight may still raise more false alarms "
-            "than asked. Enrol on two or more flights, of other days and places where you can")
+    return ("one flight enrolled (one recording, no silence in it): the threshold knows how "
+            "this flight varies, not how one flight differs from the next (thrust, place, "
+            "wind), so the distance to its sound is left out of the score and a later flight "
+            "may still raise more false alarms than asked. Enrol on two or more flights, of "
+            "other days and places where you can")
 
 
-def fold_of_windows(recording: np.ndarray, position: np.ndarray) -> np.ndarray:
-    """The fold of each window: its recording's, when there are enough recordings, else the
-    stretch of its recording it falls in (``position``: 0 at the start, 1 at the end)."""
-    # Recordings that gave windows, numbered afresh: one with none must not count as a fold.
-    _, recording = np.unique(np.asarray(recording), return_inverse=True)
-    n_recordings = int(recording.max()) + 1 if len(recording) else 0
-    if not one_flight(n_recordings):
-        # Runs of neighbouring recordings (in name order, usually the order they were made),
+def fold_of_windows(flight: np.ndarray, position: np.ndarray) -> np.ndarray:
+    """The fold of each window: its flight's, when there are enough flights, else the stretch
+    of its recording it falls in (``position``: 0 at the start, 1 at the end)."""
+    # Flights that gave windows, numbered afresh: one with none must not count as a fold.
+    _, flight = np.unique(np.asarray(flight), return_inverse=True)
+    n_flights = int(flight.max()) + 1 if len(flight) else 0
+    if not one_flight(n_flights):
+        # Runs of neighbouring flights (in name order, usually the order they were made),
         # not every fifth one: clips cut from one flight sit together in one fold, so the
         # threshold hears what differs between flights, as a later flight will.
-        return np.minimum(recording * FOLDS // n_recordings, FOLDS - 1)
+        return np.minimum(flight * FOLDS // n_flights, FOLDS - 1)
     return np.minimum((np.asarray(position) * FOLDS).astype(int), FOLDS - 1)

@@ -33,6 +33,9 @@ MAX_FILE_S = 1800.0  # held whole in memory (115 MB at 16 kHz); longer flights: 
 # SEARCH_SPAN); recordings further apart than this are two drones or an octave misheard.
 BPF_DISAGREEMENT = 1.8
 BPF_SECONDS = 30.0  # the blade-pass tone is heard on the first this many seconds of a file
+# A rotor unheard for this long within a file is the drone landed: the windows on either side
+# are two flights (a gust or a toneless second leaves shorter gaps).
+FLIGHT_GAP_S = 5.0
 
 
 @dataclass(frozen=True)
@@ -43,6 +46,12 @@ class Recording:
     window: int  # samples per window: WINDOW_S, or the whole of a shorter clip
     unheard_windows: int  # windows left out: no rotor heard
     bpf_hz: float  # the blade-pass tone heard, NaN when none
+
+    def flights(self, rate: int) -> np.ndarray:
+        """The flight (0, 1, ...) of each kept window: a new one after FLIGHT_GAP_S or more
+        with no rotor heard."""
+        gaps = np.diff(np.asarray(self.starts, dtype=np.int64)) > FLIGHT_GAP_S * rate
+        return np.r_[0, np.cumsum(gaps)].astype(int) if self.starts else np.zeros(0, int)
 
     def heard_s(self, rate: int) -> float:
         """Seconds of audio the kept windows span (overlapping windows counted once)."""

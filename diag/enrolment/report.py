@@ -47,17 +47,17 @@ def report_lines(summary: dict, model_path, figure_name: str) -> list[str]:
              f"Embeddings by `{summary['trunk']}`.", ""]
     if summary["caution"]:
         lines += [f"**Caution:** {summary['caution']}.", ""]
-    lines += ["| recording | seconds | rotor heard, s | windows | left out (no rotor) | "
-              "blade-pass tone, Hz |", "|---|---:|---:|---:|---:|---:|"]
+    lines += ["| recording | seconds | rotor heard, s | flights | windows | left out (no rotor) "
+              "| blade-pass tone, Hz |", "|---|---:|---:|---:|---:|---:|---:|"]
     shown = summary["recordings"][:TABLE_ROWS]
     lines += [f"| {Path(r['path']).name} | {r['seconds']:.1f} | {r['heard_s']:.1f} | "
-              f"{r['windows']} | {r['unheard_windows']} | "
+              f"{r['flights']} | {r['windows']} | {r['unheard_windows']} | "
               f"{'-' if r['bpf_hz'] is None else format(r['bpf_hz'], '.0f')} |" for r in shown]
     rest = summary["recordings"][TABLE_ROWS:]
     if rest:
         lines.append(f"| and {len(rest)} more | {sum(r['seconds'] for r in rest):.1f} | "
                      f"{sum(r['heard_s'] for r in rest):.1f} | "
-                     f"{sum(r['windows'] for r in rest)} | "
+                     f"{sum(r['flights'] for r in rest)} | {sum(r['windows'] for r in rest)} | "
                      f"{sum(r['unheard_windows'] for r in rest)} | |")
     lines += ["", "## The threshold", "",
               f"Set for {100 * cfg['false_alarm_rate']:g}% false alarms on held-out healthy "
@@ -67,7 +67,7 @@ def report_lines(summary: dict, model_path, figure_name: str) -> list[str]:
               f"as faulty (P(faulty) 0.5). A window's score is the sum of three measures, each "
               f"in units of this drone's own healthy spread: how far its sound sits from the "
               f"enrolled sound (Mahalanobis distance of its embedding; left out with one "
-              f"recording), how much more like damage the fleet model finds it than this "
+              f"flight), how much more like damage the fleet model finds it than this "
               f"drone's healthy windows, and how far it has moved the way the faulty stand-ins "
               f"below move this drone's sound.", "",
               f"- held-out healthy windows above it: {100 * np.mean(held > t):.1f}%;",

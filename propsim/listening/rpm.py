@@ -155,7 +155,8 @@ def _harmonic_scores(power: np.ndarray, freqs: np.ndarray, candidates: np.ndarra
                      fs: int) -> np.ndarray:
     """Harmonic-sum contrast of every candidate in every frame, shape (frames, candidates)."""
     cumulative = np.concatenate([np.zeros((len(power), 1)), np.cumsum(power, axis=1)], axis=1)
-    floor = power.mean(axis=1, keepdims=True)[:, :, None] * 1e-6
+    # 1e-300 keeps a frame of digital silence (zeros between flights) finite: log(0) is -inf.
+    floor = power.mean(axis=1, keepdims=True)[:, :, None] * 1e-6 + 1e-300
 
     def band_log_power(centres):
         lo = np.searchsorted(freqs, centres * (1 - BAND))

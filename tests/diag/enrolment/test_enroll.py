@@ -151,10 +151,10 @@ def test_one_long_recording_is_enrolled_without_the_distance_and_cautioned(fligh
     out = tmp_path / "one.pt"
     assert main(["enroll", str(one), "--out", str(out), "--noise", "synthetic"]) == 0
     said = capsys.readouterr().out
-    assert "caution: one recording enrolled" in said
+    assert "caution: one flight enrolled" in said
     model = load_model(out).model
     assert model.term_weight.tolist() == [0.0, 1.0, 1.0]
-    assert "one recording enrolled" in (tmp_path / "one.enrolment.md").read_text()
+    assert "one flight enrolled" in (tmp_path / "one.enrolment.md").read_text()
     x, _ = sf.read(flights["healthy_a"], dtype="float32")
     spec = spectrogram(x[:FS], load_model(out).features)[None]
     with torch.inference_mode():  # the score is the weighted sum the buffers say
@@ -180,3 +180,20 @@ def test_a_detector_enrolled_by_an_older_propdiag_asks_to_enrol_again(tmp_path):
     torch.save(record, path)
     with pytest.raises(UserError, match="older propdiag.*enrol the drone again"):
         load_model(path)
+
+
+@pytest.mark.slow
+def test_one_file_of_two_flights_with_silence_between_is_two_flights(flights, tmp_path,
+                                                                      capsys):
+    """The drone landed for 6 s between two flights in one file: two flights, each judged by
+    a fit on the other, so the distance stays and nothing is cautioned."""
+    parts = [sf.read(flights["enrol"] / f"flight_{i}.wav")[0] for i in range(2)]
+    one = tmp_path / "two_flights.wav"
+    sf.write(one, np.concatenate([parts[0], np.zeros(6 * FS), parts[1]]), FS, subtype="FLOAT")
+    out = tmp_path / "two.pt"
+    assert main(["enroll", str(one), "--out", str(out), "--noise", "synthetic"]) == 0
+    assert "caution" not in capsys.readouterr().out
+    assert load_model(out).model.term_weight.tolist() == [1.0, 1.0, 1.0]
+    report = (tmp_path / "two.enrolment.md").read_text()
+    assert "| two_flights.wav | 16.0 |" in report and "| 2 |" in report
+    assert "Caution" not in report

@@ -36,7 +36,7 @@ def test_folds_are_runs_of_recordings_or_stretches_of_time():
 
 
 def test_one_recording_is_cautioned_and_two_are_not():
-    assert "one recording enrolled" in one_flight_caution(1)
+    assert "one flight enrolled" in one_flight_caution(1)
     assert one_flight_caution(2) is None
 
 

@@ -34,3 +34,15 @@ def test_silence_between_flights_is_left_out_and_counted(tmp_path):
     assert r.unheard_windows >= 15  # the silent 3 s, at the 0.1 s hop
     assert all(not (3 * FS <= a and a + FS <= 6 * FS) for a in r.starts)
     assert abs(r.bpf_hz - 200) < 5
+
+
+def test_a_silence_of_five_seconds_or_more_starts_another_flight():
+    from diag.enrolment.recordings import Recording
+
+    rate, hop = 1000, 100
+    starts = (*range(0, 3000, hop), *range(9000, 12000, hop), *range(15000, 16000, hop))
+    r = Recording("f.wav", np.zeros(17000, np.float32), starts, rate, 0, 100.0)
+    flights = r.flights(rate)
+    assert flights[:30].tolist() == [0] * 30  # 0 to 3 s: one flight
+    assert set(flights[30:60]) == {1}  # after 6 s unheard: the next
+    assert set(flights[60:]) == {1}  # 3 s unheard: a gust, the same flight
