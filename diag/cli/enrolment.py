@@ -11,7 +11,8 @@ from propsim.io.errors import UserError
 def _enroll_args(p) -> None:
     p.add_argument("recordings", nargs="+", metavar="RECORDING",
                    help="audio files or folders of them: the drone flying healthy (any length, "
-                        "rate or channels; a minute is recommended, 10 s at least)")
+                        "rate or channels; a minute of two or more flights is recommended, 10 s "
+                        "at least)")
     p.add_argument("--out", required=True, metavar="MODEL.pt",
                    help="the drone's detector to write (its report beside it: "
                         "MODEL.enrolment.md and .png)")
@@ -21,7 +22,7 @@ def _enroll_args(p) -> None:
     p.add_argument("--model", default=None, metavar="MODEL.pt",
                    help="the propnet whose embedding judges (default: the shipped fleet model)")
     p.add_argument("--blades", type=int, default=2,
-                   help="blades per propeller, for the report's faulty stand-ins (default 2)")
+                   help="blades per propeller, for the faulty stand-ins (default 2)")
     p.add_argument("--base", default=None, metavar="AIRFRAME",
                    help="airframe whose broken blades the stand-ins copy (default: quad_b for "
                         "2 blades, quad_9in_3blade for 3)")

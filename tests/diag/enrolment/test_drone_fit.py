@@ -53,6 +53,6 @@ def test_raw_terms_are_distance_log_odds_and_head_in_that_order():
     assert np.all(fit.direction[:8] > 0)  # every dimension moved up: the head points up
 
 
-def test_one_recording_leaves_the_distance_out_and_two_keep_it():
+def test_one_flight_leaves_the_distance_out_and_two_keep_it():
     assert term_weights(1).tolist() == [0.0, 1.0, 1.0]
     assert term_weights(2).tolist() == [1.0, 1.0, 1.0]
