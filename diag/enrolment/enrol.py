@@ -14,10 +14,12 @@
    relative to this drone's level rather than propsim's) and the head's log-odds, each from
    a fit that never saw the window's fold. Measured by diag run enrol (docs/enrolment.md),
    each term adds to what the others rank, and the sum keeps the distance's false alarms on
-   real drones. The threshold is the quantile of the held-out scores at the asked
-   false-alarm rate, never under a normal tail at that rate (``enrolled_threshold``): no
-   recorded fault is needed. The stand-ins' own held-out scores fill the report: which faults
-   of propsim's kind this drone's own noise would hide, not what a real break sounds like.
+   real drones. The threshold is the quantile of the held-out scores (with one flight, its
+   noise copies' too: ``drone_fit.calibration_terms``) at the asked false-alarm rate, never
+   under a normal tail at that rate (``enrolled_threshold``): no recorded fault is needed.
+   With one flight the distance is left out (``drone_fit.term_weights``). The stand-ins' own
+   held-out scores fill the report: which faults of propsim's kind this drone's own noise
+   would hide, not what a real break sounds like.
 5. Each embedded stage is saved beside the model until the model is written, so an
    interrupted enrolment run again resumes where it stopped (resume.py).
 6. The detector (``EnrolledDetector``: the trunk, the Gaussian, the head, the threshold) is a
@@ -46,7 +48,13 @@ from diag.core.models import (
     fault_log_odds,
 )
 from diag.enrolment.alarm import MARGIN, enrolled_rule
-from diag.enrolment.drone_fit import DroneFit, fit_drone, held_out_terms, term_weights
+from diag.enrolment.drone_fit import (
+    DroneFit,
+    calibration_terms,
+    fit_drone,
+    held_out_terms,
+    term_weights,
+)
 from diag.enrolment.gaussian import fold_of_windows, one_flight_caution
 from diag.enrolment.recordings import WINDOW_S, Recording, bpf_disagreement, read_recordings
 from diag.enrolment.report import report_paths, write_report
@@ -125,12 +133,14 @@ def enrol(paths, out: str | Path, trunk: LoadedModel, config: EnrolConfig = Enro
         [(raw, raw_logit, windows.fold), (noisy, noisy_logit, windows.fold),
          (faulty, faulty_logit, stand_ins.fold)], config.seed)
     flights = len(np.unique(windows.flight))
-    standard = {**standardiser(held_raw), "term_weight": term_weights(flights)}
+    calibration = calibration_terms(held_raw, held_noisy, flights)
+    standard = {**standardiser(calibration), "term_weight": term_weights(flights)}
     held_out = combined(standard, held_raw)
     held_out_noisy = combined(standard, held_noisy)
     stand_in_scores = combined(standard, held_faulty)
-    threshold = enrolled_threshold(held_out, config.false_alarm_rate)
-    spread = max(float(np.std(held_out)), MIN_SPREAD)
+    calibrated = combined(standard, calibration)
+    threshold = enrolled_threshold(calibrated, config.false_alarm_rate)
+    spread = max(float(np.std(calibrated)), MIN_SPREAD)
 
     detector = build_detector(trunk.model, fit_drone(fitted, broken, config.seed), healthy,
                               {**standard, "threshold": threshold, "spread": spread},

@@ -4,7 +4,13 @@ the way the stand-ins move the embedding."""
 import numpy as np
 from sklearn.metrics import roc_auc_score
 
-from diag.enrolment.drone_fit import fit_drone, held_out_terms, raw_terms, term_weights
+from diag.enrolment.drone_fit import (
+    calibration_terms,
+    fit_drone,
+    held_out_terms,
+    raw_terms,
+    term_weights,
+)
 from diag.enrolment.gaussian import FOLDS, distances, fit_gaussian
 
 
@@ -56,3 +62,9 @@ def test_raw_terms_are_distance_log_odds_and_head_in_that_order():
 def test_one_flight_leaves_the_distance_out_and_two_keep_it():
     assert term_weights(1).tolist() == [0.0, 1.0, 1.0]
     assert term_weights(2).tolist() == [1.0, 1.0, 1.0]
+
+
+def test_one_flight_is_calibrated_on_its_noise_copies_too():
+    raw, noisy = np.zeros((10, 3)), np.ones((10, 3))
+    assert calibration_terms(raw, noisy, 1).shape == (20, 3)  # one flight: both
+    assert np.array_equal(calibration_terms(raw, noisy, 2), raw)  # flights carry it themselves
