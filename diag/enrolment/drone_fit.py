@@ -46,10 +46,10 @@ def calibration_terms(held_raw: np.ndarray, held_noisy: np.ndarray, n_flights: i
     """The held-out rows the scores are standardised on and the threshold is set on: the
     healthy windows', and with one flight their noise copies' too. From two flights on, what
     differs between flights is in the held-out windows themselves; one flight carries none of
-    it, and the noise copies are what it has of another day's sound. Measured on 20 synthetic
-    drones enrolled on one 10 s flight (3 seeds; docs/enrolment.md, "One recording"): 11.8% of
-    their healthy flights elsewhere called faulty on the windows alone, 7.2% with the copies,
-    at the same ROC-AUC; audible faults caught 49.7% and 43.2%."""
+    it, and the noise copies are what it has of another day's sound. Measured by diag run
+    enrol on 10 synthetic drones enrolled on one 10 s flight (3 seeds; docs/enrolment.md, "One
+    recording"): 14.7% of their healthy flights elsewhere called faulty on the windows alone,
+    8.3% with the copies, at the same ROC-AUC; audible faults caught 49.5% and 40.8%."""
     return np.concatenate([held_raw, held_noisy]) if one_flight(n_flights) else held_raw
 
 
