@@ -13,9 +13,10 @@ their noise copies, and faulty stand-ins made of them with theirs):
   draw in 256 dimensions; the figures barely move between C = 0.01 and 1.
 
 The three scores are summed (``term_weights``: without the distance when one flight was
-enrolled). A window's held-out scores (``held_out_terms``) come from a Gaussian and a head fitted
-without its fold (``gaussian.fold_of_windows``), and so do those of the stand-ins and noise
-copies made from it: the threshold then hears what a later flight brings, not the fit.
+enrolled). A window's held-out scores (``held_out_terms``) come from a Gaussian and a head
+fitted without its fold (``gaussian.fold_of_windows``), and so do those of the stand-ins and
+noise copies made from it: the threshold then hears what a later flight brings, not the fit
+(``calibration_terms``: with one flight, the noise copies' scores too).
 """
 
 from __future__ import annotations

@@ -9,7 +9,7 @@ setting: no faulty sound is needed).
 A threshold set on the windows the Gaussian was fitted on would be far too low (each window
 pulls the fit towards itself), so every window is scored by a Gaussian fitted without its own
 fold (``drone_fit.held_out_terms``): runs of whole flights (recordings, or the parts of one
-between silences) when there are at least ``MIN_RECORDING_FOLDS``, else contiguous stretches
+between silences) when there are at least ``MIN_FLIGHT_FOLDS``, else contiguous stretches
 of time. What varies between flights (distance, room, thrust) is then inside the threshold,
 as it will be on a later flight.
 """
@@ -22,7 +22,7 @@ import numpy as np
 from sklearn.covariance import LedoitWolf
 
 FOLDS = 5
-MIN_RECORDING_FOLDS = 2  # fewer flights than this: folds are stretches of time instead
+MIN_FLIGHT_FOLDS = 2  # fewer flights than this: folds are stretches of time instead
 SCALE_FLOOR = 1e-2  # of the mean spread: a dimension that never moves is not divided by ~0
 
 
@@ -50,7 +50,7 @@ def distances(gaussian: Gaussian, embeddings: np.ndarray) -> np.ndarray:
 def one_flight(n_flights: int) -> bool:
     """Whether the folds are stretches of one flight: its held-out scores then hear how one
     flight varies, not how flights differ."""
-    return n_flights < MIN_RECORDING_FOLDS
+    return n_flights < MIN_FLIGHT_FOLDS
 
 
 def one_flight_caution(n_flights: int) -> str | None:
