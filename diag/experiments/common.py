@@ -11,6 +11,7 @@ import hashlib
 import json
 import sys
 import time
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -23,7 +24,7 @@ from diag.recordings.importer import Settings, import_recordings
 from diag.recordings.inject import inject_dataset
 from propsim.datasets.airframe import Airframe, load_airframe
 from propsim.datasets.dataset import generate
-from propsim.datasets.noise_bank import NoiseMix
+from propsim.datasets.noise_bank import DEFAULT_SNR_DB, NoiseMix, noise_mix
 from propsim.io.dataset_folder import manifest_column
 from propsim.io.drops import drops_line
 from propsim.io.files import write_json
@@ -100,6 +101,13 @@ def cached_seed(name: str, seed: int, run_dir: Path, key: str, what: str, comput
     result["wall_s"] = round(time.perf_counter() - started, 1)
     write_json(saved, result)
     return result
+
+
+def mean_defined(values) -> float | None:
+    """The mean of the values that are not None; None when none is (a figure a drone, seed or
+    slice could not give is left out of the mean, not counted as 0)."""
+    values = [v for v in values if v is not None]
+    return float(np.mean(values)) if values else None
 
 
 def seed_stats(values) -> dict | None:
@@ -203,6 +211,14 @@ def user_tune_config(seed: int, epochs: int, window_s: float = 1.0,
     return finetune_config(seed=seed, epochs=epochs, new_head=False, body_lr_scale=1.0,
                            val_fraction=0.0, min_epoch_clips=256, window_s=window_s,
                            progress=progress)
+
+
+@lru_cache(maxsize=8)
+def distractor_noise(spec: str, snr_db: tuple = DEFAULT_SNR_DB) -> NoiseMix | None:
+    """What ``diag distract`` adds on the user's path: the noise bank ``spec`` at ``snr_db``, or
+    for "" its own synthetic distractors (None); loaded once per run, so a bank that falls
+    back to the synthetic distractors says so once, not once per seed or drone."""
+    return noise_mix(spec, snr_db) if spec else None
 
 
 def say_drops(folder: Path, what: str) -> None:

@@ -26,7 +26,6 @@ so 0 is its own threshold (P = 0.5), set without test data.
 from __future__ import annotations
 
 import tempfile
-from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -37,8 +36,13 @@ from diag.core.model_file import LoadedModel, load_model
 from diag.core.models import clip_probabilities
 from diag.core.train import finetune_all
 from diag.enrolment.stand_ins import base_airframe
-from diag.experiments.common import fitted_twin, imported, user_training_sets, user_tune_config
-from propsim.datasets.noise_bank import DEFAULT_SNR_DB, noise_mix
+from diag.experiments.common import (
+    distractor_noise,
+    fitted_twin,
+    imported,
+    user_training_sets,
+    user_tune_config,
+)
 
 CLIP_S = 1.0  # diag import --clip-seconds
 INJECTED_PER_CLIP = 2  # diag inject --per-clip (its default)
@@ -59,7 +63,8 @@ def five_command_scorer(paths: list[Path], blades: int, trunk: LoadedModel, nois
         train = imported(paths, work / "real_train", CLIP_S)
         twin = fitted_twin([c.path for c in train.clips], base_airframe(blades),
                            work / "twin.yaml", seed, "enrolled_drone_twin")
-        heard = _bank(noise)
+        # files of diag enroll's bank at distract's SNRs; without it, distract's own distractors
+        heard = distractor_noise("" if noise == "synthetic" else noise)
         parts = user_training_sets(train, twin, work, seed, INJECTED_PER_CLIP, MIN_SIGNATURE_DB,
                                    DISTRACTED_PER_CLIP, heard)
         out = work / "five_commands.pt"
@@ -77,9 +82,3 @@ def five_command_scorer(paths: list[Path], blades: int, trunk: LoadedModel, nois
                 - np.log(np.maximum(probs[:, healthy], PROBABILITY_FLOOR)))
     return score
 
-
-@lru_cache(maxsize=4)
-def _bank(noise: str):
-    """What ``diag distract`` adds: files of ``noise`` at its default SNR range (loaded once
-    per run), or for "synthetic" its own synthetic distractors (None)."""
-    return None if noise == "synthetic" else noise_mix(noise, DEFAULT_SNR_DB)

@@ -15,12 +15,10 @@ import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
-
 from diag.core.data import file_digest
 from diag.core.model_file import load_model
 from diag.core.shipped_model import shipped_model_path
-from diag.experiments.common import cached_seed, say, seed_stats, settings_key
+from diag.experiments.common import cached_seed, mean_defined, say, seed_stats, settings_key
 from diag.experiments.config import EXPERIMENTS
 from diag.experiments.enrol.config import (
     OPTIONAL_BASELINES,
@@ -164,7 +162,8 @@ def _over_seeds(rows: list, amount: str, method: str) -> dict:
         figures = flatten(r["amounts"][amount]["methods"][method])
         for key, value in figures.items():
             by_seed.setdefault(key, {}).setdefault(r["seed"], []).append(value)
-    return {key: seed_stats([_mean(v) for v in seeds.values()]) for key, seeds in by_seed.items()}
+    return {key: seed_stats([mean_defined(v) for v in seeds.values()])
+            for key, seeds in by_seed.items()}
 
 
 def flatten(figures: dict, prefix: str = "") -> dict:
@@ -177,7 +176,3 @@ def flatten(figures: dict, prefix: str = "") -> dict:
             out[name] = value
     return out
 
-
-def _mean(values):
-    values = [v for v in values if v is not None]
-    return float(np.mean(values)) if values else None

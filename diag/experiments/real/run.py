@@ -24,7 +24,6 @@ and skipped by a rerun, as in ``diag.experiments.paper.run``.
 from __future__ import annotations
 
 import time
-from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -37,6 +36,7 @@ from diag.experiments.common import (
     audible,
     cached_seed,
     distracted,
+    distractor_noise,
     fitted_twin,
     generated,
     imported,
@@ -53,7 +53,6 @@ from diag.experiments.config import Generation
 from diag.experiments.real.config import RealExperiment, load_real_experiment
 from diag.recordings.importer import audio_files
 from propsim.datasets.airframe import load_airframe
-from propsim.datasets.noise_bank import NoiseMix, noise_mix
 from propsim.io.dataset_folder import manifest_column
 from propsim.io.files import write_json
 from propsim.io.lock import exclusive_lock
@@ -75,7 +74,8 @@ def run_real(path: str | Path, recordings: str | Path | None = None,
         return None
     started = time.perf_counter()
     # a bad noise folder or SNR range fails here, before anything is generated or trained
-    _bank(exp.train_noise, exp.train_noise_snr_db), _bank(exp.test_noise, exp.test_noise_snr_db)
+    distractor_noise(exp.train_noise, exp.train_noise_snr_db)
+    distractor_noise(exp.test_noise, exp.test_noise_snr_db)
     run_dir = Path(exp.runs_dir) / exp.name
     (run_dir / "seeds").mkdir(parents=True, exist_ok=True)
     with exclusive_lock(run_dir, str(run_dir)):  # one writer per run folder
@@ -157,14 +157,14 @@ def _seed_data(exp: RealExperiment, drone: Path, train_files, held_files, seed: 
         # the drone added
         "user": user_training_sets(train, twin, out, seed, exp.injected_per_clip,
                                    exp.min_signature_db, exp.distracted_per_clip,
-                                   _bank(exp.train_noise, exp.train_noise_snr_db)),
+                                   distractor_noise(exp.train_noise, exp.train_noise_snr_db)),
         "twin_train": audible(twin_all, exp.min_signature_db),
         "twin_test": load_dataset(generated(twin, Generation(g.clips, g.duration_s,
                                                              g.seed + 7919),
                                             out, exp.workers, progress)),
         "injected_held": injected(_raw(held, rec), twin, out / "injected_held", 2, seed + 7919),
         "held_noise": (distracted(_raw(held, rec), out / "held_noise", 1, seed + 104729,
-                                  _bank(exp.test_noise, exp.test_noise_snr_db))
+                                  distractor_noise(exp.test_noise, exp.test_noise_snr_db))
                        if exp.test_noise else None)}
 
 
@@ -210,13 +210,6 @@ def _seed_result(exp, drone, others, pretrained, seed, run_dir, key, progress) -
 
     return cached_seed(exp.name, seed, run_dir, key, "twin, injected faults, fine-tuning, scoring",
                        compute)
-
-
-@lru_cache(maxsize=8)
-def _bank(spec: str, snr_db: tuple) -> NoiseMix | None:
-    """The noise bank ``spec`` at ``snr_db`` (None for ""), loaded once per run: a bank that
-    falls back to the synthetic distractors says so once, not once per seed."""
-    return noise_mix(spec, snr_db) if spec else None
 
 
 def _signatures(folder: Path) -> dict:

@@ -10,9 +10,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
-
-from diag.experiments.common import models_made, seed_stats
+from diag.experiments.common import mean_defined, models_made, seed_stats
 from diag.experiments.transfer.ceiling import CEILING
 from diag.experiments.transfer.leave_one_out import FLEET, left_out
 from diag.experiments.transfer.slices import AUDIBLE, BURIED, SnrBands
@@ -114,20 +112,14 @@ def _ceiling(exp, data, seeds, names) -> dict:
 
 
 def _ceiling_stats(seeds, airframes, pick) -> dict:
-    return {m: seed_stats([_mean_defined([pick(s["targets"][a][CEILING][m]) for a in airframes])
+    return {m: seed_stats([mean_defined([pick(s["targets"][a][CEILING][m]) for a in airframes])
                            for s in seeds]) for m in METHODS}
 
 
 def _over(seeds, airframes, method, k, pick, view=lambda target: target):
     """``pick`` of one method at K, mean over ``airframes`` per seed, then over seeds."""
-    return seed_stats([_mean_defined([pick(view(s["targets"][a])[method][k])
+    return seed_stats([mean_defined([pick(view(s["targets"][a])[method][k])
                                       for a in airframes]) for s in seeds])
-
-
-def _mean_defined(values) -> float | None:
-    """The mean of the values that are not None; None when none is."""
-    values = [v for v in values if v is not None]
-    return float(np.mean(values)) if values else None
 
 
 def _paths(models: dict) -> dict:
