@@ -48,8 +48,7 @@ def write_enrol_report(exp: EnrolExperiment, summary: dict, run_dir: Path) -> Pa
               "- A real drone's faults are propsim's broken blades injected into its judged "
               "recordings: agreement with propsim's faults, not real breaks.",
               "- `distance`, `fault_logit`, `stand_in` and `diag enroll + shaft lines` are ranked "
-              "only (no "
-              "threshold of their own).",
+              "only (no threshold of their own).",
               *_five_commands_note(exp),
               "- The ceiling (synthetic drones) is a logistic regression on the same embedding, "
               "trained on the enrolment audio and labelled faulty flights of every kind of this "

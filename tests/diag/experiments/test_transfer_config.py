@@ -41,11 +41,8 @@ def test_a_leave_one_out_that_is_not_true_or_false_is_refused_with_file_and_key(
     path = tmp_path / "t.yaml"
     path.write_text("name: t\nkind: transfer\ntargets: [quad_b, quad_a]\n"
                     f"protocol: {{leave_one_out: {value}}}\n")
-    with pytest.raises(UserError, match="t.yaml: protocol.leave_one_out: expected true or false"):
-        load_transfer_experiment(path)
-    assert main(["run", str(path)]) == 2
-    err = capsys.readouterr().err.strip()
-    assert "t.yaml" in err and "protocol.leave_one_out" in err and len(err.splitlines()) == 1
+    _refused_in_one_line(path, capsys, "t.yaml: protocol.leave_one_out: expected true or false",
+                         "protocol.leave_one_out")
 
 
 def test_leave_one_out_needs_two_targets_and_is_off_unless_given(tmp_path):
@@ -70,11 +67,7 @@ def test_snr_bands_that_cannot_cut_the_test_range_are_refused_in_one_line(
     path = tmp_path / "t.yaml"
     path.write_text(f"name: t\nkind: transfer\ntargets: [quad_b]\nprotocol: {protocol}\n"
                     f"target_data: {{test_snr_db: {test_snr}}}\n")
-    with pytest.raises(UserError, match=f"t.yaml: .*{reason}"):
-        load_transfer_experiment(path)
-    assert main(["run", str(path)]) == 2
-    err = capsys.readouterr().err.strip()
-    assert "t.yaml" in err and "snr_bands" in err and len(err.splitlines()) == 1
+    _refused_in_one_line(path, capsys, f"t.yaml: .*{reason}", "snr_bands")
 
 
 def test_one_snr_band_of_a_point_range_is_allowed_and_three_is_the_default(tmp_path):
@@ -84,3 +77,13 @@ def test_one_snr_band_of_a_point_range_is_allowed_and_three_is_the_default(tmp_p
     path.write_text("name: t\nkind: transfer\ntargets: [quad_b]\nprotocol: {snr_bands: 1}\n"
                     "target_data: {test_snr_db: [2, 2]}\n")
     assert load_transfer_experiment(path).protocol.snr_bands == 1
+
+
+def _refused_in_one_line(path, capsys, match: str, field: str) -> None:
+    """Loading ``path`` raises a UserError matching ``match``, and ``diag run`` on it exits 2
+    with one line naming the file and ``field``."""
+    with pytest.raises(UserError, match=match):
+        load_transfer_experiment(path)
+    assert main(["run", str(path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "t.yaml" in err and field in err and len(err.splitlines()) == 1
