@@ -210,8 +210,12 @@ class EnrolledDetector(nn.Module):
 
     def score(self, x: torch.Tensor) -> torch.Tensor:
         """The scores, each in units of the drone's own healthy spread, summed by weight."""
-        return enrolled_score(self.scores(x), self.term_centre, self.term_scale,
-                              self.term_weight)
+        return self.embedding_score(self.trunk.embed(x))
+
+    def embedding_score(self, embedding: torch.Tensor) -> torch.Tensor:
+        """``score`` of the trunk's embeddings."""
+        return enrolled_score(self.embedding_scores(embedding), self.term_centre,
+                              self.term_scale, self.term_weight)
 
     def in_healthy_units(self, terms: torch.Tensor) -> torch.Tensor:
         """Raw ``TERMS`` (batch, 3) in units of the drone's own held-out healthy spread."""
@@ -222,15 +226,24 @@ class EnrolledDetector(nn.Module):
         windows (its time mean is smoother), so an input longer than the enrolled windows is
         judged as windows of their length (``verdict.window_starts``, as the ONNX Runtime path
         cuts them) and their P(faulty) averaged, as for any model's windows."""
+        return self.judged(self.window_embeddings(x))
+
+    def window_embeddings(self, x: torch.Tensor) -> list[torch.Tensor]:
+        """The trunk's embedding of each window ``forward`` judges ``x`` by (one: ``x`` whole)."""
         size = self.kwargs["window_frames"]
         starts = window_starts(x.shape[-1], size)
         if len(starts) == 1:
-            log_odds = (self.score(x) - self.threshold) / self.spread
-        else:
-            p = torch.stack([torch.sigmoid((self.score(x[..., a:a + size]) - self.threshold)
-                                           / self.spread) for a in starts]).mean(dim=0)
-            log_odds = torch.logit(p.clamp(1e-7, 1 - 1e-7))
-        return torch.stack([torch.zeros_like(log_odds), log_odds], dim=1)
+            return [self.trunk.embed(x)]
+        return [self.trunk.embed(x[..., a:a + size]) for a in starts]
+
+    def judged(self, embeddings: list[torch.Tensor]) -> torch.Tensor:
+        """``forward``'s logits from ``window_embeddings``: a detector on the same trunk judges
+        them without embedding the input again."""
+        log_odds = [(self.embedding_score(e) - self.threshold) / self.spread for e in embeddings]
+        if len(log_odds) > 1:
+            p = torch.stack([torch.sigmoid(v) for v in log_odds]).mean(dim=0)
+            log_odds = [torch.logit(p.clamp(1e-7, 1 - 1e-7))]
+        return torch.stack([torch.zeros_like(log_odds[0]), log_odds[0]], dim=1)
 
     def reset_head(self, n_classes: int) -> None:
         raise UserError("an enrolled detector has no head to fine-tune; enrol the drone again "

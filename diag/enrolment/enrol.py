@@ -59,7 +59,7 @@ from diag.enrolment.gaussian import fold_of_windows, one_flight_caution
 from diag.enrolment.recordings import WINDOW_S, Recording, bpf_disagreement, read_recordings
 from diag.enrolment.report import report_paths, write_report
 from diag.enrolment.resume import StageStore
-from diag.enrolment.stand_ins import SEED_OFFSET, make_stand_ins
+from diag.enrolment.stand_ins import SEED_OFFSET, StandIns, make_stand_ins
 from diag.online.detector_file import write_rule_file
 from propsim.datasets.noise_bank import noise_mix, noisy_copy
 from propsim.datasets.seeds import clip_seeds
@@ -98,10 +98,52 @@ class Windows:
     fold: np.ndarray
 
 
+@dataclass
+class Embedded:
+    """Everything enrolment embedded of one drone: its windows and their noise copies, the
+    stand-ins and theirs (rows: embeddings; ``*_logit``: the trunk's fault log-odds)."""
+
+    recordings: list[Recording]
+    windows: Windows
+    stand_ins: StandIns
+    raw: np.ndarray
+    raw_logit: np.ndarray
+    noisy: np.ndarray
+    noisy_logit: np.ndarray
+    faulty: np.ndarray
+    faulty_logit: np.ndarray
+    faulty_noisy: np.ndarray
+    stages: StageStore
+
+    @property
+    def flights(self) -> int:
+        return len(np.unique(self.windows.flight))
+
+
+@dataclass
+class Fitted:
+    """The detector fitted on an ``Embedded``, and its held-out scores (0 is not the
+    threshold here: ``threshold`` is)."""
+
+    detector: EnrolledDetector
+    threshold: float
+    spread: float
+    held_out: np.ndarray
+    held_out_noisy: np.ndarray
+    stand_in_scores: np.ndarray
+
+
 def enrol(paths, out: str | Path, trunk: LoadedModel, config: EnrolConfig = EnrolConfig(),
           progress: bool | None = None) -> dict:
     """Enrol the drone heard in ``paths``: writes the report beside ``out``, then the model file
     ``out`` (atomically, last), and returns what the report says."""
+    embedded = embed_enrolment(paths, out, trunk, config, progress)
+    return write_enrolment(embedded, fit_enrolment(embedded, trunk, config), out, trunk, config)
+
+
+def embed_enrolment(paths, out: str | Path, trunk: LoadedModel, config: EnrolConfig,
+                    progress: bool | None = None) -> Embedded:
+    """Steps 1 to 3 and the embedding: every stage saved in ``out``'s stage folder as done."""
     if not isinstance(trunk.model, PropNet):
         raise UserError(f"{trunk.path}: enrolment embeds windows with a propnet model, got "
                         f"{trunk.name}")
@@ -112,8 +154,7 @@ def enrol(paths, out: str | Path, trunk: LoadedModel, config: EnrolConfig = Enro
     stand_ins = make_stand_ins(windows, recordings, config, settings.sample_rate)
     stand_in_copies = noise_copies(stand_ins.audio, config, settings.sample_rate,
                                    config.seed + SEED_OFFSET)
-    healthy = trunk.classes.index("healthy")
-    embed = embedder(trunk.model, settings, healthy, progress)
+    embed = embedder(trunk.model, settings, trunk.classes.index("healthy"), progress)
     stages = StageStore(out, trunk.path, _say)
     raw, raw_logit = stages("healthy", windows.audio,
                             lambda audio: embed(audio, "enrol: healthy windows"))
@@ -123,42 +164,57 @@ def enrol(paths, out: str | Path, trunk: LoadedModel, config: EnrolConfig = Enro
                                   lambda audio: embed(audio, "enrol: stand-ins"))
     faulty_noisy, _ = stages("stand_in_copies", stand_in_copies,
                              lambda audio: embed(audio, "enrol: stand-ins' noise copies"))
+    return Embedded(recordings, windows, stand_ins, raw, raw_logit, noisy, noisy_logit, faulty,
+                    faulty_logit, faulty_noisy, stages)
 
-    fitted = np.concatenate([raw, noisy])
+
+def fit_enrolment(e: Embedded, trunk: LoadedModel, config: EnrolConfig,
+                  leave_out: str | None = None) -> Fitted:
+    """Steps 4 and 5: the detector and its held-out scores. ``leave_out`` names a stand-in
+    kind that the fit never sees (``diag run enrol``'s kinds left out); its stand-ins are
+    still scored."""
+    windows, stand_ins = e.windows, e.stand_ins
+    seen = np.asarray(stand_ins.kind, dtype=object) != leave_out
+    fitted = np.concatenate([e.raw, e.noisy])
     fitted_folds = np.concatenate([windows.fold, windows.fold])
-    broken = np.concatenate([faulty, faulty_noisy])
-    broken_folds = np.concatenate([stand_ins.fold, stand_ins.fold])
+    broken = np.concatenate([e.faulty[seen], e.faulty_noisy[seen]])
+    broken_folds = np.concatenate([stand_ins.fold[seen], stand_ins.fold[seen]])
     held_raw, held_noisy, held_faulty = held_out_terms(
         fitted, fitted_folds, broken, broken_folds,
-        [(raw, raw_logit, windows.fold), (noisy, noisy_logit, windows.fold),
-         (faulty, faulty_logit, stand_ins.fold)], config.seed)
-    flights = len(np.unique(windows.flight))
-    calibration = calibration_terms(held_raw, held_noisy, flights)
-    standard = {**standardiser(calibration), "term_weight": term_weights(flights)}
-    held_out = combined(standard, held_raw)
-    held_out_noisy = combined(standard, held_noisy)
-    stand_in_scores = combined(standard, held_faulty)
+        [(e.raw, e.raw_logit, windows.fold), (e.noisy, e.noisy_logit, windows.fold),
+         (e.faulty, e.faulty_logit, stand_ins.fold)], config.seed)
+    calibration = calibration_terms(held_raw, held_noisy, e.flights)
+    standard = {**standardiser(calibration), "term_weight": term_weights(e.flights)}
     calibrated = combined(standard, calibration)
     threshold = enrolled_threshold(calibrated, config.false_alarm_rate)
     spread = max(float(np.std(calibrated)), MIN_SPREAD)
-
-    detector = build_detector(trunk.model, fit_drone(fitted, broken, config.seed), healthy,
+    settings = trunk.features
+    detector = build_detector(trunk.model, fit_drone(fitted, broken, config.seed),
+                              trunk.classes.index("healthy"),
                               {**standard, "threshold": threshold, "spread": spread},
                               settings.frames_for_seconds(WINDOW_S))
-    rule, peak = enrolled_rule((held_out - threshold) / spread, windows.flight)
+    return Fitted(detector, threshold, spread, combined(standard, held_raw),
+                  combined(standard, held_noisy), combined(standard, held_faulty))
+
+
+def write_enrolment(e: Embedded, fit: Fitted, out: str | Path, trunk: LoadedModel,
+                    config: EnrolConfig) -> dict:
+    """Step 6: the report, the model file (atomically, last) and the alarm's settings."""
+    settings, windows = trunk.features, e.windows
+    rule, peak = enrolled_rule((fit.held_out - fit.threshold) / fit.spread, windows.flight)
     summary = {
-        "recordings": [_described(r, settings.sample_rate) for r in recordings],
-        "windows": len(windows.audio), "flights": flights, "window_s": WINDOW_S,
-        "threshold": threshold,
-        "spread": spread, "folds": int(len(np.unique(windows.fold))),
-        "held_out": held_out.tolist(), "held_out_noisy": held_out_noisy.tolist(),
-        "stand_ins": {**stand_ins.described(), "score": stand_in_scores.tolist()},
-        "caution": _cautions(recordings, flights), "trunk": trunk.path,
+        "recordings": [_described(r, settings.sample_rate) for r in e.recordings],
+        "windows": len(windows.audio), "flights": e.flights, "window_s": WINDOW_S,
+        "threshold": fit.threshold,
+        "spread": fit.spread, "folds": int(len(np.unique(windows.fold))),
+        "held_out": fit.held_out.tolist(), "held_out_noisy": fit.held_out_noisy.tolist(),
+        "stand_ins": {**e.stand_ins.described(), "score": fit.stand_in_scores.tolist()},
+        "caution": _cautions(e.recordings, e.flights), "trunk": trunk.path,
         "config": asdict(config), "alarm": {**rule.describe(), "healthy_peak": peak},
     }
     summary["report"] = str(write_report(summary, out))  # before the model: a model file
     try:  # is a finished enrolment, and a report without one is taken back
-        save_model(out, detector, "enrolled", settings, ["healthy", "faulty"],
+        save_model(out, fit.detector, "enrolled", settings, ["healthy", "faulty"],
                    train_config={"model": "enrolled", "enrolment": {
                        "config": asdict(config), "trunk": trunk.path,
                        "recordings": summary["recordings"], "windows": len(windows.audio)}},
@@ -167,7 +223,7 @@ def enrol(paths, out: str | Path, trunk: LoadedModel, config: EnrolConfig = Enro
         for path in report_paths(out):
             path.unlink(missing_ok=True)
         raise
-    stages.finish()
+    e.stages.finish()
     enrolled_s = sum(r["heard_s"] for r in summary["recordings"])
     write_rule_file(out, rule.describe(), 1, WINDOW_S, "diag enroll",
                     f"its own held-out healthy recordings ({enrolled_s:.0f} s; threshold "

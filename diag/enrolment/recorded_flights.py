@@ -23,11 +23,12 @@ import numpy as np
 
 from diag.core.feature_settings import check_rate
 from diag.enrolment.recordings import find_audio_files
-from diag.enrolment.stand_ins import KINDS, inject_stand_in
+from diag.enrolment.stand_ins import inject_stand_in
 from propsim.io.audio import read_audio, resample
 from propsim.io.errors import UserError
 from propsim.listening.heard import rotor_heard
 from propsim.listening.rpm import estimate_bpf
+from propsim.physics.damage import PAPER_FAULTS
 
 # The break comes between these shares of a flight (the synthetic flights' own window,
 # diag/online/env.py): a warm-up of healthy sound first, and time to hear it after.
@@ -121,7 +122,7 @@ def plan_flights(recordings: list[HeldOut], rate: int, flight_s: float, seed: in
         onset = kind = None
         if index in broken:
             onset = round(float(rng.uniform(*ONSET_WINDOW)) * n / rate, 3)
-            kind = str(rng.choice(KINDS))
+            kind = str(rng.choice(PAPER_FAULTS))  # a break in flight: a blade lost
         flights.append(Flight(index, tuple(r.path for r in group), starts, n, onset, kind))
     return flights
 

@@ -1,7 +1,10 @@
-"""Faulty stand-ins: a broken blade's tones added to the drone's own healthy windows at the rpm
-heard in them (propsim.listening.inject).
+"""Faulty stand-ins: a damaged propeller's tones added to the drone's own healthy windows at the
+rpm heard in them (propsim.listening.inject), one of every kind propsim makes: the reference
+paper's blades broken short (prop_a, prop_b) and each of propsim.physics.damage's kinds
+(chipped tip, bent blade, added mass, cracked blade) at a severity drawn from the base
+airframe's range.
 
-They teach the enrolled detector's stand-in head which way a broken blade moves this drone's
+They teach the enrolled detector's stand-in head which way damage moves this drone's
 sound (drone_fit.py), and in the report they measure which faults of propsim's kind this
 drone's own noise would hide. Stand-ins are made from windows spread over every fold, so each
 is judged by a fit that never saw the window it was made from.
@@ -15,10 +18,10 @@ import numpy as np
 
 from propsim.datasets.airframe import load_airframe
 from propsim.io.errors import UserError
-from propsim.listening.inject import draw_injection, inject
+from propsim.listening.inject import INJECTED_KINDS, draw_injection, inject
 
-KINDS = ("prop_a", "prop_b")  # the reference paper's breaks: 10 in props cut to 8.6 and 9.6 in
-BASE_BY_BLADES = {2: "quad_b", 3: "quad_9in_3blade"}  # whose broken blades to copy
+KINDS = INJECTED_KINDS  # every kind of damage propsim renders
+BASE_BY_BLADES = {2: "quad_b", 3: "quad_9in_3blade"}  # whose damaged propellers to copy
 BPF_SEARCH = 1.3  # the rpm is searched this far either side of the recording's blade-pass tone
 SEED_OFFSET = 104_729  # keeps the stand-ins' draws apart from the noise copies'
 
@@ -36,23 +39,24 @@ class StandIns:
 
 
 def base_airframe(blades: int, base: str | None = None):
-    """The airframe whose broken blades are copied: ``base``, else one of that blade count."""
+    """The airframe whose damaged propellers are copied: ``base``, else one of that blade count."""
     return load_airframe(base or BASE_BY_BLADES.get(blades, "quad_b"))
 
 
 def inject_stand_in(samples: np.ndarray, rate: int, frame, kind: str, rng,
                     blades: int | None = None, bpf_hz: float = float("nan")):
-    """``samples`` with ``frame``'s broken blade of ``kind`` added (``blades`` per propeller
-    when given), its rpm searched within BPF_SEARCH of ``bpf_hz`` when that is known; and what
-    inject heard, with the level drawn. UserError when no blade-pass tone is heard to put the
-    fault at."""
+    """``samples`` with ``frame``'s damaged propeller of ``kind`` added (``blades`` per
+    propeller when given), its rpm searched within BPF_SEARCH of ``bpf_hz`` when that is
+    known; and what inject heard, with the level (and a damage kind's severity) drawn.
+    UserError when no blade-pass tone is heard to put the fault at."""
     injection = draw_injection(frame, kind, rng)
     if blades is not None:
         injection["blades"] = blades
     if np.isfinite(bpf_hz):
         injection["bpf_range_hz"] = [bpf_hz / BPF_SEARCH, bpf_hz * BPF_SEARCH]
     audio, heard = inject(samples, rate, injection)
-    return audio, {**heard, "level_db": round(injection["level_db"], 2)}
+    severity = {"severity": injection["severity"]} if "severity" in injection else {}
+    return audio, {**heard, "level_db": round(injection["level_db"], 2), **severity}
 
 
 def make_stand_ins(windows, recordings: list, config, rate: int) -> StandIns:

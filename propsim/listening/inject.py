@@ -1,10 +1,11 @@
-"""A broken blade's sound added to a real recording of a healthy drone.
+"""A damaged propeller's sound added to a real recording of a healthy drone.
 
 Most users own healthy recordings only. This module gives them faulty stand-ins: the rpm is
-heard in the recording (``propsim.listening.rpm``), and the tones of one rotor with a broken blade
-are
-added at that rate, with the same physics that ``synth`` renders (``recipe.fault_physics``:
-the faster spin, the unequal blade loading, the once-per-turn imbalance). The added rotor is
+heard in the recording (``propsim.listening.rpm``), and the tones of one damaged rotor are
+added at that rate, with the same physics that ``synth`` renders: a blade broken short
+(prop_a, prop_b: ``recipe.fault_physics``) or any kind of ``propsim.physics.damage`` at a
+severity drawn from the airframe's range (``damage_fault``): the faster spin, the unequal
+blade loading, the once-per-turn imbalance, a cracked blade's flutter. The added rotor is
 as loud as one rotor of the recording at its blade-pass tone (times ``level_db``), louder by
 rpm^2 because it spins faster.
 
@@ -26,8 +27,17 @@ from propsim.datasets.airframe import Airframe
 from propsim.datasets.recipe import fault_physics
 from propsim.io.errors import UserError
 from propsim.listening.rpm import track_rpm
+from propsim.physics.damage import DAMAGE_KINDS, PAPER_FAULTS, damage_fault
 from propsim.physics.rotor import GRAVITY, blade_thrust_share, hover_rpm
-from propsim.physics.synth import HIGHEST_TONE, TABLE_SIZE, RevolutionLookup, render, tone_table
+from propsim.physics.synth import (
+    HIGHEST_TONE,
+    TABLE_SIZE,
+    RevolutionLookup,
+    blade_table,
+    flutter_signal,
+    render,
+    tone_table,
+)
 
 LEVEL_DB = (-6.0, 3.0)  # the broken rotor's tones re one rotor's tones heard in the clip
 TRACK_FRAME_S, TRACK_HOP_S = 0.5, 0.1  # the heard rpm follows the clip at this resolution
@@ -36,29 +46,43 @@ TONE_HARMONICS = 8  # blade-pass harmonics whose tone power sets the level
 RPM_MARGIN = 1.25  # the rpm is searched this far beyond the airframe's low and high thrust
 MIN_TONE_DB = -3.0  # tones weaker than this against the noise in their bands are not heard
 SIGNATURE_ORDERS = 2  # the signature is measured at the shaft orders up to this many BPFs
+INJECTED_KINDS = PAPER_FAULTS + DAMAGE_KINDS
 
 
 def draw_injection(frame: Airframe, condition: str, rng: np.random.Generator) -> dict:
-    """The injection's parameters: ``frame``'s broken blade for ``condition`` (prop_a or
-    prop_b), a level and the tone phases. ``frame`` should be the drone's twin or an airframe
-    with the same propellers."""
-    length = frame.damaged_length_in(condition) if condition in ("prop_a", "prop_b") else None
-    if length is None:
-        raise UserError(f"condition: faults to inject are prop_a or prop_b, got {condition!r}")
-    fault = fault_physics(frame, 0, length, None)
+    """The injection's parameters: ``frame``'s damaged propeller for ``condition`` (prop_a or
+    prop_b, a blade broken to the airframe's length; or a kind of ``DAMAGE_KINDS`` at a
+    severity drawn from the airframe's range), a level and the tone phases. ``frame`` should
+    be the drone's twin or an airframe with the same propellers."""
+    if condition not in INJECTED_KINDS:
+        raise UserError(f"condition: faults to inject are {', '.join(INJECTED_KINDS)}, got "
+                        f"{condition!r}")
     prop = frame.propeller
     rpm = [hover_rpm(getattr(frame.thrust, level) * frame.mass_kg * GRAVITY / frame.rotors.count,
                      prop.diameter_in, prop.thrust_coefficient) for level in ("low", "high")]
     bpf_range = [rpm[0] / RPM_MARGIN * prop.blades / 60, rpm[1] * RPM_MARGIN * prop.blades / 60]
-    return {"condition": condition, "airframe": frame.name, "blades": frame.propeller.blades,
-            "rotors": frame.rotors.count, "diameter_in": frame.propeller.diameter_in,
-            "envelope_decay": frame.propeller.harmonic_decay, "motor_poles": frame.motor.poles,
-            "motor_tone_db": frame.motor.tone_level_db,
-            "harmonic_jitter_db": frame.variation.harmonic_jitter_db,
-            "bpf_range_hz": [round(f, 2) for f in bpf_range],
-            "blade_radii_in": fault["blade_radii_in"], "rpm_factor": fault["rpm_factor"],
-            "imbalance": fault["imbalance"], "level_db": float(rng.uniform(*LEVEL_DB)),
-            "phase_seed": int(rng.integers(2**63))}
+    level_db, phase_seed = float(rng.uniform(*LEVEL_DB)), int(rng.integers(2**63))
+    fault = _drawn_fault(frame, condition, rng)  # after the level and phases: prop_a and
+    drawn = {"condition": condition, "airframe": frame.name,  # prop_b draw as they always did
+             "blades": frame.propeller.blades,
+             "rotors": frame.rotors.count, "diameter_in": frame.propeller.diameter_in,
+             "envelope_decay": frame.propeller.harmonic_decay, "motor_poles": frame.motor.poles,
+             "motor_tone_db": frame.motor.tone_level_db,
+             "harmonic_jitter_db": frame.variation.harmonic_jitter_db,
+             "bpf_range_hz": [round(f, 2) for f in bpf_range],
+             "blade_radii_in": fault["blade_radii_in"], "rpm_factor": fault["rpm_factor"],
+             "imbalance": fault["imbalance"], "level_db": level_db, "phase_seed": phase_seed}
+    if condition in DAMAGE_KINDS:
+        drawn.update(severity=fault["severity"], blade_loading=fault["blade_loading"],
+                     flutter=fault["flutter"])
+    return drawn
+
+
+def _drawn_fault(frame: Airframe, condition: str, rng: np.random.Generator) -> dict:
+    if condition in PAPER_FAULTS:
+        return fault_physics(frame, 0, frame.damaged_length_in(condition), None)
+    severity = float(rng.uniform(*getattr(frame.severity, condition)))
+    return damage_fault(frame, condition, severity, 0, None, rng)
 
 
 def inject(samples: np.ndarray, fs: int, injection: dict) -> tuple[np.ndarray, dict]:
@@ -125,19 +149,25 @@ def signature_db(clip: np.ndarray, added: np.ndarray, fs: int, shaft_hz: float, 
 
 
 def _broken_rotor(shaft_hz: np.ndarray, fs: int, injection: dict) -> tuple[np.ndarray, float]:
-    """One rotor's tones with the broken blade, and their power at the blade-pass harmonics
-    (TONE_HARMONICS of them: the part of it that compares with the heard tones)."""
+    """One rotor's tones with the damaged propeller, and their power at the blade-pass
+    harmonics (TONE_HARMONICS of them: the part of it that compares with the heard tones)."""
     rng = np.random.default_rng(injection["phase_seed"])
     blades = injection["blades"]
     orders = np.arange(1, int(HIGHEST_TONE * fs / shaft_hz.max()) + 1)
     phases = np.exp(2j * np.pi * rng.uniform(size=len(orders) + 4))
     jitter = 10 ** (rng.normal(0.0, injection["harmonic_jitter_db"], len(orders)) / 20)
     share = blade_thrust_share(np.array(injection["blade_radii_in"]), injection["diameter_in"] / 2)
+    share = share * np.asarray(injection.get("blade_loading", 1.0))  # a bent or cracked blade
     table = tone_table(injection, share, orders, phases, jitter, injection["imbalance"])
     amplitudes = np.abs(np.fft.rfft(table[:-1])) * 2 / TABLE_SIZE
     harmonics = amplitudes[blades: blades * TONE_HARMONICS + 1: blades]
-    turns = np.cumsum(shaft_hz) / fs + rng.uniform()
-    return RevolutionLookup(turns).read(table), float(np.sum(harmonics ** 2) / 2)
+    angle = RevolutionLookup(np.cumsum(shaft_hz) / fs + rng.uniform())
+    rotor = angle.read(table)
+    if injection.get("flutter"):  # the cracked blade's loading flutters, as synth renders it
+        alone = np.where(np.arange(len(share)) == 0, share, 0.0)
+        rotor = rotor + angle.read(blade_table(injection, alone, orders, phases, jitter)) \
+            * flutter_signal(injection["flutter"], len(shaft_hz), fs)
+    return rotor, float(np.sum(harmonics ** 2) / 2)
 
 
 def _tone_power(x: np.ndarray, fs: int, bpf: float) -> tuple[float, float]:

@@ -186,7 +186,7 @@ def rotor_signal(recipe: dict, index: int, grid: SampleGrid, shaft_hz: np.ndarra
         tonal += broken * (angle.read(damaged) - tonal)
         if fault.get("flutter"):
             alone = np.where(np.arange(blades) == 0, gains * share, 0.0)
-            blade = angle.read(_blade_table(recipe, alone, orders, phases, jitter))
+            blade = angle.read(blade_table(recipe, alone, orders, phases, jitter))
             tonal += broken * blade * flutter_signal(fault["flutter"], grid.length, fs)
         # the unequal blades also stir the air unequally: broadband modulated once per turn
         modulation += broken * min(0.5, fault["imbalance"]) * angle.cos(1)
@@ -294,7 +294,7 @@ def tone_table(recipe, gains, orders, phases, jitter, imbalance) -> np.ndarray:
     return np.append(table, table[0])  # closed, so interpolation wraps
 
 
-def _blade_table(recipe, gains, orders, phases, jitter) -> np.ndarray:
+def blade_table(recipe, gains, orders, phases, jitter) -> np.ndarray:
     """One revolution of the tones of the blades in ``gains`` alone (zero gain: left out)."""
     n = len(orders)
     bins = np.zeros(TABLE_SIZE // 2 + 1, complex)

@@ -1,5 +1,6 @@
 """propsim.listening.inject: a broken rotor added at the rpm heard in a clip, checked by FFT."""
 
+import dataclasses
 import json
 
 import numpy as np
@@ -10,6 +11,7 @@ from spectrum import band_db, power_spectrum
 from propsim.datasets.recipe import sample_recipe
 from propsim.io.errors import UserError
 from propsim.listening.inject import draw_injection, inject
+from propsim.physics.damage import DAMAGE_KINDS, Severity
 from propsim.physics.synth import mean_shaft_rpm, render
 
 
@@ -66,8 +68,68 @@ def test_noise_without_tones_is_refused(quad_a):
 
 
 def test_only_faults_can_be_injected(quad_a):
-    with pytest.raises(UserError, match="prop_a or prop_b"):
+    with pytest.raises(UserError, match="faults to inject are prop_a, prop_b, chipped_tip"):
         draw_injection(quad_a, "healthy", np.random.default_rng(0))
+
+
+def test_a_damage_kind_is_drawn_at_a_severity_in_the_airframes_range(quad_a):
+    for kind in DAMAGE_KINDS:
+        injection = draw_injection(quad_a, kind, np.random.default_rng(5))
+        low, high = getattr(quad_a.severity, kind)
+        assert low <= injection["severity"] <= high
+        assert (injection["flutter"] is not None) == (kind == "cracked_blade")
+    assert "severity" not in draw_injection(quad_a, "prop_a", np.random.default_rng(5))
+
+
+@pytest.fixture(scope="module")
+def harsh(quad_a):
+    """quad_a with every damage kind at the top of its severity range."""
+    top = {kind: (high, high) for kind, (_, high) in
+           ((k, getattr(quad_a.severity, k)) for k in DAMAGE_KINDS)}
+    return dataclasses.replace(quad_a, severity=Severity(**top))
+
+
+def _harsh_injection(frame, kind, seed=0):
+    return {**draw_injection(frame, kind, np.random.default_rng(seed)), "level_db": 3.0}
+
+
+def _rise_db(frame, clip, injection, centres_hz, half_width_hz=3.0, against=None):
+    """How much the injection raises the power within ``half_width_hz`` of ``centres_hz``
+    over ``against`` (default: the clip itself)."""
+    freqs, before = power_spectrum(clip if against is None else against, frame.sample_rate)
+    _, after = power_spectrum(inject(clip, frame.sample_rate, injection)[0], frame.sample_rate)
+    band = np.zeros(len(freqs), bool)
+    for centre in centres_hz:
+        band |= np.abs(freqs - centre) < half_width_hz
+    return 10 * np.log10(after[band].sum() / before[band].sum())
+
+
+def test_a_mass_on_one_blade_adds_a_once_per_turn_line_at_the_same_speed(harsh, healthy_clip):
+    clip, rpm = healthy_clip
+    injection = _harsh_injection(harsh, "added_mass")
+    assert injection["rpm_factor"] == 1.0  # no aerodynamic change: the rotor keeps its speed
+    assert _rise_db(harsh, clip, injection, [rpm / 60]) > 6
+
+
+def test_a_bent_blade_adds_the_orders_a_balanced_rotor_does_not_make(harsh, healthy_clip):
+    clip, rpm = healthy_clip
+    injection = _harsh_injection(harsh, "bent_blade")
+    assert injection["rpm_factor"] > 1.05  # a quarter of one blade's lift lost: it speeds up
+    shaft = rpm / 60 * injection["rpm_factor"]
+    assert _rise_db(harsh, clip, injection, [shaft]) > 10
+    assert _rise_db(harsh, clip, injection, [3 * shaft]) > 4
+
+
+def test_a_cracked_blade_flutters_at_its_bending_mode(harsh, healthy_clip):
+    """Fluttering at 2.5 shaft orders, the blade's tones gain sidebands half-way between the
+    shaft orders, where the same damaged rotor without the flutter adds nothing."""
+    clip, rpm = healthy_clip
+    injection = _harsh_injection(harsh, "cracked_blade", seed=2)
+    shaft = rpm / 60 * injection["rpm_factor"]
+    injection["flutter"] = {**injection["flutter"], "hz": 2.5 * shaft}
+    steady, _ = inject(clip, harsh.sample_rate, {**injection, "flutter": None})
+    half_orders = [(k + 0.5) * shaft for k in range(1, 9)]
+    assert _rise_db(harsh, clip, injection, half_orders, against=steady) > 3
 
 
 @pytest.mark.slow

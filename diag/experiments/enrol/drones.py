@@ -6,7 +6,7 @@ unevenness (airframe ``unevenness``): enrolled on healthy flights in its own con
 judged on flights elsewhere (the other of room and outdoors where its size allows, another
 background, a microphone that moves more), every damage kind at drawn severities. A real drone
 is enrolled on some of its source recordings and judged on the others; its faults are
-propsim's broken blades injected into the judged clips, which measures agreement with
+propsim's damage of every kind injected into the judged clips, which measures agreement with
 propsim's faults only.
 """
 
@@ -29,7 +29,6 @@ from propsim.datasets.recipe import sample_recipe
 from propsim.io.audio import read_audio, resample
 from propsim.io.errors import UserError
 from propsim.listening.inject import recipe_signature_db
-from propsim.physics.damage import DAMAGE_KINDS
 from propsim.physics.synth import render
 
 RATE = 16000  # the shipped model's rate; every clip is judged at it
@@ -83,7 +82,7 @@ def synthetic_drone(frame: Airframe, flights_seed: int, config, seconds: float) 
     for j in range(config.healthy_tests):
         judged.healthy.append(render(sample_recipe(away, "healthy", THRUSTS[j % 3],
                                                    test_seed + j, config.test_s)))
-    kinds = [k for k in (*KINDS, *DAMAGE_KINDS) for _ in range(config.faults_per_kind)]
+    kinds = [k for k in KINDS for _ in range(config.faults_per_kind)]
     for j, kind in enumerate(kinds):
         recipe = sample_recipe(away, kind, THRUSTS[j % 3], test_seed + 1000 + j, config.test_s)
         judged.faulty.append(render(recipe))
@@ -93,7 +92,7 @@ def synthetic_drone(frame: Airframe, flights_seed: int, config, seconds: float) 
         judged.signature_db.append(recipe_signature_db(recipe))
     labelled = [render(sample_recipe(frame, kind, THRUSTS[j % 3], flights_seed + 2000 + j,
                                      config.test_s))
-                for j, kind in enumerate(k for k in (*KINDS, *DAMAGE_KINDS)
+                for j, kind in enumerate(k for k in KINDS
                                          for _ in range(config.ceiling_faults_per_kind))]
     return Drone(frame.name, frame.propeller.blades, [np.asarray(x, np.float32) for x in enrol],
                  judged, synthetic=True, note=f"judged {_where(frame, away)}",
@@ -154,22 +153,26 @@ def real_drone(root: Path, drone, config, seed: int, seconds: float) -> Drone:
     judged = Judged(healthy=[read_clip(f) for name in sorted(order[cut:]) for f in groups[name]])
     _inject_stand_ins(judged, drone.blades, np.random.default_rng(seed + 1))
     return Drone(Path(drone.folder).name, drone.blades, enrol, judged, synthetic=False,
-                 note="faults are propsim's broken blades injected into the judged recordings "
-                      "(agreement with propsim's faults, not real breaks)",
+                 note="faults are propsim's damage of every kind injected into the judged "
+                      "recordings (agreement with propsim's faults, not real breaks)",
                  margin_s=REAL_MARGIN_S)
 
 
 def _inject_stand_ins(judged: Judged, blades: int, rng) -> None:
+    """Two stand-ins into each judged clip, the kinds taken in turn over the clips."""
     frame = base_airframe(blades)
+    turn = 0
     for clip in judged.healthy:
-        for kind in KINDS:
+        for _ in range(2):
+            kind, turn = KINDS[turn % len(KINDS)], turn + 1
             try:
                 audio, heard = inject_stand_in(clip, RATE, frame, kind, rng, blades)
             except UserError:  # no blade-pass tone heard in this clip: nothing to break
                 continue
             judged.faulty.append(audio)
             judged.kind.append(kind)
-            judged.severity.append(1.0 - frame.damaged_length_in(kind)
+            judged.severity.append(heard["severity"] if "severity" in heard else  # a break:
+                                   1.0 - frame.damaged_length_in(kind)  # the length lost
                                    / frame.propeller.diameter_in)
             judged.signature_db.append(heard["signature_db"])
 

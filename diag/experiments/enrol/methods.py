@@ -21,6 +21,10 @@ false-alarm rate on the enrolment audio, never on test data) and higher when mor
   spread (ranked only: the sum has no threshold of its own);
 - ``ceiling`` (synthetic drones): a classifier on the same embedding, shown labelled faulty
   flights of this drone: what no owner has, and what the embedding can tell at best.
+
+Beside them, ``left_out``: for each stand-in kind, ``diag enroll``'s detector fitted without
+that kind's stand-ins, which judges the faults of that kind (the issue's faults of a kind
+never used in enrolment).
 """
 
 from __future__ import annotations
@@ -37,7 +41,13 @@ from diag.core.features import spectrogram
 from diag.core.model_file import LoadedModel, load_model
 from diag.core.models import TERMS, equal_shape_batches
 from diag.core.shaft_lines import line_prominence
-from diag.enrolment.enrol import EnrolConfig, enrol, enrolled_threshold
+from diag.enrolment.enrol import (
+    EnrolConfig,
+    embed_enrolment,
+    enrolled_threshold,
+    fit_enrolment,
+    write_enrolment,
+)
 from diag.experiments.enrol.drones import RATE
 from diag.experiments.enrol.five_commands import five_command_scorer
 
@@ -48,6 +58,7 @@ MIN_LINE_SPREAD_DB = 0.5  # a cell steadier than this is not trusted to a finer 
 METHODS = ("enrolled", "distance", "fault_logit", "stand_in", "naive", "five_commands",
            "shaft_orders", "shaft_lines", "enrolled_lines", "ceiling")
 THRESHOLDED = ("enrolled", "naive", "five_commands", "shaft_orders", "shaft_lines")
+LEFT_OUT = "left_out"  # diag enroll with one stand-in kind left out, scored on that kind
 
 
 def fit_methods(paths: list[Path], enrol_audio: list, blades: int, trunk: LoadedModel,
@@ -57,11 +68,14 @@ def fit_methods(paths: list[Path], enrol_audio: list, blades: int, trunk: Loaded
     {method: scores}, and what the enrolment said of itself. With ``labelled_faults`` (clips
     of this drone broken) the ceiling is fitted too; with ``five_commands_epochs`` the five
     commands' classifier, fine-tuned for that many epochs."""
+    config = EnrolConfig(false_alarm_rate=rate, noise=noise, blades=blades, seed=seed)
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "drone.pt"
-        enrol(paths, out, trunk, EnrolConfig(false_alarm_rate=rate, noise=noise, blades=blades,
-                                             seed=seed), progress=False)
-        model = load_model(out)
+        embedded = embed_enrolment(paths, out, trunk, config, progress=False)
+        write_enrolment(embedded, fit_enrolment(embedded, trunk, config), out, trunk, config)
+        model = load_model(out)  # as diag enroll writes it: judged through its own file
+    left_out = {kind: fit_enrolment(embedded, trunk, config, leave_out=kind).detector
+                for kind in dict.fromkeys(embedded.stand_ins.kind)}
     naive = naive_scorer(enrol_audio, rate)
     shaft_orders = shaft_order_scorer(enrol_audio, blades, rate)
     shaft_lines, lines_spread = shaft_line_scorer(enrol_audio, blades, rate)
@@ -73,7 +87,7 @@ def fit_methods(paths: list[Path], enrol_audio: list, blades: int, trunk: Loaded
         five_command_scorer(paths, blades, trunk, noise, seed, five_commands_epochs))}
 
     def judge(clips) -> dict:
-        enrolled, lines = enrolled_scores(model, clips), shaft_lines(clips)
+        enrolled, lines = enrolled_scores(model, clips, left_out), shaft_lines(clips)
         return {**enrolled, "naive": naive(clips), "shaft_orders": shaft_orders(clips),
                 "shaft_lines": lines, "enrolled_lines": enrolled["enrolled"] + lines / lines_spread,
                 **{name: scorer(clips) for name, scorer in optional.items() if scorer is not None}}
@@ -117,21 +131,25 @@ def embeddings(trunk: LoadedModel, windows: list) -> np.ndarray:
     return np.concatenate(rows)
 
 
-def enrolled_scores(loaded: LoadedModel, clips) -> dict:
-    """The enrolled detector's log-odds of "faulty" of each clip, and each of its terms (of
-    the clip's first window) in units of the drone's own healthy spread; clips of one length
-    are judged in one batch."""
+def enrolled_scores(loaded: LoadedModel, clips, left_out: dict) -> dict:
+    """The enrolled detector's log-odds of "faulty" of each clip, each of its terms (of the
+    clip's first window) in units of the drone's own healthy spread, and under ``left_out``
+    ({kind: a detector on the same trunk whose stand-ins left that kind out}) the log-odds of
+    each; clips of one length are judged in one batch, each embedded once."""
     detector, settings = loaded.model, loaded.features
-    size = detector.kwargs["window_frames"]
     out = {name: np.empty(len(clips)) for name in ("enrolled", *TERMS)}
+    out[LEFT_OUT] = {kind: np.empty(len(clips)) for kind in left_out}
     with torch.inference_mode():
         for batch in equal_shape_batches([len(c) for c in clips], BATCH):
             specs = torch.stack([spectrogram(np.asarray(clips[i], np.float32), settings)
                                  for i in batch])
-            terms = detector.in_healthy_units(detector.scores(specs[..., :size])).double()
-            out["enrolled"][batch] = detector(specs)[:, 1].double().numpy()
+            embedded = detector.window_embeddings(specs)
+            terms = detector.in_healthy_units(detector.embedding_scores(embedded[0])).double()
+            out["enrolled"][batch] = detector.judged(embedded)[:, 1].double().numpy()
             for k, name in enumerate(TERMS):
                 out[name][batch] = terms[:, k].numpy()
+            for kind, other in left_out.items():
+                out[LEFT_OUT][kind][batch] = other.judged(embedded)[:, 1].double().numpy()
     return out
 
 

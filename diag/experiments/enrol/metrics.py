@@ -63,6 +63,8 @@ def drone_figures(scores: dict, judged, thresholded: bool) -> dict:
            "auc_pooled": auc(*pooled(bands)), "pauc_pooled": pauc(*pooled(bands)),
            "auc_audible": auc(*pooled(loud, audible)), "pauc_audible": pauc(*pooled(loud, audible)),
            "auc_by_kind": {k: auc(*pooled(loud, kinds == k)) for k in dict.fromkeys(kinds)},
+           "auc_audible_by_kind": {k: auc(*pooled(loud, (kinds == k) & audible))
+                                   for k in dict.fromkeys(kinds)},
            "auc_by_severity": _by_severity(pooled, loud, kinds, severity),
            "faults": int(len(kinds)), "audible": int(audible.sum()),
            "healthy": int(len(scores[bands[0]]["healthy"]))}
@@ -85,4 +87,15 @@ def _by_severity(pooled, loud, kinds, severity) -> dict:
         middle = np.median(values)
         out[f"{kind} mild"] = auc(*pooled(loud, (kinds == kind) & (severity <= middle)))
         out[f"{kind} harsh"] = auc(*pooled(loud, (kinds == kind) & (severity > middle)))
+    return out
+
+
+def left_out_figures(scores: dict, judged) -> dict:
+    """Each kind's ROC-AUC (all and audible, SNR >= 0 dB) under the detector whose stand-ins
+    left that kind out. ``scores``: kind -> band -> {"healthy", "faulty"} arrays."""
+    out: dict = {"auc_by_kind": {}, "auc_audible_by_kind": {}}
+    for kind, by_band in scores.items():
+        figures = drone_figures(by_band, judged, False)
+        for key in out:
+            out[key][kind] = figures[key].get(kind)
     return out

@@ -6,7 +6,7 @@ from pathlib import Path
 
 from diag.experiments.enrol.config import SNR_BANDS, EnrolExperiment
 from diag.experiments.enrol.five_commands import CLIP_S, INJECTED_PER_CLIP, MIN_SIGNATURE_DB
-from diag.experiments.enrol.methods import METHODS, THRESHOLDED
+from diag.experiments.enrol.methods import LEFT_OUT, METHODS, THRESHOLDED
 from diag.experiments.enrol.plots import plot_enrol
 from propsim.io.files import write_text
 
@@ -41,12 +41,13 @@ def write_enrol_report(exp: EnrolExperiment, summary: dict, run_dir: Path) -> Pa
         lines += _set_section(name, table, summary)
     lines += ["## Targets (at 60 s of enrolment, mean over seeds)", "", *_verdicts(summary), "",
               "## Read with care", "",
-              "- Faults of a kind never used in enrolment: `diag enroll`'s stand-ins are the "
-              "reference paper's two broken blades (prop_a, prop_b) alone, so chipped_tip, "
-              "bent_blade, added_mass and cracked_blade are kinds it never saw (their ROC-AUC "
-              "by kind above).",
-              "- A real drone's faults are propsim's broken blades injected into its judged "
-              "recordings: agreement with propsim's faults, not real breaks.",
+              "- Faults of a kind never used in enrolment: `diag enroll`'s stand-ins are made of "
+              "every kind propsim renders, so each set's 'kinds left out' table refits it "
+              "without one kind's stand-ins at a time and judges that kind's faults.",
+              "- A real drone's faults are propsim's damage injected into its judged "
+              "recordings, the very kind of stand-in `diag enroll` trains on: agreement with "
+              "propsim's faults, not real breaks; its kinds-left-out table is the fairer "
+              "figure there.",
               "- `distance`, `fault_logit`, `stand_in` and `diag enroll + shaft lines` are ranked "
               "only (no threshold of their own).",
               *_five_commands_note(exp),
@@ -103,8 +104,32 @@ def _set_section(name: str, table: dict, summary: dict) -> list:
                        _cell(f, "detected_audible")] if m in THRESHOLDED
                       else ["", "", ""])
             lines.append(f"| {label} | {NAMES[m]} | " + " | ".join(cells) + " |")
-    lines += ["", *_by_kind(table), ""]
+    lines += ["", *_by_kind(table), "", *_left_out(summary.get(LEFT_OUT, {}).get(name, {})),
+              ""]
     return lines
+
+
+def _left_out(by_amount: dict) -> list:
+    """Each kind judged by diag enroll with and without that kind's stand-ins."""
+    amount = TARGET_S if TARGET_S in by_amount else next(iter(by_amount), None)
+    if amount is None or not by_amount[amount]:
+        return []
+    figures = by_amount[amount]
+    kinds = [k.split(".", 1)[1] for k in figures if k.startswith("auc_by_kind.")]
+    lines = [f"Kinds left out of the stand-ins, enrolled on {amount} s: ROC-AUC of each kind's "
+             "faults (SNR >= 0 dB) by `diag enroll` fitted without that kind's stand-ins:", "",
+             "| kind | AUC, kind left out | AUC audible, kind left out |", "|---|---|---|"]
+    lines += [f"| {k} | {_cell(figures, f'auc_by_kind.{k}')} | "
+              f"{_cell(figures, f'auc_audible_by_kind.{k}')} |" for k in kinds]
+    return lines
+
+
+def left_out_mean(by_amount: dict, key: str = "auc_by_kind") -> float | None:
+    """The mean over kinds of the kinds-left-out ROC-AUC at the target amount."""
+    figures = by_amount.get(TARGET_S, {})
+    values = [v["mean"] for k, v in figures.items() if k.startswith(f"{key}.")
+              and v is not None and v["mean"] is not None]
+    return float(sum(values) / len(values)) if values else None
 
 
 def _by_kind(table: dict) -> list:
@@ -139,6 +164,11 @@ def _verdicts(summary: dict) -> list:
             sign = "<=" if lower_is_better else ">="
             out.append(f"- {name}: {what}: {_fmt(value, key)} (target {sign} "
                        f"{_fmt(target, key)}): {'met' if met else 'NOT met'}")
+        if name == "synthetic":
+            value = left_out_mean(summary.get(LEFT_OUT, {}).get(name, {}))
+            out.append(f"- {name}: ROC-AUC of the kinds left out of the stand-ins, mean over "
+                       f"kinds: {_fmt(value, 'auc')} (target >= 0.850): "
+                       f"{'met' if value is not None and value >= 0.85 else 'NOT met'}")
         behind = [key for key in RANKED if not _ahead(table[TARGET_S], key)]
         out.append(f"- {name}: ahead of both baselines in {', '.join(RANKED)}: "
                    + ("yes" if not behind else f"no (behind in {', '.join(behind)})"))

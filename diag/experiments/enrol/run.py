@@ -33,8 +33,8 @@ from diag.experiments.enrol.drones import (
     synthetic_drones,
     write_enrolment,
 )
-from diag.experiments.enrol.methods import METHODS, THRESHOLDED, fit_methods
-from diag.experiments.enrol.metrics import drone_figures
+from diag.experiments.enrol.methods import LEFT_OUT, METHODS, THRESHOLDED, fit_methods
+from diag.experiments.enrol.metrics import drone_figures, left_out_figures
 from propsim.datasets.noise_bank import load_noise_bank
 from propsim.io.files import write_json
 from propsim.io.lock import exclusive_lock
@@ -127,12 +127,19 @@ def judge_drone(exp: EnrolExperiment, make, trunk, bank, enrol_noise: str, seed:
                       for band, heard in drone.judged.bands.items()}
             out["amounts"][f"{seconds:g}"] = {
                 "enrolled_s": enrolled["enrolled_s"],
-                "methods": {m: drone_figures({band: {part: by_method[m]
-                                                     for part, by_method in parts.items()}
-                                              for band, parts in scores.items()},
-                                             drone.judged, m in THRESHOLDED)
-                            for m in METHODS if m in scores["raw"]["healthy"]}}
+                "methods": {m: drone_figures(_by_band(scores, lambda s, m=m: s[m]), drone.judged,
+                                             m in THRESHOLDED)
+                            for m in METHODS if m in scores["raw"]["healthy"]},
+                LEFT_OUT: left_out_figures(
+                    {kind: _by_band(scores, lambda s, k=kind: s[LEFT_OUT][k])
+                     for kind in scores["raw"]["healthy"][LEFT_OUT]}, drone.judged)}
     return out
+
+
+def _by_band(scores: dict, pick) -> dict:
+    """band -> {part: one method's scores}, ``pick`` choosing them from the judge's dict."""
+    return {band: {part: pick(by_method) for part, by_method in parts.items()}
+            for band, parts in scores.items()}
 
 
 def summarise(exp: EnrolExperiment, results: list, wall_s: float, bank, root: Path) -> dict:
@@ -141,11 +148,16 @@ def summarise(exp: EnrolExperiment, results: list, wall_s: float, bank, root: Pa
     sets: dict = {}
     for r in results:
         sets.setdefault("synthetic" if r["synthetic"] else r["drone"], []).append(r)
-    table = {name: {amount: {m: _over_seeds(rows, amount, m) for m in METHODS
-                             if m in rows[0]["amounts"][amount]["methods"]}
+    table = {name: {amount: {m: _over_seeds(rows, lambda r, a=amount, m=m:
+                                            r["amounts"][a]["methods"][m])
+                             for m in METHODS if m in rows[0]["amounts"][amount]["methods"]}
                     for amount in rows[0]["amounts"]}
              for name, rows in sets.items()}
+    left_out = {name: {amount: _over_seeds(rows, lambda r, a=amount: r["amounts"][a][LEFT_OUT])
+                       for amount in rows[0]["amounts"]}
+                for name, rows in sets.items()}
     return {"experiment": exp.to_dict(), "seeds": list(exp.seeds), "table": table,
+            LEFT_OUT: left_out,
             "drones": {name: sorted({r["drone"] for r in rows}) for name, rows in sets.items()},
             "enrolled_s": {name: {a: seed_stats([r["amounts"][a]["enrolled_s"] for r in rows])
                                   for a in rows[0]["amounts"]} for name, rows in sets.items()},
@@ -154,13 +166,12 @@ def summarise(exp: EnrolExperiment, results: list, wall_s: float, bank, root: Pa
             "wall_s": round(wall_s, 1)}
 
 
-def _over_seeds(rows: list, amount: str, method: str) -> dict:
-    """Each figure (nested ones flattened to ``figure.key``) as seed statistics of the mean
-    over the drones of that seed."""
+def _over_seeds(rows: list, figures_of) -> dict:
+    """Each figure of ``figures_of(row)`` (nested ones flattened to ``figure.key``) as seed
+    statistics of the mean over the drones of that seed."""
     by_seed: dict = {}
     for r in rows:
-        figures = flatten(r["amounts"][amount]["methods"][method])
-        for key, value in figures.items():
+        for key, value in flatten(figures_of(r)).items():
             by_seed.setdefault(key, {}).setdefault(r["seed"], []).append(value)
     return {key: seed_stats([mean_defined(v) for v in seeds.values()])
             for key, seeds in by_seed.items()}

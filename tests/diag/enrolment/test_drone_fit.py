@@ -68,3 +68,47 @@ def test_one_flight_is_calibrated_on_its_noise_copies_too():
     raw, noisy = np.zeros((10, 3)), np.ones((10, 3))
     assert calibration_terms(raw, noisy, 1).shape == (20, 3)  # one flight: both
     assert np.array_equal(calibration_terms(raw, noisy, 2), raw)  # flights carry it themselves
+
+
+def _embedded(rng, trunk, kinds=("prop_a", "added_mass"), per_kind=30):
+    """An ``Embedded`` of random rows the width of ``trunk``'s embedding: two flights of 40
+    windows, and ``per_kind`` stand-ins of each kind, each moved along a direction of its own."""
+    from diag.enrolment.enrol import Embedded, Windows
+    from diag.enrolment.stand_ins import StandIns
+
+    dim = 2 * trunk.model.kwargs["channels"][-1]
+    flight = np.repeat([0, 1], 40)
+    windows = Windows([None] * 80, flight, flight, flight)
+    kind = [k for k in kinds for _ in range(per_kind)]
+    faulty = rng.normal(size=(len(kind), dim))
+    for j, k in enumerate(kinds):
+        faulty[np.asarray(kind) == k, j] += 3.0
+    stand_ins = StandIns(fold=np.tile([0, 1], len(kind) // 2), kind=kind)
+    return Embedded([], windows, stand_ins, rng.normal(size=(80, dim)), rng.normal(size=80),
+                    rng.normal(size=(80, dim)), rng.normal(size=80), faulty,
+                    rng.normal(size=len(kind)), faulty + 0.1 * rng.normal(size=faulty.shape), None)
+
+
+def test_a_kind_left_out_never_shapes_the_detector():
+    """diag run enrol's kinds left out: the detector fitted without a kind is the same whatever
+    that kind's stand-ins hold, and differs from the one that saw them."""
+    from dataclasses import replace
+
+    from diag.core.model_file import load_model
+    from diag.core.shipped_model import shipped_model_path
+    from diag.enrolment.enrol import EnrolConfig, fit_enrolment
+
+    trunk, config = load_model(shipped_model_path()), EnrolConfig()
+    embedded = _embedded(np.random.default_rng(3), trunk)
+    mass = np.asarray(embedded.stand_ins.kind) == "added_mass"
+    moved = replace(embedded, faulty=embedded.faulty + 5.0 * mass[:, None],
+                    faulty_noisy=embedded.faulty_noisy + 5.0 * mass[:, None])
+    left, again = (fit_enrolment(e, trunk, config, leave_out="added_mass")
+                   for e in (embedded, moved))
+    assert np.array_equal(left.detector.direction, again.detector.direction)
+    assert left.threshold == again.threshold
+    assert np.array_equal(left.held_out, again.held_out)
+    seen = fit_enrolment(moved, trunk, config)
+    assert not np.allclose(seen.detector.direction, left.detector.direction)
+    # the kind left out is still scored, by the fit that never saw it
+    assert len(left.stand_in_scores) == len(embedded.stand_ins.kind)

@@ -10,6 +10,7 @@ import soundfile as sf
 import yaml
 
 from diag.cli import main
+from diag.enrolment.stand_ins import KINDS
 from diag.experiments.config import EXPERIMENTS, Drone
 from diag.experiments.enrol.config import RealDrones, SyntheticDrones, load_enrol_experiment
 from diag.experiments.enrol.drones import elsewhere, real_drone, synthetic_drone
@@ -181,8 +182,13 @@ def test_a_small_benchmark_runs_reports_and_resumes(tmp_path, capsys):
         for figure in ("false_alarms.raw", "false_alarms.0", "detected.raw", "detected_audible"):
             assert five[figure] is None or 0.0 <= five[figure]["mean"] <= 1.0, figure
         assert five["false_alarms.raw"] is not None and five["detected.raw"] is not None
+    for drones in ("synthetic", "drone"):  # every stand-in kind left out in turn
+        left_out = metrics["left_out"][drones]["10"]
+        assert {k for k in left_out if k.startswith("auc_by_kind.")} == {
+            f"auc_by_kind.{kind}" for kind in KINDS}
     report = (run / "report.md").read_text()
     assert "## Real drone: drone" in report and "diag enroll (ours)" in report
+    assert "Kinds left out of the stand-ins, enrolled on 10 s" in report
     five_rows = [r for r in report.splitlines()
                  if r.startswith("| 10 s | five commands (fine-tuned) |")]
     assert len(five_rows) == 2 and "Five commands (fine-tuned): the path before" in report
