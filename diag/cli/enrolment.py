@@ -24,7 +24,7 @@ def _enroll_args(p) -> None:
     p.add_argument("--blades", type=int, default=2,
                    help="blades per propeller, for the faulty stand-ins (default 2)")
     p.add_argument("--base", default=None, metavar="AIRFRAME",
-                   help="airframe whose broken blades the stand-ins copy (default: quad_b for "
+                   help="airframe whose damaged propellers the stand-ins copy (default: quad_b for "
                         "2 blades, quad_9in_3blade for 3)")
     p.add_argument("--noise", default="real", metavar="DIR|BANK",
                    help="noise mixed into a copy of every window: a folder of your own, or "

@@ -4,6 +4,7 @@ recordings."""
 from __future__ import annotations
 
 from diag.cli.common import _noise_args, _positive
+from propsim.physics.damage import DAMAGE_KINDS, PAPER_FAULTS
 
 
 def _import_args(p) -> None:
@@ -52,6 +53,12 @@ def _inject_args(p) -> None:
                    help="leave out faults quieter than this against the clip's noise (0 is a "
                         "3 dB rise at the broken rotor's shaft orders; default: keep all)")
     p.add_argument("--seed", type=int, default=0, help="seed of the injection draws (default 0)")
+    p.add_argument("--faults", nargs="+", default=list(PAPER_FAULTS),
+                   choices=PAPER_FAULTS + DAMAGE_KINDS, metavar="KIND",
+                   help=f"kinds of damage, taken in turn: any of "
+                   f"{', '.join(PAPER_FAULTS + DAMAGE_KINDS)} (default: {' '.join(PAPER_FAULTS)}, "
+                   "the paper's broken blades; the others at severities drawn from the "
+                   "airframe's range)")
 
 
 def _inject(args) -> int:
@@ -63,7 +70,7 @@ def _inject(args) -> int:
     from propsim.datasets.airframe import load_airframe
 
     made = inject_dataset(args.data, load_airframe(args.airframe), args.out,
-                          _positive(args.per_clip, "per-clip"), args.seed,
+                          _positive(args.per_clip, "per-clip"), args.seed, args.faults,
                           min_signature_db=args.min_signature_db)
     drops = yaml.safe_load((Path(args.out) / "dataset.yaml").read_text())["drops"]
     print(f"wrote {args.out}/manifest.csv: {len(made)} injected faulty clips of "

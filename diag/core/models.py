@@ -159,7 +159,7 @@ class EnrolledDetector(nn.Module):
       far from propsim's healthy, but moves the way propsim's faults move it: relative to the
       drone's own level it says whether the change looks like damage;
     - ``stand_in``: a linear direction in the standardised embedding that tells this drone's
-      healthy windows from faulty stand-ins made of them (broken blades added at its own rpm):
+      healthy windows from faulty stand-ins made of them (damage added at its own rpm):
       the fleet's idea of damage, learnt again in this drone's own sound.
 
     Their sum (by ``term_weight``: the distance is left out when one recording was enrolled)

@@ -5,10 +5,11 @@ their noise copies, and faulty stand-ins made of them with theirs):
 
 - the Gaussian of its healthy sound (gaussian.py), whose distance hears any change;
 - the stand-in head: a logistic regression on the embedding in units of the drone's enrolled
-  spread, healthy against stand-ins, balanced. It learns which way a broken blade moves this
-  drone's own embedding, where the trunk's own fault log-odds learnt it on propsim's fleet.
-  Measured by ``diag run enrol`` (docs/enrolment.md), adding it ranks every damage kind of
-  the synthetic drones higher, the kinds no stand-in is made of included. The L2 penalty
+  spread, healthy against stand-ins (every damage kind propsim makes), balanced. It learns
+  which way damage moves this drone's own embedding, where the trunk's own fault log-odds
+  learnt it on propsim's fleet. Measured by ``diag run enrol`` (docs/enrolment.md), adding
+  it ranks the synthetic drones' faults higher, and so does it on a kind whose stand-ins
+  it never saw (``fit_enrolment``'s ``leave_out``). The L2 penalty
   (``HEAD_C``) keeps a minute's hundred-odd stand-ins from fitting a direction per noise
   draw in 256 dimensions; the figures barely move between C = 0.01 and 1.
 

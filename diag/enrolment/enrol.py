@@ -4,10 +4,11 @@
    are left out (recordings.py).
 2. Each window, and a copy of it with real noise mixed in (a noise bank, at a drawn SNR), is
    embedded by a pretrained propnet (the shipped fleet model unless told otherwise).
-3. Faulty stand-ins (a broken blade's tones added at the rpm heard, propsim.listening.inject)
-   are made from windows of every fold, each with a noise copy of its own.
+3. Faulty stand-ins (a damaged propeller's tones added at the rpm heard, one of every kind
+   propsim makes: propsim.listening.inject) are made from windows of every fold, each with a
+   noise copy of its own.
 4. A Gaussian over the healthy embeddings is the drone's healthy sound (gaussian.py), and a
-   stand-in head (a logistic regression, healthy against stand-ins) the way a broken blade
+   stand-in head (a logistic regression, healthy against stand-ins) the way damage
    moves this drone's embedding (drone_fit.py). A window's score adds three measures, each
    standardised by the drone's own held-out healthy windows: its Mahalanobis distance, the
    trunk's own fault log-odds (what the fleet model learnt damage to sound like, read
@@ -75,7 +76,7 @@ class EnrolConfig:
     false_alarm_rate: float = 0.01  # of held-out healthy windows above the threshold
     noise: str = "real"  # the bank of the noise copies (propsim.datasets.noise_bank)
     noise_snr_db: tuple[float, float] = (5.0, 20.0)
-    base: str | None = None  # airframe whose broken blades the stand-ins copy; None: by blades
+    base: str | None = None  # airframe whose damage the stand-ins copy; None: by blades
     blades: int = 2
     seed: int = 0
     stand_in_windows: int = 60  # windows that each give one stand-in of every fault kind

@@ -1,7 +1,7 @@
 """The enrolment report a drone owner reads: ``MODEL.enrolment.md`` and its figure beside it.
 
 Every figure in it comes from held-out windows: each scored by a fit (the Gaussian and the
-stand-in head) without its fold. The stand-ins are propsim's broken blades injected into this
+stand-in head) without its fold. The stand-ins are propsim's damage injected into this
 drone's own windows, so their detection rate says how this detector hears faults of propsim's
 kind in this drone's noise, not how it will hear a real break; the report says so.
 """
@@ -92,9 +92,11 @@ def stand_in_lines(summary: dict) -> list[str]:
     signature, held = np.asarray(s["signature_db"]), np.asarray(summary["held_out"])
     t = summary["threshold"]
     lines = ["## Faulty stand-ins", "",
-             "propsim's broken blades (prop_a: 10 in cut to 8.6 in; prop_b: to 9.6 in) injected "
-             "into this drone's windows at the rpm heard in them. They teach the detector which "
-             "way a broken blade moves this drone's sound, and, each judged by a fit without "
+             "propsim's damage injected into this drone's windows at the rpm heard in them: the "
+             "reference paper's broken blades (prop_a: 10 in cut to 8.6 in; prop_b: to 9.6 in) "
+             "and a chipped tip, a bent blade, an added mass and a cracked blade at drawn "
+             "severities. They teach the detector which "
+             "way damage moves this drone's sound, and, each judged by a fit without "
              "its fold, measure which faults of propsim's kind this drone's noise hides, not "
              "how a real break will sound. "
              f"Windows with no blade-pass tone to put a fault at: {s['not_made']}.", ""]

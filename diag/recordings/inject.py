@@ -1,7 +1,8 @@
 """`diag inject`: faulty stand-ins made from the healthy clips of a real dataset.
 
-Each healthy clip gives ``per_clip`` faulty clips: ``propsim.listening.inject`` adds one rotor with
-a broken blade (prop_a or prop_b of ``airframe``, taken in turn) at the rpm heard in that clip.
+Each healthy clip gives ``per_clip`` faulty clips: ``propsim.listening.inject`` adds one damaged
+rotor (``faults`` taken in turn: by default prop_a and prop_b, the broken blades of ``airframe``;
+any of propsim's damage kinds at a severity drawn from its range) at the rpm heard in that clip.
 The rows say ``evidence: injected`` and name the clip they came from, so that nobody mistakes
 them for recorded breaks, and a split can keep a clip and its injected copies on one side.
 Clips with no audible blade-pass tone are listed and skipped. The folder is built under a
@@ -26,8 +27,9 @@ from propsim.io.dataset_folder import new_dataset_folder, write_manifest
 from propsim.io.errors import UserError
 from propsim.io.files import write_text, yaml_text
 from propsim.listening.inject import draw_injection, inject
+from propsim.physics.damage import PAPER_FAULTS
 
-FAULTS = ("prop_a", "prop_b")
+FAULTS = PAPER_FAULTS
 
 
 def inject_dataset(data: Dataset | str | Path, frame: Airframe, out: str | Path,
@@ -104,7 +106,7 @@ def _description(data: Dataset, frame: Airframe, settings: dict, rows: list,
         counts[row["condition"]] = counts.get(row["condition"], 0) + 1
     return yaml_text({
         "made_by": "diag inject",
-        "evidence": "injected: real healthy clips with a simulated broken rotor added",
+        "evidence": "injected: real healthy clips with a simulated damaged rotor added",
         "settings": {"source": data.name, **settings, "airframe": frame.to_dict()},
         "clips": len(rows), "clips_by_condition": dict(sorted(counts.items())),
         "skipped": [{"file": f, "reason": r} for f, r in skipped],

@@ -145,3 +145,24 @@ def test_a_full_disk_names_the_output_folder_not_its_staging(quad_a, tmp_path, c
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and f"{out / 'clips'}" in err and ".part" not in err, err
     assert "No space left on device" in err and not out.exists()
+
+
+def test_any_damage_kind_can_be_injected_from_the_command_line(quad_a, tmp_path, capsys):
+    few = tmp_path / "few"
+    source = load_dataset(quad_a)
+    healthy_clip = next(c for c in source.clips if c.label == "healthy")
+    (few / "clips").mkdir(parents=True)
+    shutil.copy(healthy_clip.path, few / "clips" / "h.wav")
+    (few / "manifest.csv").write_text("path,label\nclips/h.wav,healthy\n")
+    out = tmp_path / "kinds"
+    assert main(["inject", "--data", str(few), "--airframe", str(AIRFRAMES / "quad_a.yaml"),
+                 "--out", str(out), "--per-clip", "2", "--faults", "added_mass",
+                 "cracked_blade"]) == 0
+    rows = _rows(out)
+    assert [r["condition"] for r in rows] == ["added_mass", "cracked_blade"]
+    low, high = load_airframe(AIRFRAMES / "quad_a.yaml").severity.added_mass
+    assert low <= json.loads(rows[0]["injection"])["severity"] <= high
+    assert {c.label for c in load_dataset(out).clips} == {"faulty"}
+    assert main(["inject", "--data", str(few), "--airframe", str(AIRFRAMES / "quad_a.yaml"),
+                 "--out", str(tmp_path / "bad"), "--faults", "melted"]) == 2
+    assert "invalid choice: 'melted'" in capsys.readouterr().err
