@@ -5,7 +5,9 @@ their noise copies, and faulty stand-ins made of them with theirs):
 
 - the Gaussian of its healthy sound (gaussian.py), whose distance hears any change;
 - the stand-in head: a logistic regression on the embedding in units of the drone's enrolled
-  spread, healthy against stand-ins (every damage kind propsim makes), balanced. It learns
+  spread, healthy against stand-ins (every damage kind propsim makes), balanced. Only the
+  stand-ins the drone's own sound does not hide teach it (``stand_ins.taught``): a buried
+  one sounds like its healthy window and would teach that window's noise. It learns
   which way damage moves this drone's own embedding, where the trunk's own fault log-odds
   learnt it on propsim's fleet. Measured by ``diag run enrol`` (docs/enrolment.md), adding
   it ranks the synthetic drones' faults higher, and so does it on a kind whose stand-ins

@@ -60,7 +60,7 @@ from diag.enrolment.gaussian import fold_of_windows, one_flight_caution
 from diag.enrolment.recordings import WINDOW_S, Recording, bpf_disagreement, read_recordings
 from diag.enrolment.report import report_paths, write_report
 from diag.enrolment.resume import StageStore
-from diag.enrolment.stand_ins import SEED_OFFSET, StandIns, make_stand_ins
+from diag.enrolment.stand_ins import SEED_OFFSET, StandIns, make_stand_ins, taught
 from diag.online.detector_file import write_rule_file
 from propsim.datasets.noise_bank import noise_mix, noisy_copy
 from propsim.datasets.seeds import clip_seeds
@@ -175,7 +175,7 @@ def fit_enrolment(e: Embedded, trunk: LoadedModel, config: EnrolConfig,
     kind that the fit never sees (``diag run enrol``'s kinds left out); its stand-ins are
     still scored."""
     windows, stand_ins = e.windows, e.stand_ins
-    seen = np.asarray(stand_ins.kind, dtype=object) != leave_out
+    seen = taught(stand_ins.signature_db, np.asarray(stand_ins.kind, dtype=object) != leave_out)
     fitted = np.concatenate([e.raw, e.noisy])
     fitted_folds = np.concatenate([windows.fold, windows.fold])
     broken = np.concatenate([e.faulty[seen], e.faulty_noisy[seen]])

@@ -83,7 +83,8 @@ def _embedded(rng, trunk, kinds=("prop_a", "added_mass"), per_kind=30):
     faulty = rng.normal(size=(len(kind), dim))
     for j, k in enumerate(kinds):
         faulty[np.asarray(kind) == k, j] += 3.0
-    stand_ins = StandIns(fold=np.tile([0, 1], len(kind) // 2), kind=kind)
+    stand_ins = StandIns(fold=np.tile([0, 1], len(kind) // 2), kind=kind,
+                         signature_db=list(rng.uniform(0.0, 12.0, len(kind))))
     return Embedded([], windows, stand_ins, rng.normal(size=(80, dim)), rng.normal(size=80),
                     rng.normal(size=(80, dim)), rng.normal(size=80), faulty,
                     rng.normal(size=len(kind)), faulty + 0.1 * rng.normal(size=faulty.shape), None)
@@ -112,3 +113,38 @@ def test_a_kind_left_out_never_shapes_the_detector():
     assert not np.allclose(seen.detector.direction, left.detector.direction)
     # the kind left out is still scored, by the fit that never saw it
     assert len(left.stand_in_scores) == len(embedded.stand_ins.kind)
+
+
+def test_stand_ins_the_drones_own_sound_hides_never_teach_the_head():
+    """A stand-in under the drone's own shaft orders (signature under 0 dB) sounds like its
+    healthy window: moving such stand-ins' embeddings leaves the detector as it was."""
+    from dataclasses import replace
+
+    from diag.core.model_file import load_model
+    from diag.core.shipped_model import shipped_model_path
+    from diag.enrolment.enrol import EnrolConfig, fit_enrolment
+
+    trunk, config = load_model(shipped_model_path()), EnrolConfig()
+    embedded = _embedded(np.random.default_rng(4), trunk)
+    signature = np.tile([-9.0, 4.0], len(embedded.stand_ins.kind) // 2)
+    stand_ins = replace(embedded.stand_ins, signature_db=list(signature))
+    embedded = replace(embedded, stand_ins=stand_ins)
+    buried = (signature < 0)[:, None]
+    moved = replace(embedded, faulty=embedded.faulty + 5.0 * buried,
+                    faulty_noisy=embedded.faulty_noisy + 5.0 * buried)
+    fits = [fit_enrolment(e, trunk, config) for e in (embedded, moved)]
+    assert np.array_equal(fits[0].detector.direction, fits[1].detector.direction)
+    assert fits[0].threshold == fits[1].threshold
+
+
+def test_the_head_is_taught_by_the_audible_stand_ins_and_never_fewer_than_the_loudest():
+    from diag.enrolment.stand_ins import TAUGHT_AT_LEAST, taught
+
+    everyone = np.ones(40, bool)
+    signature = np.r_[np.full(20, -12.0), np.linspace(0.0, 9.0, 20)]
+    assert np.array_equal(taught(signature, everyone), signature >= 0)
+    few = np.r_[np.linspace(-20.0, -1.0, 36), [1.0, 2.0, 3.0, 4.0]]
+    kept = taught(few, everyone)
+    assert kept.sum() == TAUGHT_AT_LEAST and kept[-TAUGHT_AT_LEAST:].all()
+    among = np.arange(40) % 2 == 0  # a kind left out is never taught, even among the loudest
+    assert not taught(few, among)[~among].any() and taught(few, among).sum() == TAUGHT_AT_LEAST
