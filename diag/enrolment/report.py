@@ -95,8 +95,8 @@ def stand_in_lines(summary: dict) -> list[str]:
              "propsim's damage injected into this drone's windows at the rpm heard in them: the "
              "reference paper's broken blades (prop_a: 10 in cut to 8.6 in; prop_b: to 9.6 in) "
              "and a chipped tip, a bent blade, an added mass and a cracked blade at drawn "
-             "severities. They teach the detector which "
-             "way damage moves this drone's sound, and, each judged by a fit without "
+             "severities. Those louder than the drone at its orders teach the detector "
+             "which way damage moves this drone's sound, and all, each judged by a fit without "
              "its fold, measure which faults of propsim's kind this drone's noise hides, not "
              "how a real break will sound. "
              f"Windows with no blade-pass tone to put a fault at: {s['not_made']}.", ""]

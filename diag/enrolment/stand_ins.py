@@ -4,10 +4,10 @@ paper's blades broken short (prop_a, prop_b) and each of propsim.physics.damage'
 (chipped tip, bent blade, added mass, cracked blade) at a severity drawn from the base
 airframe's range.
 
-They teach the enrolled detector's stand-in head which way damage moves this drone's
-sound (drone_fit.py), and in the report they measure which faults of propsim's kind this
-drone's own noise would hide. Stand-ins are made from windows spread over every fold, so each
-is judged by a fit that never saw the window it was made from.
+The audible ones (``taught``) teach the enrolled detector's stand-in head which way damage
+moves this drone's sound (drone_fit.py), and in the report they measure which faults of
+propsim's kind this drone's own noise would hide. Stand-ins are made from windows spread
+over every fold, so each is judged by a fit that never saw the window it was made from.
 """
 
 from __future__ import annotations
