@@ -33,8 +33,7 @@ from propsim.physics.synth import (
     HIGHEST_TONE,
     TABLE_SIZE,
     RevolutionLookup,
-    blade_table,
-    flutter_signal,
+    cracked_blade_flutter,
     render,
     tone_table,
 )
@@ -164,9 +163,8 @@ def _broken_rotor(shaft_hz: np.ndarray, fs: int, injection: dict) -> tuple[np.nd
     angle = RevolutionLookup(np.cumsum(shaft_hz) / fs + rng.uniform())
     rotor = angle.read(table)
     if injection.get("flutter"):  # the cracked blade's loading flutters, as synth renders it
-        alone = np.where(np.arange(len(share)) == 0, share, 0.0)
-        rotor = rotor + angle.read(blade_table(injection, alone, orders, phases, jitter)) \
-            * flutter_signal(injection["flutter"], len(shaft_hz), fs)
+        rotor = rotor + cracked_blade_flutter(injection, angle, share, orders, phases, jitter,
+                                              injection["flutter"], fs)
     return rotor, float(np.sum(harmonics ** 2) / 2)
 
 

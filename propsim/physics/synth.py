@@ -185,9 +185,8 @@ def rotor_signal(recipe: dict, index: int, grid: SampleGrid, shaft_hz: np.ndarra
         damaged = tone_table(recipe, gains * share, orders, phases, jitter, fault["imbalance"])
         tonal += broken * (angle.read(damaged) - tonal)
         if fault.get("flutter"):
-            alone = np.where(np.arange(blades) == 0, gains * share, 0.0)
-            blade = angle.read(blade_table(recipe, alone, orders, phases, jitter))
-            tonal += broken * blade * flutter_signal(fault["flutter"], grid.length, fs)
+            tonal += broken * cracked_blade_flutter(recipe, angle, gains * share, orders, phases,
+                                                    jitter, fault["flutter"], fs)
         # the unequal blades also stir the air unequally: broadband modulated once per turn
         modulation += broken * min(0.5, fault["imbalance"]) * angle.cos(1)
     broadband = noise * modulation * np.float32(10 ** (recipe["broadband_db"] / 20) / _rms(noise))
@@ -294,7 +293,7 @@ def tone_table(recipe, gains, orders, phases, jitter, imbalance) -> np.ndarray:
     return np.append(table, table[0])  # closed, so interpolation wraps
 
 
-def blade_table(recipe, gains, orders, phases, jitter) -> np.ndarray:
+def _blade_table(recipe, gains, orders, phases, jitter) -> np.ndarray:
     """One revolution of the tones of the blades in ``gains`` alone (zero gain: left out)."""
     n = len(orders)
     bins = np.zeros(TABLE_SIZE // 2 + 1, complex)
@@ -302,6 +301,16 @@ def blade_table(recipe, gains, orders, phases, jitter) -> np.ndarray:
                     * jitter[:n] * phases[:n])
     table = np.fft.irfft(bins, TABLE_SIZE) * (TABLE_SIZE / 2)
     return np.append(table, table[0])
+
+
+def cracked_blade_flutter(recipe, angle, gains, orders, phases, jitter, flutter: dict,
+                          fs: int) -> np.ndarray:
+    """What a cracked blade adds to its rotor's steady tones: the tones of that blade (the
+    first of ``gains``) alone, its loading fluttering (``flutter_signal``), on the rotor's
+    ``angle``. synth renders it and listening.inject adds it to a real recording."""
+    alone = np.where(np.arange(len(gains)) == 0, gains, 0.0)
+    blade = angle.read(_blade_table(recipe, alone, orders, phases, jitter))
+    return blade * flutter_signal(flutter, len(blade), fs)
 
 
 def flutter_signal(flutter: dict, length: int, fs: int) -> np.ndarray:
