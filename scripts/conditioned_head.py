@@ -48,8 +48,9 @@ from diag.experiments.enrol.drones import (  # noqa: E402
     synthetic_drones,
     write_enrolment,
 )
-from diag.experiments.enrol.metrics import AUDIBLE_DB, LOUD_BANDS, auc  # noqa: E402
+from diag.experiments.enrol.metrics import LOUD_BANDS, auc  # noqa: E402
 from propsim.datasets.noise_bank import load_noise_bank  # noqa: E402
+from propsim.listening.inject import AUDIBLE_SIGNATURE_DB  # noqa: E402
 from propsim.physics.noise_mix import realdata_root  # noqa: E402
 
 ENROL_S = 60.0
@@ -143,7 +144,7 @@ def figures(drone: dict, scores: np.ndarray) -> tuple[float, float]:
     """ROC-AUC over every fault and band, and on audible faults at SNR >= 0 dB."""
     faulty = drone["faulty"].astype(bool)
     loud = np.isin(drone["band"], LOUD_BANDS)
-    heard = faulty & loud & (drone["signature_db"] >= AUDIBLE_DB)
+    heard = faulty & loud & (drone["signature_db"] >= AUDIBLE_SIGNATURE_DB)
     return (auc(scores[~faulty], scores[faulty]),
             auc(scores[~faulty & loud], scores[heard]))
 

@@ -18,13 +18,12 @@ import numpy as np
 
 from propsim.datasets.airframe import load_airframe
 from propsim.io.errors import UserError
-from propsim.listening.inject import INJECTED_KINDS, draw_injection, inject
+from propsim.listening.inject import AUDIBLE_SIGNATURE_DB, INJECTED_KINDS, draw_injection, inject
 
 KINDS = INJECTED_KINDS  # every kind of damage propsim renders
 BASE_BY_BLADES = {2: "quad_b", 3: "quad_9in_3blade"}  # whose damaged propellers to copy
 BPF_SEARCH = 1.3  # the rpm is searched this far either side of the recording's blade-pass tone
 SEED_OFFSET = 104_729  # keeps the stand-ins' draws apart from the noise copies'
-TAUGHT_MIN_SIGNATURE_DB = 0.0  # the project's "audible": louder than the drone at its orders
 TAUGHT_AT_LEAST = 20  # so few stand-ins would give the head a direction per noise draw
 
 
@@ -42,12 +41,12 @@ class StandIns:
 
 def taught(signature_db, among: np.ndarray) -> np.ndarray:
     """Which stand-ins (of those ``among`` allows) teach the stand-in head: the ones the
-    drone's own sound does not hide (signature at least TAUGHT_MIN_SIGNATURE_DB), and never
+    drone's own sound does not hide (audible: signature at least AUDIBLE_SIGNATURE_DB), and never
     fewer than the TAUGHT_AT_LEAST loudest. A stand-in buried under the drone's own shaft
     orders sounds like its healthy window, so labelled faulty it teaches the head that
     window's noise, not which way damage moves the sound."""
     signature = np.where(among, np.asarray(signature_db, dtype=float), -np.inf)
-    keep = signature >= TAUGHT_MIN_SIGNATURE_DB
+    keep = signature >= AUDIBLE_SIGNATURE_DB
     if keep.sum() < TAUGHT_AT_LEAST:
         keep = np.zeros(len(signature), bool)
         keep[np.argsort(-signature)[:min(TAUGHT_AT_LEAST, int(np.sum(among)))]] = True

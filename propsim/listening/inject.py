@@ -45,6 +45,10 @@ TONE_HARMONICS = 8  # blade-pass harmonics whose tone power sets the level
 RPM_MARGIN = 1.25  # the rpm is searched this far beyond the airframe's low and high thrust
 MIN_TONE_DB = -3.0  # tones weaker than this against the noise in their bands are not heard
 SIGNATURE_ORDERS = 2  # the signature is measured at the shaft orders up to this many BPFs
+# A fault whose signature is at least this is audible: louder than the drone's own sound at
+# the rotor's shaft orders. The one line between heard and buried faults that enrolment's
+# taught stand-ins and every benchmark's "audible" figures draw.
+AUDIBLE_SIGNATURE_DB = 0.0
 INJECTED_KINDS = PAPER_FAULTS + DAMAGE_KINDS
 
 

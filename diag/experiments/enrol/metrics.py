@@ -5,7 +5,7 @@ at the threshold set without test data (score > 0).
 
 Every figure is per SNR band; "pooled" figures put the bands' clips together (each healthy
 clip against each faulty clip of every band), "audible" keeps faults whose signature against
-the clip's own noise is at least AUDIBLE_DB, heard at SNR >= 0 dB.
+the clip's own noise is at least AUDIBLE_SIGNATURE_DB, heard at SNR >= 0 dB.
 """
 
 from __future__ import annotations
@@ -13,8 +13,9 @@ from __future__ import annotations
 import numpy as np
 from sklearn.metrics import roc_auc_score, roc_curve
 
+from propsim.listening.inject import AUDIBLE_SIGNATURE_DB
+
 MAX_FPR = 0.1
-AUDIBLE_DB = 0.0
 LOUD_BANDS = ("raw", "20", "10", "0")  # SNR >= 0 dB
 
 
@@ -47,7 +48,7 @@ def drone_figures(scores: dict, judged, thresholded: bool) -> dict:
     """Figures of one method on one drone. ``scores``: band -> {"healthy", "faulty"} arrays;
     ``judged`` gives each faulty clip's kind, severity and signature."""
     kinds = np.asarray(judged.kind)
-    audible = np.asarray(judged.signature_db, dtype=float) >= AUDIBLE_DB
+    audible = np.asarray(judged.signature_db, dtype=float) >= AUDIBLE_SIGNATURE_DB
     severity = np.asarray([np.nan if s is None else s for s in judged.severity], dtype=float)
     bands = list(scores)
     loud = [b for b in bands if b in LOUD_BANDS]

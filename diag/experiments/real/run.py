@@ -56,9 +56,9 @@ from propsim.datasets.airframe import load_airframe
 from propsim.io.dataset_folder import manifest_column
 from propsim.io.files import write_json
 from propsim.io.lock import exclusive_lock
+from propsim.listening.inject import AUDIBLE_SIGNATURE_DB
 
 PIPELINES = ("naive", "twin", "real", "full")
-AUDIBLE_DB = 0.0  # an injected fault at least this loud against the clip's noise (signature_db)
 TARGET_FALSE_ALARMS, TARGET_DETECTION = 0.02, 0.95  # our targets for the full pipeline
 
 
@@ -179,7 +179,7 @@ def _held_out_sets(data: dict, others: dict, rec, out: Path) -> dict:
             **{f"other_{Path(k).name}": d for k, d in others.items()},
             "twin_healthy": condition(twin_test, "healthy"),
             "injected_audible": injected.subset(
-                c for c in injected.clips if loud[c.path] >= AUDIBLE_DB),
+                c for c in injected.clips if loud[c.path] >= AUDIBLE_SIGNATURE_DB),
             "injected_prop_a": condition(injected, "prop_a"),
             "injected_prop_b": condition(injected, "prop_b"),
             "twin_prop_a": condition(twin_test, "prop_a"),

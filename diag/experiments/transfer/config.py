@@ -18,6 +18,7 @@ from diag.experiments.config import (
 )
 from propsim.io.errors import UserError
 from propsim.io.schema import Range, spec
+from propsim.listening.inject import AUDIBLE_SIGNATURE_DB
 
 
 @dataclass(frozen=True)
@@ -69,7 +70,7 @@ class Protocol:
     seeds: tuple[int, ...] = (0, 1, 2)
     # the test set is also scored on its healthy clips and the faults at least this loud
     # against the same clip without the fault (``propsim.listening.inject.recipe_signature_db``)
-    audible_db: float = spec(0.0, ge=-60, le=60)
+    audible_db: float = spec(AUDIBLE_SIGNATURE_DB, ge=-60, le=60)
     # the test set also scored per band of the test noise's drawn SNR: target_data.test_snr_db
     # cut into this many bands of equal width (slices.py)
     snr_bands: int = spec(3, ge=1, le=12)
