@@ -22,6 +22,7 @@ TARGET_S = "60"  # the amount the targets are stated at
 SYNTHETIC_TARGETS = (
     ("auc_audible", 0.97, "ROC-AUC, audible faults (signature >= 0 dB) at SNR >= 0 dB"),
     ("auc_pooled", 0.90, "ROC-AUC, every fault and SNR band"))
+LEFT_OUT_TARGET = 0.85  # ROC-AUC of the kinds left out of the stand-ins, mean over kinds
 REAL_FALSE_ALARMS = (("false_alarms.raw", 0.02, "raw"),
                      ("false_alarms.20", 0.05, "ESC-50 fold 4 at 20 dB"),
                      ("false_alarms.10", 0.05, "at 10 dB"), ("false_alarms.0", 0.05, "at 0 dB"))
@@ -111,7 +112,7 @@ def _set_section(name: str, table: dict, summary: dict) -> list:
 
 def _left_out(by_amount: dict) -> list:
     """Each kind judged by diag enroll with and without that kind's stand-ins."""
-    amount = TARGET_S if TARGET_S in by_amount else next(iter(by_amount), None)
+    amount = _shown_amount(by_amount)
     if amount is None or not by_amount[amount]:
         return []
     figures = by_amount[amount]
@@ -124,17 +125,22 @@ def _left_out(by_amount: dict) -> list:
     return lines
 
 
-def left_out_mean(by_amount: dict, key: str = "auc_by_kind") -> float | None:
+def left_out_mean(by_amount: dict) -> float | None:
     """The mean over kinds of the kinds-left-out ROC-AUC at the target amount."""
     figures = by_amount.get(TARGET_S, {})
-    values = [v["mean"] for k, v in figures.items() if k.startswith(f"{key}.")
+    values = [v["mean"] for k, v in figures.items() if k.startswith("auc_by_kind.")
               and v is not None and v["mean"] is not None]
     return float(sum(values) / len(values)) if values else None
 
 
+def _shown_amount(by_amount: dict) -> str | None:
+    """The enrolment amount a table shows: the targets' where it was run, else the first."""
+    return TARGET_S if TARGET_S in by_amount else next(iter(by_amount), None)
+
+
 def _by_kind(table: dict) -> list:
     """AUC by damage kind and severity half at the target amount, every method."""
-    amount = TARGET_S if TARGET_S in table else next(iter(table))
+    amount = _shown_amount(table)
     keys = sorted(k for k in table[amount]["enrolled"] if k.startswith(("auc_by_kind.",
                                                                         "auc_by_severity.")))
     if not keys:
@@ -167,8 +173,8 @@ def _verdicts(summary: dict) -> list:
         if name == "synthetic":
             value = left_out_mean(summary.get(LEFT_OUT, {}).get(name, {}))
             out.append(f"- {name}: ROC-AUC of the kinds left out of the stand-ins, mean over "
-                       f"kinds: {_fmt(value, 'auc')} (target >= 0.850): "
-                       f"{'met' if value is not None and value >= 0.85 else 'NOT met'}")
+                       f"kinds: {_fmt(value, 'auc')} (target >= {_fmt(LEFT_OUT_TARGET, 'auc')}): "
+                       f"{'met' if value is not None and value >= LEFT_OUT_TARGET else 'NOT met'}")
         behind = [key for key in RANKED if not _ahead(table[TARGET_S], key)]
         out.append(f"- {name}: ahead of both baselines in {', '.join(RANKED)}: "
                    + ("yes" if not behind else f"no (behind in {', '.join(behind)})"))
