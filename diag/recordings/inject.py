@@ -29,11 +29,9 @@ from propsim.io.files import write_text, yaml_text
 from propsim.listening.inject import draw_injection, inject
 from propsim.physics.damage import PAPER_FAULTS
 
-FAULTS = PAPER_FAULTS
-
 
 def inject_dataset(data: Dataset | str | Path, frame: Airframe, out: str | Path,
-                   per_clip: int = 2, seed: int = 0, faults: Sequence[str] = FAULTS,
+                   per_clip: int = 2, seed: int = 0, faults: Sequence[str] = PAPER_FAULTS,
                    min_signature_db: float | None = None, progress: bool | None = None,
                    log=None) -> Dataset:
     """Write the injected dataset ``out`` from the healthy clips of ``data``; return it.
