@@ -90,11 +90,18 @@ def _embedded(rng, trunk, kinds=("prop_a", "added_mass"), per_kind=30):
                     rng.normal(size=len(kind)), faulty + 0.1 * rng.normal(size=faulty.shape), None)
 
 
+def _moved(embedded, which):
+    """``embedded`` with the stand-ins ``which`` selects, and their noise copies, moved far."""
+    from dataclasses import replace
+
+    shift = 5.0 * np.asarray(which)[:, None]
+    return replace(embedded, faulty=embedded.faulty + shift,
+                   faulty_noisy=embedded.faulty_noisy + shift)
+
+
 def test_a_kind_left_out_never_shapes_the_detector():
     """diag run enrol's kinds left out: the detector fitted without a kind is the same whatever
     that kind's stand-ins hold, and differs from the one that saw them."""
-    from dataclasses import replace
-
     from diag.core.model_file import load_model
     from diag.core.shipped_model import shipped_model_path
     from diag.enrolment.enrol import EnrolConfig, fit_enrolment
@@ -102,8 +109,7 @@ def test_a_kind_left_out_never_shapes_the_detector():
     trunk, config = load_model(shipped_model_path()), EnrolConfig()
     embedded = _embedded(np.random.default_rng(3), trunk)
     mass = np.asarray(embedded.stand_ins.kind) == "added_mass"
-    moved = replace(embedded, faulty=embedded.faulty + 5.0 * mass[:, None],
-                    faulty_noisy=embedded.faulty_noisy + 5.0 * mass[:, None])
+    moved = _moved(embedded, mass)
     left, again = (fit_enrolment(e, trunk, config, leave_out="added_mass")
                    for e in (embedded, moved))
     assert np.array_equal(left.detector.direction, again.detector.direction)
@@ -129,9 +135,7 @@ def test_stand_ins_the_drones_own_sound_hides_never_teach_the_head():
     signature = np.tile([-9.0, 4.0], len(embedded.stand_ins.kind) // 2)
     stand_ins = replace(embedded.stand_ins, signature_db=list(signature))
     embedded = replace(embedded, stand_ins=stand_ins)
-    buried = (signature < 0)[:, None]
-    moved = replace(embedded, faulty=embedded.faulty + 5.0 * buried,
-                    faulty_noisy=embedded.faulty_noisy + 5.0 * buried)
+    moved = _moved(embedded, signature < 0)
     fits = [fit_enrolment(e, trunk, config) for e in (embedded, moved)]
     assert np.array_equal(fits[0].detector.direction, fits[1].detector.direction)
     assert fits[0].threshold == fits[1].threshold
