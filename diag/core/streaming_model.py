@@ -4,8 +4,13 @@ Propnet pools over time inside its convolutions, so nothing of one hop's window 
 by the next hop's, and every 0.1 s hop judges a whole 1 s window again. Here the time axis is
 never pooled: a frame encoder whose convolutions are causal and unpadded ("valid") along time
 (full, strided, along frequency) turns every spectrogram frame into one map (channels, bands),
-and the head judges a window by the mean of the last ``ring_frames`` maps over time, then the
-mean and max over bands (propnet's pooling). A frame's map depends only on itself and the
+and the head judges a window by two means over time: of the last ``ring_frames`` maps (the
+whole window) and of the last ``recent_frames`` of them (a quarter second), each then the mean
+and max over bands (propnet's pooling). The short mean is there for a break: with the whole
+window's mean alone the head's logit is, to first order, a straight line in the share of the
+window that is broken, so the alarm waited for most of the window to be broken (median 1.03
+to 1.23 s on the README's model path, against propnet's 0.30 s); the quarter second is broken
+all through a quarter second after the break. A frame's map depends only on itself and the
 ``receptive - 1`` frames before it, so a stream keeps
 
 - a ring of the last ``ring_frames`` frame maps, and
@@ -36,6 +41,8 @@ from diag.core.stream_shapes import receptive_frames, ring_frames, state_shapes
 from propsim.io.errors import UserError
 
 NAME = "streamnet"
+RECENT_S = 0.25  # the head's second mean: the last quarter second of the window (module doc)
+DEFAULT_TIME_KERNELS = (3, 3, 1, 1, 1)
 FRAME_RATE_TOLERANCE = 1e-9  # relative: the frame rate a model file records against its features
 
 
@@ -66,8 +73,8 @@ class StreamNet(nn.Module):
 
     def __init__(self, n_classes: int = 2, n_freq: int | None = None,
                  window_frames: int | None = None, frame_rate_hz: float | None = None,
-                 channels: tuple = (8, 16, 32, 48, 64), time_kernels: tuple = (3, 3, 1, 1, 1),
-                 whiten_bins: int = 31, dropout: float = 0.2):
+                 channels: tuple = (8, 16, 32, 48, 64), time_kernels: tuple = DEFAULT_TIME_KERNELS,
+                 whiten_bins: int = 31, dropout: float = 0.2, recent_frames: int = 0):
         super().__init__()
         channels = tuple(int(c) for c in channels)
         time_kernels = tuple(int(k) for k in time_kernels)
@@ -82,16 +89,23 @@ class StreamNet(nn.Module):
                 or window_frames < self.receptive):
             raise UserError(f"{NAME}: window_frames must be a whole number of frames >= its "
                             f"receptive field of {self.receptive}, got {window_frames!r}")
+        ring = ring_frames(window_frames, time_kernels)
+        if (isinstance(recent_frames, bool) or not isinstance(recent_frames, int)
+                or not 0 <= recent_frames <= ring):
+            raise UserError(f"{NAME}: recent_frames must be a whole number of frames from 0 "
+                            f"(none) to its ring of {ring}, got {recent_frames!r}")
         self.kwargs = dict(n_classes=n_classes, n_freq=n_freq, window_frames=window_frames,
                            frame_rate_hz=frame_rate_hz, channels=list(channels),
                            time_kernels=list(time_kernels), whiten_bins=whiten_bins,
-                           dropout=dropout)
+                           dropout=dropout, recent_frames=recent_frames)
         self.fixed_frames = window_frames
-        self.ring_frames = ring_frames(window_frames, time_kernels)
+        self.ring_frames, self.recent_frames = ring, recent_frames
         self.whiten_bins = whiten_bins
         self.blocks = nn.ModuleList([CausalBlock(a, b, k) for a, b, k in
                                      zip((1,) + channels, channels, time_kernels)])
-        self.head = nn.Sequential(nn.Dropout(dropout), nn.Linear(2 * channels[-1], n_classes))
+        pools = 2 if recent_frames else 1  # a file from before the short mean has none
+        self.head = nn.Sequential(nn.Dropout(dropout),
+                                  nn.Linear(2 * pools * channels[-1], n_classes))
 
     # --- the whole window --------------------------------------------------------------
 
@@ -111,10 +125,17 @@ class StreamNet(nn.Module):
         return h
 
     def pool_logits(self, maps: torch.Tensor) -> torch.Tensor:
-        """Logits of frame maps (batch, channels, bands, frames): mean over frames, then the
-        mean and max over bands, then the head."""
-        spectrum = maps.mean(dim=3)
-        return self.head(torch.cat([spectrum.mean(dim=2), spectrum.amax(dim=2)], dim=1))
+        """Logits of frame maps (batch, channels, bands, frames): the mean over all frames and
+        over the last ``recent_frames``, each then the mean and max over bands, then the head."""
+        pooled = [maps.mean(dim=3)]
+        if self.recent_frames:
+            pooled.append(maps[..., -self.recent_frames:].mean(dim=3))
+        return self.spectrum_logits(pooled)
+
+    def spectrum_logits(self, pooled: list) -> torch.Tensor:
+        """The head on means over time (each batch, channels, bands): mean and max over bands."""
+        parts = [p for spectrum in pooled for p in (spectrum.mean(dim=2), spectrum.amax(dim=2))]
+        return self.head(torch.cat(parts, dim=1))
 
     def whiten(self, x: torch.Tensor) -> torch.Tensor:
         """Each frame minus its running mean over ``whiten_bins`` bins (edges: the bins that
@@ -140,9 +161,13 @@ class StreamNet(nn.Module):
         its window's (the means from cumulative sums in float64, so each is O(1))."""
         sums = F.pad(maps[0].double().cumsum(dim=2), (1, 0))
         first = torch.as_tensor(first, dtype=torch.long)
-        means = (sums[..., first + self.ring_frames] - sums[..., first]) / self.ring_frames
-        spectrum = means.permute(2, 0, 1).float()  # (windows, channels, bands)
-        return self.head(torch.cat([spectrum.mean(dim=2), spectrum.amax(dim=2)], dim=1))
+        end = first + self.ring_frames
+        spans = [(first, self.ring_frames)]
+        if self.recent_frames:
+            spans.append((end - self.recent_frames, self.recent_frames))
+        pooled = [((sums[..., end] - sums[..., start]) / n).permute(2, 0, 1).float()
+                  for start, n in spans]  # each (windows, channels, bands)
+        return self.spectrum_logits(pooled)
 
     def reset_head(self, n_classes: int) -> None:
         self.head[-1] = nn.Linear(self.head[-1].in_features, n_classes)
@@ -181,9 +206,12 @@ class StreamNet(nn.Module):
 
 
 def window_arguments(settings: FeatureSettings, window_s: float) -> dict:
-    """The arguments training gives a new streamnet: its window and its frame rate."""
-    return {"window_frames": settings.frames_for_seconds(window_s),
-            "frame_rate_hz": frame_rate_hz(settings)}
+    """The arguments training gives a new streamnet: its window, its frame rate and its short
+    mean's frames (a quarter second, never more than the window's ring)."""
+    window = settings.frames_for_seconds(window_s)
+    recent = max(1, round(RECENT_S * frame_rate_hz(settings)))
+    return {"window_frames": window, "frame_rate_hz": frame_rate_hz(settings),
+            "recent_frames": min(recent, ring_frames(window, DEFAULT_TIME_KERNELS))}
 
 
 def frame_rate_hz(settings: FeatureSettings) -> float:
@@ -191,14 +219,15 @@ def frame_rate_hz(settings: FeatureSettings) -> float:
 
 
 def check_stream_fields(path, name: str, kwargs: dict, settings: FeatureSettings) -> None:
-    """A streamnet's window and frame rate as its file records them, before anything is built:
-    whole frames within the longest window, the frame rate its features give. A refusal is one
-    line naming the file and the field. Other models pass."""
+    """A streamnet's window, frame rate and short mean as its file records them, before
+    anything is built: whole frames within the longest window, the frame rate its features give,
+    a short mean within the ring. A refusal is one line naming the file and the field. Other
+    models pass."""
     if name != NAME:
         return
-    size, kernels = kwargs.get("window_frames"), kwargs.get("time_kernels", [3, 3, 1, 1, 1])
-    shortest = receptive_frames(k for k in kernels if isinstance(k, int)
-                                and not isinstance(k, bool))
+    size, kernels = kwargs.get("window_frames"), kwargs.get("time_kernels", DEFAULT_TIME_KERNELS)
+    whole = [k for k in kernels if isinstance(k, int) and not isinstance(k, bool)]
+    shortest = receptive_frames(whole)
     longest = settings.frames_for_seconds(MAX_WINDOW_S)
     if isinstance(size, bool) or not isinstance(size, int) or not shortest <= size <= longest:
         raise UserError(f"{path}: model_kwargs.window_frames (the ring's window) must be a whole "
@@ -209,6 +238,10 @@ def check_stream_fields(path, name: str, kwargs: dict, settings: FeatureSettings
             math.isfinite(rate) and abs(rate - wanted) <= FRAME_RATE_TOLERANCE * wanted):
         raise UserError(f"{path}: model_kwargs.frame_rate_hz is {rate!r}, but its feature "
                         f"settings give {wanted:g} frames per second")
+    recent, ring = kwargs.get("recent_frames", 0), ring_frames(size, whole)
+    if isinstance(recent, bool) or not isinstance(recent, int) or not 0 <= recent <= ring:
+        raise UserError(f"{path}: model_kwargs.recent_frames (the head's short mean) must be a "
+                        f"whole number of frames from 0 to the ring's {ring}, got {recent!r}")
 
 
 def is_streaming(model) -> bool:
