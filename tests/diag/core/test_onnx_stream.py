@@ -25,7 +25,7 @@ SETTINGS = FeatureSettings()
 def stream_file(folder, window_frames=28):
     torch.manual_seed(2)
     model = build_model("streamnet", n_freq=SETTINGS.n_bins, window_frames=window_frames,
-                        frame_rate_hz=SETTINGS.sample_rate / SETTINGS.hop)
+                        frame_rate_hz=SETTINGS.sample_rate / SETTINGS.hop, recent_frames=8)
     for norm in model.modules():
         if isinstance(norm, torch.nn.BatchNorm2d):
             norm.running_mean.uniform_(-0.5, 0.5)

@@ -20,10 +20,10 @@ SETTINGS = FeatureSettings()
 
 @pytest.fixture(scope="module")
 def stream_model(tmp_path_factory):
-    """An untrained streamnet whose batch norms are not the identity."""
+    """An untrained streamnet as training builds it, whose batch norms are not the identity."""
     torch.manual_seed(1)
     model = build_model("streamnet", n_freq=SETTINGS.n_bins, window_frames=28,
-                        frame_rate_hz=SETTINGS.sample_rate / SETTINGS.hop)
+                        frame_rate_hz=SETTINGS.sample_rate / SETTINGS.hop, recent_frames=8)
     for norm in model.modules():
         if isinstance(norm, torch.nn.BatchNorm2d):
             norm.running_mean.uniform_(-0.5, 0.5)
