@@ -63,6 +63,10 @@ class TargetData:
     test_snr_db: Range = (-5.0, 5.0)  # low SNR outdoors
 
 
+DEFAULT_NETWORKS = ("propnet", "paper_cnn")
+TRANSFER_NETWORKS = ("propnet", "paper_cnn", "streamnet")
+
+
 @dataclass(frozen=True)
 class Protocol:
     learning_curve: tuple[int, ...] = (0, 2, 5, 10, 20)  # shots per class
@@ -99,10 +103,16 @@ class TransferExperiment(ExperimentConfig):
     # order_bpf_hz). paper_cnn stays on the plain spectrogram: its fixed window is more blade
     # passes than a second of the fleet's slowest rotors holds.
     propnet_order_bpf_hz: float = spec(0.0, ge=0)
+    # the networks pretrained, fine-tuned and scored beside the shaft-order baseline
+    networks: tuple[str, ...] = DEFAULT_NETWORKS
 
     def problem(self):
         if not self.targets:
             return "targets", "needs at least one held-out airframe"
+        if not self.networks or len(set(self.networks)) != len(self.networks) or any(
+                n not in TRANSFER_NETWORKS for n in self.networks):
+            return "networks", (f"one or more of {', '.join(TRANSFER_NETWORKS)}, each once; got "
+                                f"{list(self.networks)}")
         if self.propnet_order_bpf_hz and not 20 <= self.propnet_order_bpf_hz <= 2000:
             return "propnet_order_bpf_hz", "must be 0 (plain spectrogram) or lie in 20 to 2000 Hz"
         lo, hi = self.target_data.test_snr_db

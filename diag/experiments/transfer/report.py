@@ -4,21 +4,19 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from diag.experiments.transfer.config import TransferExperiment
+from diag.experiments.transfer.config import TRANSFER_NETWORKS, TransferExperiment
 from propsim.io.files import write_text
 
-NAMES = {"propnet": "propnet, pretrained on the fleet",
-         "paper_cnn": "paper_cnn, pretrained on the fleet",
+NAMES = {**{n: f"{n}, pretrained on the fleet" for n in TRANSFER_NETWORKS},
          "baseline": "shaft-order baseline (fleet + shots)"}
-SHORT_NAMES = {"propnet": "propnet", "paper_cnn": "paper_cnn", "baseline": "shaft-order baseline"}
+SHORT_NAMES = {**{n: n for n in TRANSFER_NETWORKS}, "baseline": "shaft-order baseline"}
 CEILING_COLUMN = "ceiling: own pool"  # trained on it alone (the networks from scratch)
-LEFT_OUT_NAMES = {"propnet": "propnet, pretrained on the fleet + other pools",
-                  "paper_cnn": "paper_cnn, pretrained on the fleet + other pools",
+LEFT_OUT_NAMES = {**{n: f"{n}, pretrained on the fleet + other pools" for n in TRANSFER_NETWORKS},
                   "baseline": "shaft-order baseline (fleet + other pools + shots)"}
 
 
 def write_report(exp: TransferExperiment, summary: dict, run_dir: Path) -> Path:
-    shots = list(summary["learning_curve"]["propnet"])
+    shots = list(next(iter(summary["learning_curve"].values())))
     at = "10" if "10" in shots else shots[-1]
     left_out = summary.get("leave_one_out")
     lines = [f"# {exp.name}", "", exp.description.strip(), "",
@@ -125,7 +123,7 @@ def _sliced_table(rows: dict, figure: str, what: str, shots: list[str]) -> list[
     header = [f"| method | {what} | " + " | ".join(columns) + " |",
               "|---|---|" + "---:|" * (len(shots) + 1)]
     body = []
-    for m in SHORT_NAMES:
+    for m in next(iter(rows.values()))[figure]:
         for name, row in rows.items():
             cells = [row[figure][m][k] for k in shots] + [row["ceiling"][figure][m]]
             body.append(f"| {SHORT_NAMES[m]} | {name} | "
@@ -145,7 +143,7 @@ def _propnet_input(exp: TransferExperiment) -> str:
     if exp.propnet_order_bpf_hz:
         return (f"propnet reads order-tracked clips (constant blade-pass angle, the blade-pass "
                 f"tone at {exp.propnet_order_bpf_hz:g} Hz); paper_cnn the plain spectrogram.")
-    return "Both networks read the plain spectrogram."
+    return "Every network reads the plain spectrogram."
 
 
 def _table(curve: dict, shots: list[str], names: dict = NAMES,
@@ -160,7 +158,7 @@ def _table(curve: dict, shots: list[str], names: dict = NAMES,
 
 
 def _conditions(by_condition: dict, at: str) -> list[str]:
-    conditions = list(by_condition["propnet"][at])
+    conditions = list(next(iter(by_condition.values()))[at])
     header = ["| method | " + " | ".join(conditions) + " |", "|---|" + "---:|" * len(conditions)]
     return header + [f"| {NAMES[m]} | " + " | ".join(_cell(by_condition[m][at][c])
                                                      for c in conditions) + " |"

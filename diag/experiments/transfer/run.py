@@ -27,11 +27,15 @@ from diag.core.data import CLASS_SETS, Dataset, load_dataset, load_datasets, spl
 from diag.core.train import TrainConfig, finetune, finetune_config, pretrain
 from diag.experiments.common import cached_seed, say, settings_key
 from diag.experiments.transfer.ceiling import CEILING, ceiling_scores
-from diag.experiments.transfer.config import TransferExperiment, load_transfer_experiment
+from diag.experiments.transfer.config import (
+    DEFAULT_NETWORKS,
+    TransferExperiment,
+    load_transfer_experiment,
+)
 from diag.experiments.transfer.leave_one_out import FLEET, left_out, pretraining_sets
 from diag.experiments.transfer.scoring import network_probabilities, scored
 from diag.experiments.transfer.slices import AUDIBLE, SlicedTest, SnrBands, sliced_test_folder
-from diag.experiments.transfer.summary import METHODS, NETWORKS, summarise
+from diag.experiments.transfer.summary import methods, summarise
 from propsim.datasets.airframe import load_airframe
 from propsim.datasets.dataset import generate
 from propsim.datasets.family import load_family
@@ -54,7 +58,7 @@ def run_transfer(path: str | Path, progress: bool | None = None) -> Path:
     data = prepare_data(exp, progress)
     key, sets = experiment_key(exp), pretraining_sets(data, exp.protocol.leave_one_out)
     networks = {name: {m: pretrained(exp, m, folders, run_dir, pretraining_key(exp), progress,
-                                     name) for m in NETWORKS}
+                                     name) for m in exp.networks}
                 for name, folders in sets.items()}
     features = BaselineFeatures(data["blades"])
     seeds = [cached_seed(exp.name, seed, run_dir, key, "fine-tuning and testing",
@@ -157,10 +161,11 @@ def run_seed(exp, data, networks, sets, features, seed, models: Path, progress=N
         pool = load_dataset(parts["pool"])
         slices = sliced_test_folder(str(parts["test"]), bands.edges, exp.protocol.audible_db)
         shared = (features, pool, slices, seed, models, progress)
+        overrides = {m: network_features(exp, m) for m in exp.networks}
         result[name] = {
             **target_curve(exp, networks[FLEET], fitted_on[FLEET], name, *shared),
-            CEILING: ceiling_scores(exp.training, {m: network_features(exp, m) for m in NETWORKS},
-                                    features, pool, slices, name, seed, models, progress),
+            CEILING: ceiling_scores(exp.training, overrides, features, pool, slices, name, seed,
+                                    models, progress),
             "audible_faults": slices.faults_in(AUDIBLE), "faults": _faulty_count(slices.test),
             "band_clips": _band_clips(slices, bands), "pool_clips": len(pool)}
         if exp.protocol.leave_one_out:
@@ -176,9 +181,9 @@ def target_curve(exp, networks: dict, fitted_on: Dataset, tag: str, features, po
     the ``networks`` fine-tuned on K clips per class of ``pool`` (saved as
     ``<model>_<tag>_<K>shots.pt``), the baseline fitted on ``fitted_on`` plus those clips."""
     test = slices.test
-    curve = {m: {} for m in METHODS}
+    curve = {m: {} for m in methods(exp)}
     for k in exp.protocol.learning_curve:
-        for m in NETWORKS:
+        for m in exp.networks:
             model = networks[m]
             if k:
                 model = finetune(model, pool, k, models / f"{m}_{tag}_{k}shots.pt",
@@ -222,16 +227,19 @@ def pretraining_key(exp: TransferExperiment) -> str:
     only cuts the test sets."""
     relevant = _relevant(replace(exp, protocol=replace(exp.protocol, leave_one_out=False)))
     relevant["protocol"].pop("snr_bands")
+    relevant.pop("networks", None)  # each network's own file: adding one changes no other
     return settings_key(relevant)
 
 
 def _relevant(exp: TransferExperiment) -> dict:
-    """The settings a seed's results depend on. Options left out at their defaults, so runs
-    made before them keep their cached seeds; but snr_bands always in, default or not: seeds
-    saved before it lack the bands, the ceiling and the ROC-AUCs, and must be made again."""
+    """The settings a seed's results depend on. Options left out at their defaults (networks
+    too), so runs made before them keep their cached seeds; but snr_bands always in, default or
+    not: seeds saved before it lack the bands, the ceiling and the ROC-AUCs, and must be made
+    again."""
     relevant = {k: v for k, v in exp.to_dict().items()
                 if k not in ("description", "source_file")
-                and not (k == "propnet_order_bpf_hz" and not v)}
+                and not (k == "propnet_order_bpf_hz" and not v)
+                and not (k == "networks" and tuple(v) == DEFAULT_NETWORKS)}
     relevant["protocol"] = {k: v for k, v in relevant["protocol"].items()
                             if k != "seeds" and not (k == "leave_one_out" and not v)}
     return relevant

@@ -34,7 +34,7 @@ ORDER = {
                      "distracted_per_clip", "train_noise", "train_noise_snr_db", "test_noise",
                      "test_noise_snr_db", "training", "seeds"],
     TransferExperiment: ["name", "kind", "description", "fleet", "targets", "target_data",
-                         "protocol", "training", "propnet_order_bpf_hz"],
+                         "protocol", "training", "propnet_order_bpf_hz", "networks"],
 }
 
 

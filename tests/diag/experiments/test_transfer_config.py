@@ -87,3 +87,13 @@ def _refused_in_one_line(path, capsys, match: str, field: str) -> None:
     assert main(["run", str(path)]) == 2
     err = capsys.readouterr().err.strip()
     assert "t.yaml" in err and field in err and len(err.splitlines()) == 1
+
+
+@pytest.mark.parametrize("networks", ["[]", "[propnet, propnet]", "[resnet]"])
+def test_networks_that_are_none_twice_or_unknown_are_refused_naming_the_field(tmp_path,
+                                                                            networks):
+    path = tmp_path / "t.yaml"
+    path.write_text(f"name: t\nkind: transfer\ntargets: [quad_b]\nnetworks: {networks}\n")
+    with pytest.raises(UserError, match="t.yaml.*networks.*propnet, paper_cnn, streamnet") as e:
+        load_transfer_experiment(path)
+    assert "\n" not in str(e.value)

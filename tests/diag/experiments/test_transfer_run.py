@@ -173,3 +173,40 @@ def test_leaving_each_airframe_out_pretrains_on_the_others_pools_once(tmp_path, 
     assert main(["run", str(path)]) == 0
     assert "pretraining" not in capsys.readouterr().err
     assert {p: p.stat().st_mtime_ns for p in pretrained} == made
+
+
+def test_networks_at_their_default_keep_the_keys_and_another_keeps_the_pretraining_key(
+        tmp_path):
+    # runs made before the option keep their seeds; adding a network adds its own model file,
+    # changes no other, and remakes the seeds (they gain its curve)
+    def loaded(name, networks=None):
+        (tmp_path / name).mkdir()
+        path = _toy(tmp_path / name)
+        if networks is not None:
+            experiment = yaml.safe_load(path.read_text())
+            path.write_text(yaml.safe_dump({**experiment, "networks": networks}))
+        return load_transfer_experiment(path)
+
+    absent, default = loaded("absent"), loaded("default", ["propnet", "paper_cnn"])
+    more = loaded("more", ["propnet", "paper_cnn", "streamnet"])
+    assert experiment_key(absent) == experiment_key(default) != experiment_key(more)
+    assert pretraining_key(absent) == pretraining_key(more)
+
+
+@pytest.mark.slow
+def test_a_toy_transfer_run_of_streamnet_alone_scores_it_beside_the_baseline(tmp_path,
+                                                                            monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    path = _toy(tmp_path)
+    path.write_text(yaml.safe_dump({**yaml.safe_load(path.read_text()),
+                                    "networks": ["streamnet"]}))
+    assert main(["run", str(path)]) == 0
+    run = tmp_path / "runs" / "toy"
+    metrics = json.loads((run / "metrics.json").read_text())
+    assert list(metrics["learning_curve"]) == ["streamnet", "baseline"]
+    assert _in_unit(metrics["learning_curve"]["streamnet"]["1"])
+    assert _in_unit(metrics["ceiling"]["roc_auc"]["streamnet"])
+    assert (run / "models" / "streamnet_fleet.pt").exists()
+    assert not (run / "models" / "propnet_fleet.pt").exists()
+    report = (run / "report.md").read_text()
+    assert "| streamnet, pretrained on the fleet |" in report and "| propnet" not in report
