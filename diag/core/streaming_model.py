@@ -8,9 +8,9 @@ and the head judges a window by two means over time: of the last ``ring_frames``
 whole window) and of the last ``recent_frames`` of them (a quarter second), each then the mean
 and max over bands (propnet's pooling). The short mean is there for a break: with the whole
 window's mean alone the head's logit is, to first order, a straight line in the share of the
-window that is broken, so the alarm waited for most of the window to be broken (median 1.03
-to 1.23 s on the README's model path, against propnet's 0.30 s); the quarter second is broken
-all through a quarter second after the break. A frame's map depends only on itself and the
+window that is broken, so the alarm waited for most of the window to be broken (measured in
+docs/deployment.md); the quarter second is broken all through a quarter second after the
+break. A frame's map depends only on itself and the
 ``receptive - 1`` frames before it, so a stream keeps
 
 - a ring of the last ``ring_frames`` frame maps, and

@@ -41,6 +41,7 @@ protocol:
   snr_bands: 3               # the test set also scored per third of test_snr_db (report.md)
   # leave_one_out: true also tests each airframe from networks pretrained on the fleet plus
   # the other airframes' pools (never its own): about 2.6 times the run time (README)
+# networks: [propnet, paper_cnn]   # the default; streamnet may join (docs/transfer.md)
 training:
   pretrain_epochs: 6
   finetune_epochs: 6

@@ -3,8 +3,9 @@ held-out airframes outdoors, at low SNR, with real noise never heard (ESC-50 fol
 
 Stages: generate (or reuse) the fleet and, per held-out airframe, a pool of the user's clips
 (train noise) and a test set (test noise), each with its own seed, so no recording sits on both
-sides; pretrain propnet and paper_cnn on the fleet once; then per seed and airframe a learning
-curve over K shots per class for both networks (fine-tuned from the fleet) and the classical
+sides; pretrain each of ``networks`` (propnet and paper_cnn unless told) on the fleet once;
+then per seed and airframe a learning curve over K shots per class for each network
+(fine-tuned from the fleet) and the classical
 shaft-order baseline (fitted on the fleet plus the shots), and each method's ceiling, trained
 on the airframe's whole pool alone (``ceiling.py``). Every result is scored on the whole test
 set and on its slices: SNR bands, and the faults one could hear apart from the buried ones
