@@ -15,12 +15,16 @@ def _export_args(p) -> None:
 
 
 def _export(args) -> int:
+    from diag.core.model_file import load_model
     from diag.core.onnx_export import export_onnx
+    from diag.core.streaming_model import is_streaming
     from diag.online.detector_file import carry_detector_file, read_detector_file
 
     out = export_onnx(args.model, args.out, args.int8, args.calibration or (), args.force)
+    inputs = ("each hop's new spectrogram frames and the stream's state (a streamnet's step)"
+              if is_streaming(load_model(args.model)) else "spectrogram windows")
     print(f"wrote {out}: {'int8' if args.int8 else 'fp32'}, {out.stat().st_size / 1024:.0f} KiB, "
-          f"input: spectrogram windows (diag.core.numpy_features makes them)")
+          f"input: {inputs} (diag.core.numpy_features makes them)")
     carried = carry_detector_file(args.model, out)
     if carried:
         by = read_detector_file(out).get("calibrated_by", "diag latency")

@@ -98,3 +98,12 @@ def test_a_graph_whose_state_shapes_are_not_its_metadatas_is_refused(exported, t
 def test_int8_of_a_streamnet_is_refused_in_one_line(exported, tmp_path):
     with pytest.raises(UserError, match="--int8 of a streamnet"):
         export_onnx(exported[0], tmp_path / "q.onnx", int8=True, calibration=[exported[0]])
+
+
+def test_diag_export_of_a_streamnet_says_its_graph_takes_frames_and_state(exported, tmp_path,
+                                                                       capsys):
+    from diag.cli import main
+
+    assert main(["export", "--model", str(exported[0]), "--out", str(tmp_path / "c.onnx")]) == 0
+    said = capsys.readouterr().out
+    assert "new spectrogram frames and the stream's state" in said and "windows" not in said
