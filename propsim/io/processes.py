@@ -44,7 +44,8 @@ class TreeReaper:
     dead raylet and then wait about a minute on a GCS that is gone, so a ``kill -9`` of the
     driver left them running. The watchdog, a child of ours that holds the read end of a pipe,
     keeps a list of our descendants (Linux ``/proc``) every ``WATCH_EVERY_S``; when the pipe
-    closes without ``stop()`` (we died: the kernel closes it for us) it kills them all. Our
+    closes without ``stop()`` (we died: the kernel closes it for us) it stops them all, and
+    whatever they started meanwhile, then kills them (``_freeze_then_kill``). Our
     end of the pipe is not inherited by other children, so only our own death closes it.
     Where ``/proc`` is missing it does nothing."""
 
@@ -88,13 +89,36 @@ def reap_tree(parent_pid: int) -> None:
                 break
         tree = {**{p: s for p, s in tree.items() if _start_time(p) == s},
                 **descendants(parent_pid, exclude=me)}
-    for pid in set(tree) | set(_descendants_of(set(tree), exclude=me)):
-        if pid in tree and _start_time(pid) != tree[pid]:
-            continue  # that number is another process's now
-        try:
-            os.kill(pid, signal.SIGKILL)
-        except OSError:
-            pass
+    _freeze_then_kill(tree, me)
+
+
+def _freeze_then_kill(tree: dict, me: int) -> None:
+    """SIGSTOP every process of ``tree`` ({pid: start time}) and every descendant of them,
+    round after round until a round finds none new, then SIGKILL them all. Killed at once, a
+    process could fork in the moment between the listing and its kill (a raylet starting a
+    worker), and the child would outlive it; a stopped process forks nothing."""
+    known, frozen = dict(tree), set()
+    while True:
+        known.update({p: s for p, s in _descendants_of(set(known), exclude=me).items()
+                      if p not in known})
+        pending = [p for p in known if p not in frozen]
+        if not pending:
+            break
+        for pid in pending:
+            _signal(pid, known[pid], signal.SIGSTOP)
+            frozen.add(pid)
+    for pid in frozen:
+        _signal(pid, known[pid], signal.SIGKILL)
+
+
+def _signal(pid: int, start_time: int, signum: int) -> None:
+    """Signal ``pid`` unless that number is another process's now (another start time)."""
+    if _start_time(pid) != start_time:
+        return
+    try:
+        os.kill(pid, signum)
+    except OSError:
+        pass
 
 
 def descendants(pid: int, exclude: int | None = None) -> dict[int, int]:

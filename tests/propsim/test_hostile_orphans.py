@@ -158,3 +158,50 @@ def test_kill_9_of_a_ray_generate_leaves_no_ray_process(tmp_path):
     proc.send_signal(signal.SIGKILL)
     proc.wait()
     assert _gone_within(tree, 5.0), [_cmdline(p) for p in tree if _alive(p)]
+
+
+FORKER = """
+import os, time
+print("ready", flush=True)
+for _ in range(400):  # a raylet starting workers, as fast as it can
+    if os.fork() == 0:
+        time.sleep(60)
+        os._exit(0)
+    time.sleep(0.002)
+time.sleep(60)
+"""
+
+
+def _in_session(session: int) -> list[int]:
+    """Live (not zombie) processes of one session (field 6 of /proc/PID/stat)."""
+    found = []
+    for entry in filter(str.isdigit, os.listdir("/proc")):
+        try:
+            fields = open(f"/proc/{entry}/stat").read().rsplit(")", 1)[1].split()
+        except (OSError, IndexError):
+            continue
+        if int(fields[3]) == session and fields[0] != "Z":
+            found.append(int(entry))
+    return found
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc/self"), reason="the reaper reads /proc")
+def test_the_reaper_leaves_nothing_of_a_process_that_forks_while_it_is_killed():
+    from propsim.io.processes import _freeze_then_kill, descendants
+
+    proc = subprocess.Popen([sys.executable, "-c", FORKER], stdout=subprocess.PIPE, text=True,
+                            start_new_session=True)  # its own session: every child is in it
+    try:
+        assert proc.stdout.readline().strip() == "ready"
+        time.sleep(0.1)  # forking now
+        _freeze_then_kill({proc.pid: descendants(os.getpid())[proc.pid]}, os.getpid())
+        deadline = time.time() + 3.0
+        while _in_session(proc.pid) and time.time() < deadline:
+            time.sleep(0.05)
+        assert _in_session(proc.pid) == []
+    finally:
+        proc.kill()
+        proc.wait()
+        for pid in _in_session(proc.pid):
+            os.kill(pid, signal.SIGKILL)
+
