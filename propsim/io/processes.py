@@ -14,8 +14,10 @@ import os
 import signal
 import threading
 import time
+import uuid
 
 _PR_SET_PDEATHSIG = 1
+REAPER_MARK = "PROPSIM_REAPER_MARK"  # environment variable: which watchdog's tree a process is of
 WATCH_EVERY_S = 0.5
 
 
@@ -44,8 +46,10 @@ class TreeReaper:
     dead raylet and then wait about a minute on a GCS that is gone, so a ``kill -9`` of the
     driver left them running. The watchdog, a child of ours that holds the read end of a pipe,
     keeps a list of our descendants (Linux ``/proc``) every ``WATCH_EVERY_S``; when the pipe
-    closes without ``stop()`` (we died: the kernel closes it for us) it stops them all, and
-    whatever they started meanwhile, then kills them (``_freeze_then_kill``). Our
+    closes without ``stop()`` (we died: the kernel closes it for us) it stops them all, every
+    process that carries our mark in its environment (an orphan of our tree, whose parent
+    exited, is no one's descendant) and whatever they started meanwhile, then kills them
+    (``_freeze_then_kill``). Our
     end of the pipe is not inherited by other children, so only our own death closes it.
     Where ``/proc`` is missing it does nothing."""
 
@@ -56,7 +60,12 @@ class TreeReaper:
         self._process = None
         if not os.path.isdir("/proc/self"):
             return
-        code = f"from propsim.io.processes import reap_tree; reap_tree({os.getpid()})"
+        # Every process started from here on inherits this mark, even one whose parent exits
+        # before us (an orphan is no longer our descendant): the watchdog finds it by it.
+        self._mark = f"{os.getpid()}-{uuid.uuid4().hex}"
+        os.environ[REAPER_MARK] = self._mark
+        code = (f"from propsim.io.processes import reap_tree; "
+                f"reap_tree({os.getpid()}, {self._mark!r})")
         self._process = subprocess.Popen([sys.executable, "-c", code], stdin=subprocess.PIPE,
                                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                                          start_new_session=True)  # not killed with our group
@@ -65,6 +74,8 @@ class TreeReaper:
         """We end normally: the watchdog leaves our (already stopped) descendants alone."""
         if self._process is None:
             return
+        if os.environ.get(REAPER_MARK) == self._mark:
+            del os.environ[REAPER_MARK]
         try:
             self._process.stdin.write(b"stop\n")
             self._process.stdin.close()
@@ -74,8 +85,9 @@ class TreeReaper:
         self._process = None
 
 
-def reap_tree(parent_pid: int) -> None:
-    """The watchdog of ``TreeReaper``: runs in its own process until the pipe on stdin closes."""
+def reap_tree(parent_pid: int, mark: str | None = None) -> None:
+    """The watchdog of ``TreeReaper``: runs in its own process until the pipe on stdin closes;
+    then every descendant it knew, and every process carrying ``mark`` in its environment, goes."""
     import select
 
     me, tree = os.getpid(), {}
@@ -89,7 +101,23 @@ def reap_tree(parent_pid: int) -> None:
                 break
         tree = {**{p: s for p, s in tree.items() if _start_time(p) == s},
                 **descendants(parent_pid, exclude=me)}
-    _freeze_then_kill(tree, me)
+    _freeze_then_kill({**tree, **(_marked(mark, exclude=me) if mark else {})}, me)
+
+
+def _marked(mark: str, exclude: int) -> dict[int, int]:
+    """Every process whose environment holds ``REAPER_MARK=mark``, as {pid: start time}."""
+    needle, found = f"{REAPER_MARK}={mark}".encode(), {}
+    for entry in filter(str.isdigit, os.listdir("/proc")):
+        pid = int(entry)
+        try:
+            with open(f"/proc/{pid}/environ", "rb") as handle:
+                carries = needle in handle.read().split(b"\0")
+        except OSError:
+            continue
+        start = _start_time(pid)
+        if carries and pid != exclude and start is not None:
+            found[pid] = start
+    return found
 
 
 def _freeze_then_kill(tree: dict, me: int) -> None:
@@ -99,7 +127,8 @@ def _freeze_then_kill(tree: dict, me: int) -> None:
     worker), and the child would outlive it; a stopped process forks nothing."""
     known, frozen = dict(tree), set()
     while True:
-        known.update({p: s for p, s in _descendants_of(set(known), exclude=me).items()
+        ours = {p for p, start in known.items() if _start_time(p) == start}  # not a reused pid
+        known.update({p: s for p, s in _descendants_of(ours, exclude=me).items()
                       if p not in known})
         pending = [p for p in known if p not in frozen]
         if not pending:

@@ -177,7 +177,8 @@ def _in_session(session: int) -> list[int]:
     found = []
     for entry in filter(str.isdigit, os.listdir("/proc")):
         try:
-            fields = open(f"/proc/{entry}/stat").read().rsplit(")", 1)[1].split()
+            with open(f"/proc/{entry}/stat") as stat:
+                fields = stat.read().rsplit(")", 1)[1].split()
         except (OSError, IndexError):
             continue
         if int(fields[3]) == session and fields[0] != "Z":
@@ -205,3 +206,34 @@ def test_the_reaper_leaves_nothing_of_a_process_that_forks_while_it_is_killed():
         for pid in _in_session(proc.pid):
             os.kill(pid, signal.SIGKILL)
 
+
+# A service whose child leaves home: started, it forks a grandchild and exits at once, so the
+# grandchild is an orphan (reparented away from us) before the driver dies.
+ORPHANING = ("import os, sys, time\n"
+             "if os.fork() == 0:\n"
+             "    print(os.getpid(), flush=True)\n"
+             "    os.close(1)\n"  # so that the driver's run() sees the end of its output
+             "    time.sleep(60)\n"
+             "    os._exit(0)\n"
+             "os._exit(0)\n")
+ORPHAN_DRIVER = ("import subprocess, sys, time; from propsim.io.processes import TreeReaper; "
+                 "reaper = TreeReaper(); "
+                 "out = subprocess.run([sys.executable, '-c', {service!r}], stdout=subprocess.PIPE,"
+                 " text=True).stdout; print(out.strip(), flush=True); time.sleep(60)")
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc/self"), reason="the reaper reads /proc")
+def test_kill_9_of_a_driver_takes_even_an_orphan_of_its_tree_with_it():
+    from propsim.io.processes import descendants
+
+    code = ORPHAN_DRIVER.format(service=ORPHANING)
+    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+    orphan = int(proc.stdout.readline())
+    try:
+        assert _alive(orphan) and orphan not in descendants(proc.pid)  # no longer ours
+        proc.kill()
+        proc.wait()
+        assert _gone_within([orphan], 3.0)
+    finally:
+        if _alive(orphan):
+            os.kill(orphan, signal.SIGKILL)
