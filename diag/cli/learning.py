@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 from diag.cli.common import _model_or_shipped, _noise_args, _positive
+from diag.core.architectures import TRAINABLE
 
 
 def _pretrain_args(p) -> None:
     p.add_argument("--data", nargs="+", required=True, metavar="DIR", help="dataset folder(s)")
     p.add_argument("--out", required=True, metavar="MODEL.pt", help="model file to write")
-    p.add_argument("--model", default="propnet", choices=("propnet", "paper_cnn", "streamnet"),
+    p.add_argument("--model", default="propnet", choices=TRAINABLE,
                    help="architecture: our propnet, the paper's paper_cnn, or streamnet, whose "
                         "streaming cost per hop is the new frames only (default propnet)")
     p.add_argument("--epochs", type=int, default=40, help="most epochs (default 40)")

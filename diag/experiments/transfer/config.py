@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
+from diag.core.architectures import TRAINABLE
 from diag.experiments.config import (
     ExperimentConfig,
     Training,
@@ -64,7 +65,6 @@ class TargetData:
 
 
 DEFAULT_NETWORKS = ("propnet", "paper_cnn")
-TRANSFER_NETWORKS = ("propnet", "paper_cnn", "streamnet")
 
 
 @dataclass(frozen=True)
@@ -110,8 +110,8 @@ class TransferExperiment(ExperimentConfig):
         if not self.targets:
             return "targets", "needs at least one held-out airframe"
         if not self.networks or len(set(self.networks)) != len(self.networks) or any(
-                n not in TRANSFER_NETWORKS for n in self.networks):
-            return "networks", (f"one or more of {', '.join(TRANSFER_NETWORKS)}, each once; got "
+                n not in TRAINABLE for n in self.networks):
+            return "networks", (f"one or more of {', '.join(TRAINABLE)}, each once; got "
                                 f"{list(self.networks)}")
         if self.propnet_order_bpf_hz and not 20 <= self.propnet_order_bpf_hz <= 2000:
             return "propnet_order_bpf_hz", "must be 0 (plain spectrogram) or lie in 20 to 2000 Hz"

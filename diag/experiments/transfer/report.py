@@ -4,14 +4,15 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from diag.experiments.transfer.config import TRANSFER_NETWORKS, TransferExperiment
+from diag.core.architectures import TRAINABLE
+from diag.experiments.transfer.config import TransferExperiment
 from propsim.io.files import write_text
 
-NAMES = {**{n: f"{n}, pretrained on the fleet" for n in TRANSFER_NETWORKS},
+NAMES = {**{n: f"{n}, pretrained on the fleet" for n in TRAINABLE},
          "baseline": "shaft-order baseline (fleet + shots)"}
-SHORT_NAMES = {**{n: n for n in TRANSFER_NETWORKS}, "baseline": "shaft-order baseline"}
+SHORT_NAMES = {**{n: n for n in TRAINABLE}, "baseline": "shaft-order baseline"}
 CEILING_COLUMN = "ceiling: own pool"  # trained on it alone (the networks from scratch)
-LEFT_OUT_NAMES = {**{n: f"{n}, pretrained on the fleet + other pools" for n in TRANSFER_NETWORKS},
+LEFT_OUT_NAMES = {**{n: f"{n}, pretrained on the fleet + other pools" for n in TRAINABLE},
                   "baseline": "shaft-order baseline (fleet + other pools + shots)"}
 
 

@@ -65,3 +65,14 @@ def test_unknown_model_or_arguments():
         build_model("resnet")
     with pytest.raises(UserError, match="bad arguments"):
         build_model("paper_cnn", n_freq=10)
+
+
+def test_every_architecture_the_command_line_offers_is_one_it_can_build():
+    from diag.core.architectures import TRAINABLE
+    from diag.core.models import MODELS, window_arguments
+
+    assert set(TRAINABLE) == set(MODELS) - {"enrolled"}  # diag enroll builds that one
+    settings = FeatureSettings()
+    for name in TRAINABLE:
+        model = build_model(name, n_freq=N_FREQ, **window_arguments(name, settings, 1.0)).eval()
+        assert model(torch.randn(1, N_FREQ, settings.frames_for_seconds(1.0))).shape == (1, 2)
