@@ -114,8 +114,8 @@ def _marked(mark: str, exclude: int) -> dict[int, int]:
                 carries = needle in handle.read().split(b"\0")
         except OSError:
             continue
-        start = _start_time(pid)
-        if carries and pid != exclude and start is not None:
+        start = _start_time(pid) if carries and pid != exclude else None
+        if start is not None:
             found[pid] = start
     return found
 
