@@ -17,19 +17,20 @@ P(faulty) between the two paths. Without --model an untrained propnet is used (t
 not depend on the weights). Not a test: it prints.
 
 --against TREE: the command itself, end to end: ``diag latency --model MODEL --airframe quad_b
---episodes N --json`` (N reported and N calibration flights, every default: no cache, one
-worker, the field baselines where the tree has them) run in a fresh process with PYTHONPATH at
-TREE (another checkout of propdiag, e.g. ``git worktree add --detach ../base_bd49 bd49f31``,
-the last commit before issue 14) and then at this tree, ``--repeat`` times in turn. It prints
-flights per second in wall time and CPU seconds per flight (the child's own: replay workers,
-which forkserver starts, are not its children, so with --workers > 1 the CPU row is left out)
-side by side and their ratio (best run of each), checks that both flew the same flights
-(seed and break time of every reported flight) and gave the same alarms, prints what each
-chose and measured, and the load average. ``--after-args`` adds options to this tree's command
-only (``--after-args="--workers 2"``: with "=", as its value starts with "--"), shown in the table.
-``--before-model OTHER.pt``: TREE judges with this model instead (a tree older than the kind of
---model cannot open it: streamnet against ee4f2f9's propnet); the flights are still the same,
-the alarms then differ.
+--episodes N --json`` (N reported and N calibration flights, every other default: no cache, one
+worker, the field baselines where the tree has them; this tree is given TREE's calibration,
+rate at 1 false alarm per hour and drift by misses, so both do the same work) run in a fresh
+process with PYTHONPATH at TREE (another checkout of propdiag, e.g. ``git worktree add --detach
+../base_bd49 bd49f31``, the last commit before issue 14) and then at this tree, ``--repeat``
+times in turn. It prints flights per second in wall time and CPU seconds per flight (the
+child's own: replay workers, which forkserver starts, are not its children, so with --workers >
+1 the CPU row is left out) side by side and their ratio (best run of each), checks that both
+flew the same flights (seed and break time of every reported flight) and gave the same alarms,
+prints what each chose and measured, and the load average. ``--after-args`` adds options to
+this tree's command only (``--after-args="--workers 2"``: with "=", as its value starts with
+"--"), shown in the table. ``--before-model OTHER.pt``: TREE judges with this model instead (a
+tree older than the kind of --model cannot open it: streamnet against ee4f2f9's propnet); the
+flights are still the same, the alarms then differ.
 """
 
 from __future__ import annotations
@@ -110,7 +111,11 @@ def against(base: Path, model: Path, episodes: int, repeat: int, extra: list,
             tmp: Path, before_model: Path | None = None) -> None:
     here = Path(__file__).resolve().parents[1]
     # A copy of the model: diag latency writes MODEL.detector.json beside it.
-    trees = {"before": (base.resolve(), []), "after": (here, extra)}
+    # This tree's defaults calibrate on at least 6 healthy hours by the 95% bound; the same
+    # work as TREE's defaults is its old calibration, asked for.
+    same_work = ["--calibration-episodes", str(episodes), "--calibrate-by", "rate",
+                 "--drift-by", "misses", "--false-alarms-per-hour", "1"]
+    trees = {"before": (base.resolve(), []), "after": (here, same_work + extra)}
     models = {"before": before_model or model, "after": model}
     copies = {name: tmp / name / models[name].name for name in trees}
     for name, copy in copies.items():
@@ -127,9 +132,9 @@ def against(base: Path, model: Path, episodes: int, repeat: int, extra: list,
     named = model.name if before_model is None else f"{before_model.name} / {model.name}"
     print(f"diag latency --model {named} --airframe quad_b --episodes {episodes} --json: "
           f"{flights} flights of 30 s ({episodes} reported, {episodes} calibration), every "
-          f"default; best of {repeat} run(s), each in a fresh process")
+          f"other default; best of {repeat} run(s), each in a fresh process")
     print(f"  before = {base} ({commit(base)}); after = {here} ({commit(here)})"
-          + (f" with {' '.join(extra)}" if extra else ""))
+          + f" with {' '.join(same_work + extra)} (TREE's calibration)")
     print(f"  {'':<28}{'before':>14}{'after':>14}{'ratio':>10}")
     print(f"  {'wall s':<28}{b['wall_s']:>14.1f}{a['wall_s']:>14.1f}"
           f"{b['wall_s'] / a['wall_s']:>9.2f}x")

@@ -15,10 +15,13 @@ _spec.loader.exec_module(readme_blocks)
 
 CPU_TORCH = "pip install torch==2.13.0 --index-url https://download.pytorch.org/whl/cpu"
 
-# Sizes only: the same commands, small enough for a test (regex -> replacement).
+# Sizes only, and the criterion so few flights allow: the same commands, small enough for a
+# test (regex -> replacement).
 TINY = [(r"--clips-per-cell \d+", "--clips-per-cell 2"), (r"--duration 3\b", "--duration 1.2"),
         (r"--shots \d+", "--shots 2"), (r"(--stream-windows \S+)", r"\1 --stream-clips 4"),
-        (r"--episodes \d+", "--episodes 2 --calibration-episodes 2 --flight-s 4"),
+        # two flights can show no false-alarm rate: the tiny calibration takes it as it is
+        (r"--episodes \d+",
+         "--episodes 2 --calibration-episodes 2 --calibrate-by rate --flight-s 4"),
         (r"^(diag (pretrain|finetune) .*)$", r"\1 --epochs 1")]
 # The enrolment tour's: shorter flights (still over the 10 s of rotor that enrol needs), and
 # synthetic noise copies, so the test never reads ../shared/realdata.

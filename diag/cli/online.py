@@ -7,6 +7,13 @@ import json
 import math
 
 from diag.cli.common import _positive
+from diag.online.latency_calibration import (
+    CRITERIA,
+    DEFAULT_CRITERION,
+    DEFAULT_DRIFT_BY,
+    DRIFT_CHOICES,
+)
+from diag.online.latency_metrics import TARGETS
 from propsim.io.errors import UserError
 
 
@@ -56,16 +63,20 @@ def _latency_args(p) -> None:
     p.add_argument("--no-field-baselines", action="store_true",
                    help="skip PX4-like, CUSUM and Page-Hinkley on the shaft-order metric")
     p.add_argument("--calibration-episodes", type=int, default=None, metavar="N",
-                   help="flights (other seeds) that choose the threshold (default: as --episodes)")
+                   help="flights (other seeds) that choose the threshold (default: as --episodes, "
+                        "and at least enough to show the false-alarm target: about 3 / R "
+                        "healthy hours, 6 h at the default)")
     p.add_argument("--false-alarms-per-hour", type=float, default=None, metavar="R",
-                   help="false-alarm target the calibration flights must hold (default 1)")
-    p.add_argument("--calibrate-by", choices=("rate", "upper_95"), default="rate",
-                   help="hold the calibration flights' false alarms per hour (rate, default) or "
-                        "their exact Poisson 95%% upper bound (upper_95: needs about 3 / R "
-                        "healthy calibration hours) within the target")
-    p.add_argument("--drift-by", choices=("misses", "targets"), default="misses",
-                   help="CUSUM drift chosen on calibration flights for fewest misses (default) "
-                        "or, among those within the delay and miss targets, the fastest")
+                   help=f"false-alarm target the calibration flights must show (default "
+                        f"{TARGETS['false_alarms_per_hour']:g})")
+    p.add_argument("--calibrate-by", choices=tuple(CRITERIA), default=DEFAULT_CRITERION,
+                   help="hold within the target the exact Poisson 95%% upper bound of the "
+                        "calibration flights' false alarms per hour (upper_95, default: needs "
+                        "about 3 / R healthy calibration hours) or the rate itself (rate: a "
+                        "quick look; new flights then alarm about once per calibration span)")
+    p.add_argument("--drift-by", choices=DRIFT_CHOICES, default=DEFAULT_DRIFT_BY,
+                   help="CUSUM drift chosen on calibration flights: among those within the delay "
+                        "and miss targets, the fastest (targets, default), or fewest misses")
     p.add_argument("--seed", type=int, default=0,
                    help="root seed: twin flights use seed, seed+1, ...; --recordings: their "
                         "order and the breaks (default 0)")

@@ -33,15 +33,19 @@ from tqdm import tqdm
 from diag.core.model_file import as_loaded
 from diag.online.detect import StreamingDetector
 from diag.online.env import PropFaultEnv
+from diag.online.flight import FlightSettings
 from diag.online.imbalance import imbalance_per_hop
 from diag.online.latency_baselines import baseline_alarm, baseline_score, field_baseline_scores
 from diag.online.latency_calibration import (
     CRITERIA,
+    DEFAULT_CRITERION,
+    DEFAULT_DRIFT_BY,
     DRIFT_CHOICES,
     DRIFTS,
     calibration_keys,
     choose_drift,
     choose_threshold,
+    hours_to_show,
 )
 from diag.online.latency_localisation import rotor_and_severity
 from diag.online.latency_metrics import TARGETS, by_condition, outcome_metrics
@@ -65,12 +69,15 @@ def measure_latency(model_file, airframe_paths: Sequence, episodes: int | None, 
                     baseline_clip_s: float = 6.0, plots: str | Path | None = None,
                     progress: bool | None = None, workers: int = 1,
                     cache_dir: str | Path | None = None, hours: float | None = None,
-                    field_baselines: bool = False, criterion: str = "rate",
-                    drift_by: str = "misses") -> dict:
+                    field_baselines: bool = False, criterion: str = DEFAULT_CRITERION,
+                    drift_by: str = DEFAULT_DRIFT_BY) -> dict:
     """Run the flights, sweep the thresholds, pick one on calibration flights; a JSON-able dict.
 
     ``hours``: run enough reported flights for at least that many healthy flight-hours
-    (``episodes``, if given, is then a floor); calibration flights default to as many.
+    (``episodes``, if given, is then a floor). Calibration flights default to as many, and to
+    at least the healthy hours ``criterion`` needs to show the target (``hours_to_show``: 6 h
+    for 0.5 false alarms per hour under the default upper_95); ``calibration_episodes`` too few
+    for that is refused before any flight.
     ``field_baselines``: also score the PX4-like, CUSUM and Page-Hinkley detectors on the
     shaft-order metric (``diag latency`` does unless told not to; it costs about as much as
     the model per flight). ``workers``: replay processes; ``cache_dir``: a ``FlightCache``.
@@ -85,9 +92,9 @@ def measure_latency(model_file, airframe_paths: Sequence, episodes: int | None, 
         episodes = max(episodes or 0, episodes_for_hours(hours, flight_s, fault_probability))
     if episodes is None or int(episodes) != episodes or episodes < 1:
         raise UserError(f"episodes: a whole number >= 1, got {episodes}")
-    n_cal = episodes if calibration_episodes is None else int(calibration_episodes)
-    if n_cal < 1:
-        raise UserError(f"calibration_episodes: at least 1, got {calibration_episodes}")
+    target = target_false_alarms_per_hour
+    if not (isinstance(target, (int, float)) and math.isfinite(target) and target > 0):
+        raise UserError(f"target_false_alarms_per_hour: a number > 0, got {target}")
     loaded = as_loaded(model_file)
     base_rule = make_rule(rule, **(rule_settings or {}))
     detector = StreamingDetector(loaded, window_s, base_rule, every_n_hops=every_n_hops,
@@ -95,6 +102,8 @@ def measure_latency(model_file, airframe_paths: Sequence, episodes: int | None, 
     env = PropFaultEnv(airframes=tuple(str(a) for a in airframe_paths), flight_s=flight_s,
                        hop_s=hop_s, fault_probability=fault_probability)
     grid = np.asarray(default_thresholds(base_rule) if thresholds is None else thresholds, float)
+    need = hours_to_show(target, criterion)
+    n_cal = calibration_flights(calibration_episodes, episodes, need, env.settings, target)
 
     bar = tqdm(total=episodes + n_cal, desc="latency", unit="flight",
                disable=progress_disabled(progress))
@@ -102,15 +111,13 @@ def measure_latency(model_file, airframe_paths: Sequence, episodes: int | None, 
     with Replayer(replay_job(env, detector, cache_dir), workers) as replayer:
         fly = partial(run_flights, env, detector, bar=bar, field_baselines=field_baselines,
                       rpm_logs=True, replayer=replayer)
-        calibration = fly(range(seed + CALIBRATION_OFFSET, seed + CALIBRATION_OFFSET + n_cal))
-        reported = fly(range(seed, seed + episodes), baseline_clip_s)
-        while hours is not None and healthy_hours_heard(reported) < hours:  # chance fell short
-            more = episodes_for_hours(hours - healthy_hours_heard(reported), flight_s,
-                                      fault_probability)
-            bar.total += more
-            reported += fly(range(seed + episodes, seed + episodes + more), baseline_clip_s)
-            episodes += more
+        top_up = partial(fly_for_hours, bar=bar, settings=env.settings)
+        # the calibration tops up to what its criterion needs only when it chose its own count
+        calibration = top_up(fly, seed + CALIBRATION_OFFSET, n_cal,
+                             need if calibration_episodes is None and need else None)
+        reported = top_up(partial(fly, baseline_clip_s=baseline_clip_s), seed, episodes, hours)
     bar.close()
+    episodes, n_cal = len(reported), len(calibration)
     drift_rows = None
     if rule == "cusum" and "drift" not in (rule_settings or {}):
         base_rule, drift_rows = choose_drift(calibration, base_rule, DRIFTS, grid,
@@ -168,6 +175,42 @@ def measure_latency(model_file, airframe_paths: Sequence, episodes: int | None, 
         result["severity_plot"] = str(plot_delay_by_severity(
             reported, alarms, Path(plots) / "delay_by_severity.png"))
     return result
+
+
+def calibration_flights(asked: int | None, episodes: int, need_hours: float,
+                        settings: FlightSettings, target: float) -> int:
+    """How many calibration flights to start with: ``asked``, else as many as the reported ones
+    and at least enough for ``need_hours`` healthy hours. An ``asked`` count whose flights hold
+    too few healthy hours for the criterion to pass is refused: its threshold would be the
+    sweep's least sensitive, with nothing shown."""
+    flight = (settings.flight_s, settings.fault_probability, settings.onset_window)
+    if asked is None:
+        return max(episodes, episodes_for_hours(need_hours, *flight) if need_hours else 1)
+    if int(asked) != asked or asked < 1:
+        raise UserError(f"calibration_episodes: a whole number >= 1, got {asked}")
+    held = asked * expected_healthy_s(*flight) / 3600
+    if held < need_hours:
+        raise UserError(
+            f"--calibration-episodes {asked}: {asked} flights of {settings.flight_s:g} s hold "
+            f"about {held:.2g} healthy hours; showing at most {target:g} false alarms per hour "
+            f"at 95% confidence (--calibrate-by upper_95, the default) needs {need_hours:.1f} h "
+            f"(about {episodes_for_hours(need_hours, *flight)} flights): give more, leave it out "
+            f"to fly as many, or --calibrate-by rate")
+    return int(asked)
+
+
+def fly_for_hours(fly, first_seed: int, count: int, hours: float | None, bar,
+                  settings: FlightSettings) -> list[dict]:
+    """``fly`` the seeds from ``first_seed``, ``count`` of them, then more until they hold at
+    least ``hours`` healthy hours (None: no more), since chance may fall short of the count
+    ``episodes_for_hours`` expects."""
+    flights = fly(range(first_seed, first_seed + count))
+    while hours is not None and healthy_hours_heard(flights) < hours:
+        more = episodes_for_hours(hours - healthy_hours_heard(flights), settings.flight_s,
+                                  settings.fault_probability, settings.onset_window)
+        bar.total += more
+        flights += fly(range(first_seed + len(flights), first_seed + len(flights) + more))
+    return flights
 
 
 def run_flights(env: PropFaultEnv, detector: StreamingDetector, seeds, baseline_clip_s=None,

@@ -9,7 +9,7 @@ from __future__ import annotations
 from dataclasses import replace
 from functools import partial
 
-from diag.online.latency_metrics import TARGETS, outcome_metrics
+from diag.online.latency_metrics import TARGETS, outcome_metrics, upper_95
 from diag.online.latency_sweep import alarm_times, sweep_alarm_times
 
 # CUSUM drifts tried when none is given: the drift and the threshold are chosen together on the
@@ -23,14 +23,25 @@ DRIFTS = (-2.0, -1.0, 0.0, 1.0, 2.0, 3.0, 4.0, 5.0)
 # on new flights, whatever the target: the rate criterion cannot pin a rate below 1 / H).
 CRITERIA = {"rate": "calibration_false_alarms_per_hour",
             "upper_95": "calibration_false_alarms_upper_95"}
+# The default: the calibration must show the target at 95% confidence, not hope for it. Under
+# "rate", a threshold set on H hours alarms about once per H hours on new flights whatever the
+# target; under "upper_95" the target is a ceiling the calibration flights prove, and
+# ``hours_to_show`` sizes them so that it can.
+DEFAULT_CRITERION = "upper_95"
 # How choose_drift ranks the drifts that meet the false-alarm target: "misses", fewest
-# calibration misses first; "targets", those within every delay and miss target first (a drift
-# that misses none may buy it with a slow median, as a low drift needs a high threshold).
+# calibration misses first; "targets", those within every delay and miss target first, and of
+# those the one with the most room under the target it comes closest to (a drift that misses
+# none may buy it with a slow median, as a low drift needs a high threshold).
 DRIFT_CHOICES = ("misses", "targets")
+# "targets" by default: "misses" picks a drift that misses no calibration break by a threshold
+# so high that its median delay is past the target (drift 0, threshold 27, median 0.58 s on the
+# README's model, where "targets" found drift 2 at 0.42 s with as few misses).
+DEFAULT_DRIFT_BY = "targets"
+DELAY_AND_MISS = ("median_delay_s", "p95_delay_s", "missed_rate")
 
 
 def choose_drift(calibration: list, rule, drifts, grid, target: float,
-                 criterion: str = "rate", drift_by: str = "misses"):
+                 criterion: str = DEFAULT_CRITERION, drift_by: str = DEFAULT_DRIFT_BY):
     """The CUSUM drift (and rule) that, at its own threshold chosen by ``choose_threshold`` on the
     calibration flights, misses fewest breaks there, then has the lowest p95 and median delay;
     only drifts that meet the false-alarm target compete while any does. Returns the rule (its
@@ -51,21 +62,26 @@ def choose_drift(calibration: list, rule, drifts, grid, target: float,
     return replace(rule, drift=best["drift"]), rows
 
 
-def _within_targets(row: dict) -> bool:
-    """A drift row's calibration delays and misses all within ``TARGETS``."""
-    return all(row[f"calibration_{k}"] is not None and row[f"calibration_{k}"] <= TARGETS[k]
-               for k in ("median_delay_s", "p95_delay_s", "missed_rate"))
+def target_share(row: dict) -> float:
+    """The largest share of its target that a drift row's calibration delay or misses use (1:
+    at a target; over 1: past one; inf: not measured)."""
+    values = [row[f"calibration_{k}"] for k in DELAY_AND_MISS]
+    if any(v is None for v in values):
+        return float("inf")
+    return max(v / TARGETS[k] for k, v in zip(DELAY_AND_MISS, values))
 
 
 def _drift_rank(row: dict, drift_by: str) -> tuple:
     """Lower is better: meets the false-alarm target; then (``targets``) within the delay and
-    miss targets, the fastest among those, not the surest; then fewest misses, lowest p95 and
-    median delay."""
+    miss targets, the one with the most room under the closest of them (new flights move each
+    figure a little: a drift whose calibration median sits just under 0.5 s gave 0.504 s on the
+    reported flights), not the surest; then fewest misses, lowest p95 and median delay."""
     inf = float("inf")
     p95, median = (inf if row[f"calibration_{k}"] is None else row[f"calibration_{k}"]
                    for k in ("p95_delay_s", "median_delay_s"))
-    if drift_by == "targets" and _within_targets(row):
-        return (not row["target_reached"], 0, 0.0, p95, median)
+    share = target_share(row)
+    if drift_by == "targets" and share <= 1.0:
+        return (not row["target_reached"], 0, share, p95, median)
     return (not row["target_reached"], int(drift_by == "targets"),
             row["calibration_missed_rate"] or 0.0, p95, median)
 
@@ -80,6 +96,13 @@ def choose_threshold(sweep: list, target: float, criterion: str = "rate") -> tup
     if ok:
         return min(ok), True
     return max(row["threshold"] for row in sweep), False
+
+
+def hours_to_show(target: float, criterion: str) -> float:
+    """Healthy calibration hours below which no threshold can meet ``criterion`` at ``target``
+    false alarms per hour: for "upper_95", the hours whose bound with no false alarm at all is the
+    target (about 3 / target: 6 h for 0.5 per hour); "rate" asks for none."""
+    return upper_95(0, 1.0) / target if criterion == "upper_95" else 0.0
 
 
 def calibration_keys(metrics: dict) -> dict:

@@ -13,8 +13,10 @@ from __future__ import annotations
 import numpy as np
 from scipy.stats import chi2
 
+# The streaming detector's goals (issue 24): the false-alarm rate measured, and its 95% upper
+# bound, which only enough healthy hours can bring under the limit.
 TARGETS = {"median_delay_s": 0.5, "p95_delay_s": 1.5, "missed_rate": 0.01,
-           "false_alarms_per_hour": 1.0}
+           "false_alarms_per_hour": 0.5, "false_alarms_per_hour_upper95": 1.0}
 
 
 def outcome_metrics(flights: list, alarms: list) -> dict:

@@ -40,7 +40,7 @@ training:
   scratch_epochs: 30
   finetune_epochs: 20
   window_s: 1.0
-latency:                 # online detection: 200 quad_b flights of 30 s (calibrated on 200 others)
+latency:                 # online detection: 200 quad_b flights of 30 s (calibrated on others: 6 healthy hours)
   episodes: 200
   flight_s: 30.0
   shots: 10

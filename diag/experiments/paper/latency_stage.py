@@ -25,7 +25,9 @@ ROWS = (("median_delay_s", "median delay, s", "{:.2f}"), ("p95_delay_s", "p95 de
         ("false_alarms_per_hour", "false alarms per hour", "{:.2f}"),
         ("false_alarms_per_hour_upper95", "false alarms per hour, 95% upper bound", "{:.2f}"))
 TARGET_TEXT = {"median_delay_s": "median delay <= 0.5 s", "p95_delay_s": "p95 delay <= 1.5 s",
-               "missed_rate": "missed <= 1%", "false_alarms_per_hour": "<= 1 false alarm per hour"}
+               "missed_rate": "missed <= 1%",
+               "false_alarms_per_hour": "<= 0.5 false alarms per hour",
+               "false_alarms_per_hour_upper95": "95% upper bound of the false alarms <= 1 per hour"}
 
 
 def latency_stage(exp, data, run_dir: Path, progress=None) -> dict:
@@ -88,7 +90,7 @@ def latency_section(latency: dict, run_dir: Path) -> list[str]:
                  f"{latency['false_alarms']} false alarm(s) happened."), "",
              "| | streaming detector (ours) | paper-style 6 s clips | target |",
              "|---|---:|---:|---:|"]
-    limits = {**TARGETS, "max_delay_s": None, "false_alarms_per_hour_upper95": None}
+    limits = {**TARGETS, "max_delay_s": None}
     for key, name, fmt in ROWS:
         target = limits[key]
         if key.startswith("false_alarms_per_hour") and not measured:
@@ -107,7 +109,7 @@ def latency_target_lines(latency: dict) -> list[str]:
     """The online targets (our own goals) and their verdicts, for the report's Targets list."""
     lines = []
     for key, met in meets_targets(latency).items():
-        if key == "false_alarms_per_hour" and not _rate_measured(latency):
+        if key.startswith("false_alarms_per_hour") and not _rate_measured(latency):
             verdict = (f"not measured ({latency['healthy_hours']:.2f} h of healthy flight, "
                        f"under {MIN_HEALTHY_HOURS:g} h)")
         else:

@@ -18,13 +18,14 @@ from diag.experiments.paper.latency_stage import (
 from diag.online.detect import StreamingDetector
 from diag.online.env import PropFaultEnv
 from diag.online.latency import CALIBRATION_OFFSET, measure_latency, run_flights
-from diag.online.latency_calibration import _drift_rank, choose_threshold
+from diag.online.latency_calibration import _drift_rank, choose_threshold, target_share
 from diag.online.latency_metrics import outcome_metrics, upper_95
 from diag.online.latency_sweep import alarm_times
 from diag.online.rules import Cusum, KOfN
 from propsim.io.errors import UserError
 
-SHORT = dict(flight_s=5.0, calibration_episodes=3, baseline_clip_s=2.0)
+# A few seconds of calibration can show no rate: these tests take it as it comes ("rate").
+SHORT = dict(flight_s=5.0, calibration_episodes=3, baseline_clip_s=2.0, criterion="rate")
 
 
 @pytest.fixture(scope="module")
@@ -145,10 +146,11 @@ def test_latency_section_has_the_table_the_targets_and_the_plot(result, tmp_path
     assert "calibration flights" in text
     # 25 s of flight cannot support a rate per hour: said, never a number like 74.7 per hour
     assert "the false-alarm rate is not measured here" in text
-    assert "| false alarms per hour | not measured | not measured | 1.00 |" in text
+    assert "| false alarms per hour | not measured | not measured | 0.50 |" in text
+    assert "| false alarms per hour, 95% upper bound | not measured | not measured | 1.00 |" in text
     targets = latency_target_lines(result)
-    assert len(targets) == 4 and all(t.startswith("- online detection, ") for t in targets)
-    assert "not measured (0.01 h of healthy flight" in targets[-1]
+    assert len(targets) == 5 and all(t.startswith("- online detection, ") for t in targets)
+    assert all("not measured (0.01 h of healthy flight" in t for t in targets[-2:])
 
 
 # ---- command line ----
@@ -157,7 +159,8 @@ def test_latency_section_has_the_table_the_targets_and_the_plot(result, tmp_path
 def test_latency_json_prints_exactly_one_object(model, capsys, tmp_path):
     model = Path(shutil.copy(model, tmp_path / "mine.pt"))  # latency writes beside it
     argv = ["latency", "--model", str(model), "--airframe", "quad_a", "--episodes", "2",
-            "--calibration-episodes", "1", "--flight-s", "3", "--json", "--plots", str(tmp_path)]
+            "--calibration-episodes", "1", "--calibrate-by", "rate", "--flight-s", "3", "--json",
+            "--plots", str(tmp_path)]
     assert main(argv) == 0
     out = capsys.readouterr().out
     assert out.count("\n") == 1
@@ -180,7 +183,8 @@ def test_watch_uses_what_latency_calibrated_and_says_so(model, capsys, tmp_path)
     assert main(["watch", "--model", str(model), str(wav)]) == 0
     assert "uncalibrated defaults" in capsys.readouterr().out
     assert main(["latency", "--model", str(model), "--airframe", "quad_a", "--episodes", "2",
-                 "--calibration-episodes", "2", "--flight-s", "3", "--json"]) == 0
+                 "--calibration-episodes", "2", "--calibrate-by", "rate", "--flight-s", "3",
+                 "--json"]) == 0
     chosen = json.loads(capsys.readouterr().out)
     assert main(["watch", "--model", str(model), str(wav), "--json", "--plots", str(tmp_path)]) == 0
     watched = json.loads(capsys.readouterr().out)
@@ -235,7 +239,7 @@ def test_cusum_drift_is_chosen_on_calibration_flights(result):
     healthy = {"onset_s": None, "p": np.full(300, 0.9), **hop}  # log-odds 2.2 every hop
     faulty = {"onset_s": 10.0, "p": np.r_[np.full(100, 0.01), np.full(200, 0.999)], **hop}
     rule, rows = choose_drift([healthy, faulty] * 3, Cusum(), DRIFTS,
-                              np.geomspace(0.05, 300, 48), 1.0)
+                              np.geomspace(0.05, 300, 48), 1.0, criterion="rate")
     by = {r["drift"]: r for r in rows}
     assert not by[0.0]["target_reached"] and not by[1.0]["target_reached"]  # healthy hops add up
     assert by[2.0]["target_reached"] and by[2.0]["calibration_median_delay_s"] > 1.0
@@ -328,7 +332,7 @@ def test_the_upper_bound_criterion_needs_the_calibration_to_show_the_target():
 
 def test_an_unknown_criterion_is_refused(model):
     with pytest.raises(UserError, match="criterion"):
-        measure_latency(model, ["quad_a"], 1, criterion="median", **SHORT)
+        measure_latency(model, ["quad_a"], 1, **{**SHORT, "criterion": "median"})
 
 
 def _drift_row(drift: float, missed: float, median: float, p95: float) -> dict:
@@ -347,3 +351,13 @@ def test_drift_by_targets_takes_the_fastest_drift_within_the_targets():
     # with no drift within the targets, "targets" falls back to fewest misses
     slow = [_drift_row(0.0, 0.0, 0.9, 2.0), _drift_row(4.0, 0.02, 0.4, 1.0)]
     assert min(slow, key=lambda r: _drift_rank(r, "targets"))["drift"] == 0.0
+
+
+def test_drift_by_targets_keeps_the_most_room_under_the_closest_target():
+    # Ten calibration hours of the README's model: drift 1 has the lowest p95 but its median
+    # uses 98% of the 0.5 s target (new flights gave 0.504 s); drift 3 uses at most 80% of any.
+    rows = [_drift_row(1.0, 0.0012, 0.492, 1.015), _drift_row(2.0, 0.0025, 0.471, 1.170),
+            _drift_row(3.0, 0.0037, 0.400, 1.139), _drift_row(4.0, 0.0123, 0.400, 1.917)]
+    assert [round(target_share(r), 2) for r in rows] == [0.98, 0.94, 0.8, 1.28]
+    assert min(rows, key=lambda r: _drift_rank(r, "targets"))["drift"] == 3.0
+    assert target_share({**rows[0], "calibration_median_delay_s": None}) == float("inf")
