@@ -76,7 +76,8 @@ def _latency_args(p) -> None:
                         "quick look; new flights then alarm about once per calibration span)")
     p.add_argument("--drift-by", choices=DRIFT_CHOICES, default=DEFAULT_DRIFT_BY,
                    help="CUSUM drift chosen on calibration flights: among those within the delay "
-                        "and miss targets, the fastest (targets, default), or fewest misses")
+                        "and miss targets, the one with most room under them (targets, default), "
+                        "or fewest misses")
     p.add_argument("--seed", type=int, default=0,
                    help="root seed: twin flights use seed, seed+1, ...; --recordings: their "
                         "order and the breaks (default 0)")

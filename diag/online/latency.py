@@ -6,10 +6,12 @@ hop is computed once (``replay.flight_probabilities``: one STFT of the flight, t
 online detector judges, in batches; flights spread over worker processes); every threshold
 of the sweep is then replayed offline from those numbers with the rule's ``first_alarm``, which
 is exactly where the online rule would fire. The operating threshold is the most sensitive one
-whose false alarms stay within the target on *calibration* flights (other seeds); the figures
-reported come from the reported flights, which played no part in choosing it. With CUSUM and no
-drift given, the drift is chosen on the calibration flights too (``choose_drift`` over
-``DRIFTS``: each drift at its own threshold, fewest misses, then lowest p95 and median delay).
+whose false alarms stay within the target on *calibration* flights (other seeds): by default
+their Poisson 95% upper bound, on calibration flights that hold enough healthy hours to show
+it. The figures reported come from the reported flights, which played no part in choosing it.
+With CUSUM and no drift given, the drift is chosen on the calibration flights too
+(``choose_drift`` over ``DRIFTS``: each drift at its own threshold; by default, of those within
+the delay and miss targets, the one with the most room under them).
 
 Beside it, the paper-style baseline: the same model judging back-to-back 6 s clips of the same
 flights, the alarm at the end of the first clip it calls faulty.

@@ -29,9 +29,9 @@ CRITERIA = {"rate": "calibration_false_alarms_per_hour",
 # ``hours_to_show`` sizes them so that it can.
 DEFAULT_CRITERION = "upper_95"
 # How choose_drift ranks the drifts that meet the false-alarm target: "misses", fewest
-# calibration misses first; "targets", those within every delay and miss target first, and of
-# those the one with the most room under the target it comes closest to (a drift that misses
-# none may buy it with a slow median, as a low drift needs a high threshold).
+# calibration misses first; "targets", the one with the most room under the delay or miss
+# target it comes closest to, or the least over it where none is within them all (a drift that
+# misses none may buy it with a slow median, as a low drift needs a high threshold).
 DRIFT_CHOICES = ("misses", "targets")
 # "targets" by default: "misses" picks a drift that misses no calibration break by a threshold
 # so high that its median delay is past the target (drift 0, threshold 27, median 0.58 s on the
@@ -43,8 +43,8 @@ DELAY_AND_MISS = ("median_delay_s", "p95_delay_s", "missed_rate")
 def choose_drift(calibration: list, rule, drifts, grid, target: float,
                  criterion: str = DEFAULT_CRITERION, drift_by: str = DEFAULT_DRIFT_BY):
     """The CUSUM drift (and rule) that, at its own threshold chosen by ``choose_threshold`` on the
-    calibration flights, misses fewest breaks there, then has the lowest p95 and median delay;
-    only drifts that meet the false-alarm target compete while any does. Returns the rule (its
+    calibration flights, ranks first there by ``drift_by`` (``_drift_rank``); only drifts that
+    meet the false-alarm target compete while any does. Returns the rule (its
     threshold is set later, as for a fixed drift) and one row per drift for the result."""
     rows = []
     for drift in drifts:
@@ -72,21 +72,21 @@ def target_share(row: dict) -> float:
 
 
 def _drift_rank(row: dict, drift_by: str) -> tuple:
-    """Lower is better: meets the false-alarm target; then (``targets``) within the delay and
-    miss targets, the one with the most room under the closest of them (new flights move each
-    figure a little: a drift whose calibration median sits just under 0.5 s gave 0.504 s on the
-    reported flights), not the surest; then fewest misses, lowest p95 and median delay."""
+    """Lower is better: meets the false-alarm target; then by ``targets`` the least share of its
+    closest delay or miss target used (``target_share``: the most room under every target, or
+    the least over the worst; new flights move each figure a little, and a drift whose
+    calibration median sat at 0.492 s gave 0.504 s on the reported flights), by ``misses`` the
+    fewest misses; then the lowest p95 and median delay."""
     inf = float("inf")
     p95, median = (inf if row[f"calibration_{k}"] is None else row[f"calibration_{k}"]
                    for k in ("p95_delay_s", "median_delay_s"))
-    share = target_share(row)
-    if drift_by == "targets" and share <= 1.0:
-        return (not row["target_reached"], 0, share, p95, median)
-    return (not row["target_reached"], int(drift_by == "targets"),
-            row["calibration_missed_rate"] or 0.0, p95, median)
+    first = (target_share(row) if drift_by == "targets"
+             else row["calibration_missed_rate"] or 0.0)
+    return (not row["target_reached"], first, p95, median)
 
 
-def choose_threshold(sweep: list, target: float, criterion: str = "rate") -> tuple[float, bool]:
+def choose_threshold(sweep: list, target: float,
+                     criterion: str = DEFAULT_CRITERION) -> tuple[float, bool]:
     """The most sensitive threshold (lowest: higher thresholds only alarm later) whose
     calibration false alarms (per hour, or their upper bound: ``CRITERIA``) are at most
     ``target``; else the least sensitive."""

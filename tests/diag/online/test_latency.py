@@ -348,7 +348,8 @@ def test_drift_by_targets_takes_the_fastest_drift_within_the_targets():
     pick = lambda by: min(rows, key=lambda r: _drift_rank(r, by))["drift"]  # noqa: E731
     assert pick("misses") == 0.0
     assert pick("targets") == 2.0
-    # with no drift within the targets, "targets" falls back to fewest misses
+    # with no drift within the targets, the one least over its worst: drift 0 is 1.8 times its
+    # median target, drift 4 twice its miss target
     slow = [_drift_row(0.0, 0.0, 0.9, 2.0), _drift_row(4.0, 0.02, 0.4, 1.0)]
     assert min(slow, key=lambda r: _drift_rank(r, "targets"))["drift"] == 0.0
 
@@ -361,3 +362,10 @@ def test_drift_by_targets_keeps_the_most_room_under_the_closest_target():
     assert [round(target_share(r), 2) for r in rows] == [0.98, 0.94, 0.8, 1.28]
     assert min(rows, key=lambda r: _drift_rank(r, "targets"))["drift"] == 3.0
     assert target_share({**rows[0], "calibration_median_delay_s": None}) == float("inf")
+    # Ten calibration hours of the path's seed-1 model: no drift within every target. Fewest
+    # misses takes drift 0 (median 0.66 s, 1.33 times its target); "targets" drift 3, whose p95
+    # is 3% over.
+    none_within = [_drift_row(0.0, 0.0, 0.664, 1.779), _drift_row(2.0, 0.0025, 0.452, 1.673),
+                   _drift_row(3.0, 0.0037, 0.375, 1.540), _drift_row(4.0, 0.0025, 0.346, 1.982)]
+    assert min(none_within, key=lambda r: _drift_rank(r, "misses"))["drift"] == 0.0
+    assert min(none_within, key=lambda r: _drift_rank(r, "targets"))["drift"] == 3.0
