@@ -75,9 +75,9 @@ def _latency_args(p) -> None:
                         "about 3 / R healthy calibration hours) or the rate itself (rate: a "
                         "quick look; new flights then alarm about once per calibration span)")
     p.add_argument("--drift-by", choices=DRIFT_CHOICES, default=DEFAULT_DRIFT_BY,
-                   help="CUSUM drift chosen on calibration flights: among those within the delay "
-                        "and miss targets, the one with most room under them (targets, default), "
-                        "or fewest misses")
+                   help="CUSUM drift chosen on calibration flights: the one with most room "
+                        "under the delay and miss targets, or least over the worst where none "
+                        "is within them all (targets, default), or fewest misses")
     p.add_argument("--seed", type=int, default=0,
                    help="root seed: twin flights use seed, seed+1, ...; --recordings: their "
                         "order and the breaks (default 0)")

@@ -18,6 +18,7 @@ from typing import TypeVar
 
 from diag.core.feature_settings import MAX_WINDOW_S
 from diag.online.detector_file import MAX_EVERY_N_HOPS
+from diag.online.latency_calibration import CRITERIA, DEFAULT_CRITERION
 from propsim.datasets.airframe import find_airframe
 from propsim.datasets.noise_bank import parse_snr_range
 from propsim.io import schema
@@ -190,6 +191,9 @@ class Latency:
     shots: int = spec(10, ge=1)  # the fine-tuned model the detector runs
     stream_clips_per_class: int = spec(0, ge=0)  # >0: tune it on detector windows first
     every_n_hops: int = spec(1, ge=1, le=MAX_EVERY_N_HOPS)  # the model every n-th hop (cheaper)
+    # upper_95 flies calibration flights enough to show the false-alarm target (6 healthy
+    # hours at 0.5 per hour); "rate" takes as many as episodes, for a run too short to show one
+    calibrate_by: str = spec(DEFAULT_CRITERION, choices=tuple(CRITERIA))
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -25,6 +25,7 @@ The parts: ``latency_sweep`` (alarm times from the per-hop numbers), ``latency_c
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Sequence
 from functools import partial
 from pathlib import Path
@@ -60,6 +61,9 @@ from propsim.io.console import progress_disabled
 from propsim.io.errors import UserError
 
 CALIBRATION_OFFSET = 10_000  # calibration flights use seeds seed + 10_000 + i
+# A target that needs more healthy calibration hours than this (upper_95 under 0.003 false
+# alarms per hour) is refused: half a million flights of 30 s, days of CPU.
+MAX_CALIBRATION_HOURS = 1000.0
 
 
 def measure_latency(model_file, airframe_paths: Sequence, episodes: int | None, seed: int = 0,
@@ -76,10 +80,11 @@ def measure_latency(model_file, airframe_paths: Sequence, episodes: int | None, 
     """Run the flights, sweep the thresholds, pick one on calibration flights; a JSON-able dict.
 
     ``hours``: run enough reported flights for at least that many healthy flight-hours
-    (``episodes``, if given, is then a floor). Calibration flights default to as many, and to
-    at least the healthy hours ``criterion`` needs to show the target (``hours_to_show``: 6 h
-    for 0.5 false alarms per hour under the default upper_95); ``calibration_episodes`` too few
-    for that is refused before any flight.
+    (``episodes``, if given, is then a floor). Calibration flights default to as many, and
+    always hold at least the healthy hours ``criterion`` needs to show the target
+    (``hours_to_show``: 6 h for 0.5 false alarms per hour under the default upper_95, topped up
+    with further seeds); ``calibration_episodes`` too few on average is refused before any
+    flight.
     ``field_baselines``: also score the PX4-like, CUSUM and Page-Hinkley detectors on the
     shaft-order metric (``diag latency`` does unless told not to; it costs about as much as
     the model per flight). ``workers``: replay processes; ``cache_dir``: a ``FlightCache``.
@@ -114,9 +119,9 @@ def measure_latency(model_file, airframe_paths: Sequence, episodes: int | None, 
         fly = partial(run_flights, env, detector, bar=bar, field_baselines=field_baselines,
                       rpm_logs=True, replayer=replayer)
         top_up = partial(fly_for_hours, bar=bar, settings=env.settings)
-        # the calibration tops up to what its criterion needs only when it chose its own count
-        calibration = top_up(fly, seed + CALIBRATION_OFFSET, n_cal,
-                             need if calibration_episodes is None and need else None)
+        # topped up to the hours its criterion needs, an asked count too: chance may leave the
+        # flights short of what they hold on average, and then nothing would pass
+        calibration = top_up(fly, seed + CALIBRATION_OFFSET, n_cal, need or None)
         reported = top_up(partial(fly, baseline_clip_s=baseline_clip_s), seed, episodes, hours)
     bar.close()
     episodes, n_cal = len(reported), len(calibration)
@@ -179,22 +184,34 @@ def measure_latency(model_file, airframe_paths: Sequence, episodes: int | None, 
     return result
 
 
-def calibration_flights(asked: int | None, episodes: int, need_hours: float,
-                        settings: FlightSettings, target: float) -> int:
-    """How many calibration flights to start with: ``asked``, else as many as the reported ones
-    and at least enough for ``need_hours`` healthy hours. An ``asked`` count whose flights hold
-    too few healthy hours for the criterion to pass is refused: its threshold would be the
-    sweep's least sensitive, with nothing shown."""
+def calibration_flights(asked, episodes: int, need_hours: float, settings: FlightSettings,
+                        target: float) -> int:
+    """How many calibration flights to start with (``fly_for_hours`` tops them up to
+    ``need_hours``): ``asked``, else as many as the reported ones and at least enough for
+    ``need_hours`` healthy hours on average. Refused in one line: an ``asked`` count whose
+    flights hold too few healthy hours on average for the criterion to pass (its threshold would
+    be the sweep's least sensitive, with nothing shown), and a target that needs more than
+    ``MAX_CALIBRATION_HOURS``."""
     flight = (settings.flight_s, settings.fault_probability, settings.onset_window)
+    if need_hours > MAX_CALIBRATION_HOURS:
+        raise UserError(f"--false-alarms-per-hour {target:g}: showing it at 95% confidence needs "
+                        f"{need_hours:.3g} healthy calibration hours, more than "
+                        f"{MAX_CALIBRATION_HOURS:g}; give a target of at least "
+                        f"{hours_to_show(1.0, 'upper_95') / MAX_CALIBRATION_HOURS:.2g} per hour, "
+                        f"or --calibrate-by rate")
+    per_flight_s = expected_healthy_s(*flight)
+    if need_hours and per_flight_s <= 0:
+        raise UserError("calibration: these flights hold no healthy time (fault probability 1 "
+                        "and breaks at take-off), so no false-alarm rate can be shown")
     if asked is None:
         return max(episodes, episodes_for_hours(need_hours, *flight) if need_hours else 1)
-    if int(asked) != asked or asked < 1:
-        raise UserError(f"calibration_episodes: a whole number >= 1, got {asked}")
-    held = asked * expected_healthy_s(*flight) / 3600
+    if isinstance(asked, bool) or not isinstance(asked, numbers.Integral) or asked < 1:
+        raise UserError(f"--calibration-episodes: a whole number >= 1, got {asked}")
+    held = asked * per_flight_s / 3600
     if held < need_hours:
         raise UserError(
             f"--calibration-episodes {asked}: {asked} flights of {settings.flight_s:g} s hold "
-            f"about {held:.2g} healthy hours; showing at most {target:g} false alarms per hour "
+            f"about {held:.2f} healthy hours; showing at most {target:g} false alarms per hour "
             f"at 95% confidence (--calibrate-by upper_95, the default) needs {need_hours:.1f} h "
             f"(about {episodes_for_hours(need_hours, *flight)} flights): give more, leave it out "
             f"to fly as many, or --calibrate-by rate")

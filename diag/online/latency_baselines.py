@@ -12,7 +12,7 @@ from diag.core.features import spectrogram
 from diag.core.models import clip_probabilities
 from diag.online import field_baselines as field_rules
 from diag.online.detect import StreamingDetector
-from diag.online.latency_calibration import calibration_keys, choose_threshold
+from diag.online.latency_calibration import DEFAULT_CRITERION, calibration_keys, choose_threshold
 from diag.online.latency_metrics import outcome_metrics
 from propsim.io.errors import UserError
 
@@ -47,7 +47,7 @@ def baseline_score(flights: list, clip_s: float) -> dict:
 
 
 def field_baseline_scores(calibration: list, reported: list, target: float,
-                          criterion: str = "rate") -> dict:
+                          criterion: str = DEFAULT_CRITERION) -> dict:
     """Each field baseline (diag/online/field_rules.py) at the most sensitive threshold whose
     false alarms on the calibration flights stay within ``target``, scored on the reported
     flights like ours."""

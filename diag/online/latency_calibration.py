@@ -76,13 +76,14 @@ def _drift_rank(row: dict, drift_by: str) -> tuple:
     closest delay or miss target used (``target_share``: the most room under every target, or
     the least over the worst; new flights move each figure a little, and a drift whose
     calibration median sat at 0.492 s gave 0.504 s on the reported flights), by ``misses`` the
-    fewest misses; then the lowest p95 and median delay."""
+    fewest misses; then the lowest p95 and median delay; then the drift nearest 0 (a tie:
+    calibration flights with no break at all)."""
     inf = float("inf")
     p95, median = (inf if row[f"calibration_{k}"] is None else row[f"calibration_{k}"]
                    for k in ("p95_delay_s", "median_delay_s"))
     first = (target_share(row) if drift_by == "targets"
              else row["calibration_missed_rate"] or 0.0)
-    return (not row["target_reached"], first, p95, median)
+    return (not row["target_reached"], first, p95, median, abs(row["drift"]))
 
 
 def choose_threshold(sweep: list, target: float,

@@ -44,7 +44,8 @@ def plot_operating_curve(result: dict, path: Path) -> Path:
     if base["median_delay_s"] is not None:
         curve.plot(base["false_alarms_per_hour"], base["median_delay_s"], "*", ms=14, color="black",
                    label=f"paper-style {base['clip_s']:g} s clips")
-    curve.axvline(TARGETS["false_alarms_per_hour"], color="grey", lw=0.8, ls=":")
+    curve.axvline(result["calibration"]["target_false_alarms_per_hour"], color="grey", lw=0.8,
+                  ls=":")
     curve.set_xlabel(f"false alarms per hour of healthy flight ({result['healthy_hours']:.2f} h)")
     curve.set_title(f"operating curve: {result['model_name']}, {result['rule']}, "
                     f"{result['episodes']} flights", fontsize=10)

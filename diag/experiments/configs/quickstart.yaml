@@ -37,3 +37,4 @@ latency:                 # online detection on quad_b flights (full size: 200 fl
   episodes: 8
   flight_s: 8.0
   shots: 5
+  calibrate_by: rate     # 8 flights of 8 s cannot show a rate per hour: take the one they give

@@ -55,7 +55,8 @@ def latency_stage(exp, data, run_dir: Path, progress=None) -> dict:
         model = tuned
     result = measure_latency(model, [exp.target], exp.latency.episodes, seed=seed,
                              flight_s=exp.latency.flight_s, progress=progress,
-                             every_n_hops=exp.latency.every_n_hops)
+                             every_n_hops=exp.latency.every_n_hops,
+                             criterion=exp.latency.calibrate_by)
     result["model"] = str(model)
     result["detector_file"] = str(write_detector_file(model, result))  # watch reads it
     result["plot"] = str(plot_operating_curve(result, run_dir / PLOT))

@@ -256,7 +256,8 @@ def test_latency_stage_can_finetune_on_stream_windows_first(model, tmp_path):
 
     exp = SimpleNamespace(protocol=SimpleNamespace(seeds=(0,), shots=(2,)),
                           latency=SimpleNamespace(shots=2, episodes=2, flight_s=3.0,
-                                                  stream_clips_per_class=3, every_n_hops=2),
+                                                  stream_clips_per_class=3, every_n_hops=2,
+                                                  calibrate_by="rate"),
                           target="quad_a")
     (tmp_path / "models" / "seed0").mkdir(parents=True)
     shutil.copy(model, tmp_path / "models" / "seed0" / "propnet_B_2shots.pt")

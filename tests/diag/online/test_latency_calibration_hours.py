@@ -48,6 +48,20 @@ def test_too_few_calibration_flights_for_the_criterion_are_refused_in_one_line()
     assert "\n" not in text
 
 
+@pytest.mark.parametrize("asked", [0, -3, 2.5, True])
+def test_a_calibration_count_that_is_no_whole_number_is_refused(asked):
+    with pytest.raises(UserError, match="--calibration-episodes: a whole number >= 1"):
+        calibration_flights(asked, 10, 0.0, FlightSettings(airframes=("quad_b",)), 0.5)
+
+
+def test_a_target_that_would_take_days_to_show_is_refused():
+    with pytest.raises(UserError) as info:
+        calibration_flights(None, 10, hours_to_show(1e-4, "upper_95"),
+                            FlightSettings(airframes=("quad_b",)), 1e-4)
+    assert "--false-alarms-per-hour 0.0001" in str(info.value)
+    assert "more than 1000" in str(info.value) and "--calibrate-by rate" in str(info.value)
+
+
 def test_the_command_refuses_a_calibration_that_cannot_show_its_target(untrained, tmp_path,
                                                                        capsys):
     model = tmp_path / "m.pt"
