@@ -69,12 +69,13 @@ def _latency_args(p) -> None:
     p.add_argument("--false-alarms-per-hour", type=float, default=None, metavar="R",
                    help=f"false-alarm target the calibration flights must show (default "
                         f"{TARGETS['false_alarms_per_hour']:g})")
-    p.add_argument("--calibrate-by", choices=tuple(CRITERIA), default=DEFAULT_CRITERION,
+    # None when not given, so --recordings can refuse them (recorded_latency.TWIN_ONLY)
+    p.add_argument("--calibrate-by", choices=tuple(CRITERIA), default=None,
                    help="hold within the target the exact Poisson 95%% upper bound of the "
                         "calibration flights' false alarms per hour (upper_95, default: needs "
                         "about 3 / R healthy calibration hours) or the rate itself (rate: a "
                         "quick look; new flights then alarm about once per calibration span)")
-    p.add_argument("--drift-by", choices=DRIFT_CHOICES, default=DEFAULT_DRIFT_BY,
+    p.add_argument("--drift-by", choices=DRIFT_CHOICES, default=None,
                    help="CUSUM drift chosen on calibration flights: the one with most room "
                         "under the delay and miss targets, or least over the worst where none "
                         "is within them all (targets, default), or fewest misses")
@@ -118,8 +119,9 @@ def _latency(args) -> int:
                              rule_settings=_rule_settings(args, rule),
                              calibration_episodes=args.calibration_episodes,
                              window_s=args.window_s, every_n_hops=args.every_n_hops,
-                             plots=args.plots, criterion=args.calibrate_by,
-                             drift_by=args.drift_by,
+                             plots=args.plots,
+                             criterion=args.calibrate_by or DEFAULT_CRITERION,
+                             drift_by=args.drift_by or DEFAULT_DRIFT_BY,
                              **_false_alarm_target(args.false_alarms_per_hour))
     result["detector_file"] = str(write_detector_file(args.model, result))
     print(json.dumps(result) if args.json else _latency_table(result))

@@ -10,7 +10,8 @@ from propsim.io.errors import UserError
 # Options of the twin flights' mode, which calibrates a rule; flown recordings judge by the
 # model's own, so none of these has a meaning there.
 TWIN_ONLY = ("airframe", "episodes", "hours", "workers", "cache", "calibration_episodes",
-             "false_alarms_per_hour", "rule", "drift", "k", "n", "window_s", "plots")
+             "false_alarms_per_hour", "calibrate_by", "drift_by", "rule", "drift", "k", "n",
+             "window_s", "plots")
 
 
 def recorded_latency(args) -> int:

@@ -103,6 +103,8 @@ def test_every_alarm_counts_and_the_rule_starts_afresh_after_each():
 @pytest.mark.parametrize("extra, says", [
     (["--airframe", "quad_a"], "--airframe belong to twin flights"),
     (["--episodes", "3", "--rule", "k_of_n"], "--episodes, --rule belong to twin flights"),
+    (["--calibrate-by", "rate", "--drift-by", "misses"],
+     "--calibrate-by, --drift-by belong to twin flights"),
 ])
 def test_twin_options_with_recordings_are_one_line(untrained, tmp_path, capsys, extra, says):
     code = main(["latency", "--model", str(untrained), "--recordings", str(tmp_path), *extra])
