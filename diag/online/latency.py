@@ -154,8 +154,11 @@ def measure_latency(model_file, airframe_paths: Sequence, episodes: int | None, 
             "false_alarms_upper_95": cal["false_alarms_upper_95"],
             "note": (f"{'threshold' if drift_rows is None else 'CUSUM drift and threshold'} "
                      f"chosen on {n_cal} calibration flights (seeds from "
-                     f"{seed + CALIBRATION_OFFSET}), not on the {episodes} reported flights (seeds "
-                     f"{seed}..{seed + episodes - 1})" if reached else
+                     f"{seed + CALIBRATION_OFFSET}; {cal['healthy_hours']:.3g} healthy hours, "
+                     f"{cal['false_alarms']} false alarm(s) there, at most "
+                     f"{cal['false_alarms_upper_95']:.3g} per hour at 95% confidence), not on "
+                     f"the {episodes} reported flights (seeds {seed}..{seed + episodes - 1})"
+                     if reached else
                      f"no threshold of the sweep met the false-alarm target ({criterion}) on the "
                      "calibration flights; the least sensitive one is reported")},
         "hours_asked": hours,
