@@ -23,10 +23,8 @@ DRIFTS = (-2.0, -1.0, 0.0, 1.0, 2.0, 3.0, 4.0, 5.0)
 # on new flights, whatever the target: the rate criterion cannot pin a rate below 1 / H).
 CRITERIA = {"rate": "calibration_false_alarms_per_hour",
             "upper_95": "calibration_false_alarms_upper_95"}
-# The default: the calibration must show the target at 95% confidence, not hope for it. Under
-# "rate", a threshold set on H hours alarms about once per H hours on new flights whatever the
-# target; under "upper_95" the target is a ceiling the calibration flights prove, and
-# ``hours_to_show`` sizes them so that it can.
+# The default: the calibration must show the target at 95% confidence, not hope for it;
+# ``hours_to_show`` sizes the calibration flights so that it can.
 DEFAULT_CRITERION = "upper_95"
 # How choose_drift ranks the drifts that meet the false-alarm target: "misses", fewest
 # calibration misses first; "targets", the one with the most room under the delay or miss
