@@ -4,7 +4,6 @@ alarm settings and the windows it is tuned on."""
 from __future__ import annotations
 
 import json
-import math
 
 from diag.cli.common import _positive
 from diag.online.latency_calibration import (
@@ -122,18 +121,13 @@ def _latency(args) -> int:
                              plots=args.plots,
                              criterion=args.calibrate_by or DEFAULT_CRITERION,
                              drift_by=args.drift_by or DEFAULT_DRIFT_BY,
-                             **_false_alarm_target(args.false_alarms_per_hour))
+                             target_false_alarms_per_hour=(
+                                 TARGETS["false_alarms_per_hour"]
+                                 if args.false_alarms_per_hour is None
+                                 else args.false_alarms_per_hour))
     result["detector_file"] = str(write_detector_file(args.model, result))
     print(json.dumps(result) if args.json else _latency_table(result))
     return 0
-
-
-def _false_alarm_target(rate: float | None) -> dict:
-    if rate is None:
-        return {}
-    if not (math.isfinite(rate) and rate > 0):
-        raise UserError(f"--false-alarms-per-hour: a number > 0, got {rate}")
-    return {"target_false_alarms_per_hour": rate}
 
 
 def _latency_table(r: dict) -> str:

@@ -101,7 +101,7 @@ def measure_latency(model_file, airframe_paths: Sequence, episodes: int | None, 
         raise UserError(f"episodes: a whole number >= 1, got {episodes}")
     target = target_false_alarms_per_hour
     if not (isinstance(target, (int, float)) and math.isfinite(target) and target > 0):
-        raise UserError(f"target_false_alarms_per_hour: a number > 0, got {target}")
+        raise UserError(f"--false-alarms-per-hour: a number > 0, got {target}")
     loaded = as_loaded(model_file)
     base_rule = make_rule(rule, **(rule_settings or {}))
     detector = StreamingDetector(loaded, window_s, base_rule, every_n_hops=every_n_hops,

@@ -24,10 +24,13 @@ ROWS = (("median_delay_s", "median delay, s", "{:.2f}"), ("p95_delay_s", "p95 de
         ("max_delay_s", "max delay, s", "{:.2f}"), ("missed_rate", "missed", "{:.1%}"),
         ("false_alarms_per_hour", "false alarms per hour", "{:.2f}"),
         ("false_alarms_per_hour_upper95", "false alarms per hour, 95% upper bound", "{:.2f}"))
-TARGET_TEXT = {"median_delay_s": "median delay <= 0.5 s", "p95_delay_s": "p95 delay <= 1.5 s",
-               "missed_rate": "missed <= 1%",
-               "false_alarms_per_hour": "<= 0.5 false alarms per hour",
-               "false_alarms_per_hour_upper95": "95% upper bound of the false alarms <= 1 per hour"}
+TARGET_TEXT = {
+    "median_delay_s": f"median delay <= {TARGETS['median_delay_s']:g} s",
+    "p95_delay_s": f"p95 delay <= {TARGETS['p95_delay_s']:g} s",
+    "missed_rate": f"missed <= {TARGETS['missed_rate']:.0%}",
+    "false_alarms_per_hour": f"<= {TARGETS['false_alarms_per_hour']:g} false alarms per hour",
+    "false_alarms_per_hour_upper95": ("95% upper bound of the false alarms <= "
+                                      f"{TARGETS['false_alarms_per_hour_upper95']:g} per hour")}
 
 
 def latency_stage(exp, data, run_dir: Path, progress=None) -> dict:
