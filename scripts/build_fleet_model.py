@@ -2,6 +2,7 @@
 
     python scripts/build_fleet_model.py [--out FILE] [--work DIR] [--workers N] [--airframes N]
                                         [--clips-per-cell K] [--epochs E] [--noise BANK|DIR]
+                                        [--model propnet|streamnet]
 
 With no options it rebuilds the shipped file from its recipe (diag/experiments/fleet_model/
 build.py): the fleet family drawn and generated under --work (reused when already there),
@@ -24,7 +25,7 @@ from diag.experiments.fleet_model.build import FleetModelRecipe, build_fleet_mod
 from propsim.io.console import run_reporting_errors  # noqa: E402
 
 OPTIONS = {"airframes": int, "clips_per_cell": int, "epochs": int, "fleet_seed": int,
-           "noise": str, "family": str}
+           "noise": str, "family": str, "model": str}
 
 
 def parse(argv=None) -> argparse.Namespace:

@@ -20,7 +20,8 @@ def _enroll_args(p) -> None:
                    help="share of held-out healthy windows allowed above the threshold, as 1%% "
                         "or 0.01 (default 1%%)")
     p.add_argument("--model", default=None, metavar="MODEL.pt",
-                   help="the propnet whose embedding judges (default: the shipped fleet model)")
+                   help="the propnet or streamnet whose embedding judges (default: the "
+                        "shipped fleet model)")
     p.add_argument("--blades", type=int, default=2,
                    help="blades per propeller, for the faulty stand-ins (default 2)")
     p.add_argument("--base", default=None, metavar="AIRFRAME",

@@ -1,6 +1,6 @@
 """The models: the paper's one-convolution CNN, propnet (our small modern CNN) and the
-enrolled detector of one drone, a propnet embedding judged by its distance to that drone's own
-healthy sound.
+enrolled detector of one drone, a pretrained embedding (propnet's or streamnet's) judged against
+that drone's own healthy sound.
 
 Each takes a batch of spectrograms (batch, freq, time) and returns logits; softmax lives in the
 loss and in ``clip_probabilities``. Every model keeps the keyword arguments it was built with
@@ -146,11 +146,25 @@ class PropNet(nn.Module):
 
 
 TERMS = ("distance", "fault_logit", "stand_in")  # the enrolled detector's scores, in order
+# The models that can embed windows for enrolment (each has ``embed`` and a ``head`` on it).
+# A file from before trunk_model was recorded has a propnet trunk.
+TRUNKS = {"propnet": PropNet, "streamnet": StreamNet}
+
+
+def trunk_model_name(model: nn.Module) -> str | None:
+    """The ``TRUNKS`` name of a model that can embed windows for enrolment; None if it cannot."""
+    return next((name for name, kind in TRUNKS.items() if type(model) is kind), None)
+
+
+def embedding_size(trunk: nn.Module) -> int:
+    """How many numbers a trunk's ``embed`` gives a window: what its head reads."""
+    return trunk.head[-1].in_features
 
 
 class EnrolledDetector(nn.Module):
     """One drone's own detector (``diag enroll``), judging each window against that drone's own
-    healthy sound with three scores on a pretrained propnet's embedding (the trunk), each
+    healthy sound with three scores on a pretrained model's embedding (the trunk: a propnet,
+    or a streamnet; ``TRUNKS``), each
     standardised by the drone's held-out healthy windows (``TERMS``):
 
     - ``distance``: the Mahalanobis distance of the window's embedding to the enrolled ones,
@@ -171,17 +185,21 @@ class EnrolledDetector(nn.Module):
     """
 
     def __init__(self, trunk: dict, dim: int, window_frames: int, healthy_index: int = 0,
-                 n_classes: int = 2):
+                 n_classes: int = 2, trunk_model: str = "propnet"):
         super().__init__()
         if n_classes != 2:
             raise UserError(f"enrolled detector: healthy/faulty only, got {n_classes} classes")
         if window_frames < 1:
             raise UserError(f"enrolled detector: window_frames must be at least 1, got "
                             f"{window_frames}")
+        if trunk_model not in TRUNKS:
+            raise UserError(f"enrolled detector: trunk_model must be one of "
+                            f"{', '.join(TRUNKS)}, got {trunk_model!r}")
         self.kwargs = dict(trunk=dict(trunk), dim=int(dim), window_frames=int(window_frames),
-                           healthy_index=int(healthy_index), n_classes=2)
+                           healthy_index=int(healthy_index), n_classes=2,
+                           trunk_model=trunk_model)
         self.fixed_frames = None
-        self.trunk = PropNet(**trunk)
+        self.trunk = TRUNKS[trunk_model](**trunk)
         if not 0 <= healthy_index < self.trunk.kwargs["n_classes"]:
             raise UserError(f"enrolled detector: healthy_index {healthy_index} is not a class "
                             f"of its trunk")

@@ -114,6 +114,11 @@ class StreamNet(nn.Module):
         map the window holds whole (its frames from ``receptive - 1`` on)."""
         return self.pool_logits(self.encode(x))
 
+    def embed(self, x: torch.Tensor) -> torch.Tensor:
+        """What the head sees of windows (batch, freq, frames), as propnet's ``embed``: so a
+        streamnet can be the trunk of an enrolled detector."""
+        return self.spectrum_embedding(self.pooled(self.encode(x)))
+
     def encode(self, x: torch.Tensor) -> torch.Tensor:
         """Frame maps (batch, channels, bands, frames - receptive + 1) of spectrograms (batch,
         freq, frames): map i is that of frame i + receptive - 1, from it and those before."""
@@ -127,15 +132,25 @@ class StreamNet(nn.Module):
     def pool_logits(self, maps: torch.Tensor) -> torch.Tensor:
         """Logits of frame maps (batch, channels, bands, frames): the mean over all frames and
         over the last ``recent_frames``, each then the mean and max over bands, then the head."""
+        return self.spectrum_logits(self.pooled(maps))
+
+    def pooled(self, maps: torch.Tensor) -> list:
+        """The means over time of frame maps: all of them, then the last ``recent_frames``."""
         pooled = [maps.mean(dim=3)]
         if self.recent_frames:
             pooled.append(maps[..., -self.recent_frames:].mean(dim=3))
-        return self.spectrum_logits(pooled)
+        return pooled
 
     def spectrum_logits(self, pooled: list) -> torch.Tensor:
-        """The head on means over time (each batch, channels, bands): mean and max over bands."""
+        """The head on means over time (each batch, channels, bands)."""
+        return self.head(self.spectrum_embedding(pooled))
+
+    @staticmethod
+    def spectrum_embedding(pooled: list) -> torch.Tensor:
+        """Means over time (each batch, channels, bands) as the head's input: the mean and max
+        over bands of each."""
         parts = [p for spectrum in pooled for p in (spectrum.mean(dim=2), spectrum.amax(dim=2))]
-        return self.head(torch.cat(parts, dim=1))
+        return torch.cat(parts, dim=1)
 
     def whiten(self, x: torch.Tensor) -> torch.Tensor:
         """Each frame minus its running mean over ``whiten_bins`` bins (edges: the bins that

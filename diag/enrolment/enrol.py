@@ -3,7 +3,8 @@
 1. The recordings are cut into the streaming detector's windows; windows with no rotor heard
    are left out (recordings.py).
 2. Each window, and a copy of it with real noise mixed in (a noise bank, at a drawn SNR), is
-   embedded by a pretrained propnet (the shipped fleet model unless told otherwise).
+   embedded by a pretrained propnet or streamnet (the shipped fleet model unless told
+   otherwise).
 3. Faulty stand-ins (a damaged propeller's tones added at the rpm heard, one of every kind
    propsim makes: propsim.listening.inject) are made from windows of every fold, each with a
    noise copy of its own.
@@ -42,11 +43,13 @@ import torch
 from diag.core.features import spectrogram
 from diag.core.model_file import LoadedModel, save_model
 from diag.core.models import (
+    TRUNKS,
     EnrolledDetector,
-    PropNet,
+    embedding_size,
     enrolled_score,
     equal_shape_batches,
     fault_log_odds,
+    trunk_model_name,
 )
 from diag.enrolment.alarm import MARGIN, enrolled_rule
 from diag.enrolment.drone_fit import (
@@ -145,9 +148,9 @@ def enrol(paths, out: str | Path, trunk: LoadedModel, config: EnrolConfig = Enro
 def embed_enrolment(paths, out: str | Path, trunk: LoadedModel, config: EnrolConfig,
                     progress: bool | None = None) -> Embedded:
     """Steps 1 to 3 and the embedding: every stage saved in ``out``'s stage folder as done."""
-    if not isinstance(trunk.model, PropNet):
-        raise UserError(f"{trunk.path}: enrolment embeds windows with a propnet model, got "
-                        f"{trunk.name}")
+    if trunk_model_name(trunk.model) is None:
+        raise UserError(f"{trunk.path}: enrolment embeds windows with a {' or '.join(TRUNKS)} "
+                        f"model, got {trunk.name}")
     settings = trunk.features
     recordings = read_recordings(paths, settings.sample_rate, progress)
     windows = cut_windows(recordings, settings.sample_rate)
@@ -282,13 +285,13 @@ def noise_copies(audio: list, config: EnrolConfig, rate: int, seed: int | None =
     return out
 
 
-def embedder(model: PropNet, settings, healthy: int, progress):
+def embedder(model: torch.nn.Module, settings, healthy: int, progress):
     """A function from windows (audio) to their embeddings (rows) and the trunk's fault
     log-odds, in batches, as ``EnrolledDetector.scores`` makes them."""
     from tqdm import tqdm
 
     def embed(audio: list, desc: str) -> tuple[np.ndarray, np.ndarray]:
-        rows = np.empty((len(audio), 2 * model.kwargs["channels"][-1]))
+        rows = np.empty((len(audio), embedding_size(model)))
         fault_logits = np.empty(len(audio))
         # Windows of one length batch together (a recording of short clips has several).
         batches = equal_shape_batches([len(a) for a in audio], BATCH)
@@ -305,10 +308,11 @@ def embedder(model: PropNet, settings, healthy: int, progress):
     return embed
 
 
-def build_detector(trunk: PropNet, fit: DroneFit, healthy: int, statistics: dict,
+def build_detector(trunk: torch.nn.Module, fit: DroneFit, healthy: int, statistics: dict,
                    window_frames: int) -> EnrolledDetector:
     gaussian = fit.gaussian
-    detector = EnrolledDetector(dict(trunk.kwargs), len(gaussian.centre), window_frames, healthy)
+    detector = EnrolledDetector(dict(trunk.kwargs), len(gaussian.centre), window_frames, healthy,
+                                trunk_model=trunk_model_name(trunk))
     detector.trunk.load_state_dict(trunk.state_dict())
     values = {"centre": gaussian.centre, "scale": gaussian.scale,
               "precision": gaussian.precision, "direction": fit.direction,

@@ -36,6 +36,7 @@ class FleetModelRecipe:
     noise_snr_db: tuple[float, float] = (-5.0, 20.0)
     epochs: int = 30
     seed: int = 0
+    model: str = "propnet"  # or streamnet (a trunk for streaming enrolment; not the shipped one)
     window_s: float = 1.0
     batch_size: int = 32
 
@@ -58,7 +59,7 @@ def build_fleet_model(recipe: FleetModelRecipe, work_dir: str | Path, out: str |
     fleet = generate_fleet(family, Path(work_dir) / recipe.fleet_folder(), recipe.airframes,
                            recipe.clips_per_cell, recipe.duration_s, recipe.fleet_seed, workers,
                            progress, noise=noise)
-    config = TrainConfig(model="propnet", epochs=recipe.epochs, seed=recipe.seed,
+    config = TrainConfig(model=recipe.model, epochs=recipe.epochs, seed=recipe.seed,
                          window_s=recipe.window_s, batch_size=recipe.batch_size,
                          progress=progress)
     return pretrain([fleet], out, config, recipe=recorded(recipe, family.source, noise))

@@ -24,7 +24,9 @@ def test_the_shipped_model_is_small_and_a_binary_propnet():
 
 
 def test_it_records_the_recipe_that_rebuilds_it():
-    recipe = SHIPPED.train_config["recipe"]
+    # the recipe's model was recorded from the streamnet trunk on; the shipped file's is in
+    # its train_config, as in every model file
+    recipe = {"model": SHIPPED.train_config["model"], **SHIPPED.train_config["recipe"]}
     # the builder's defaults are the shipped file's recipe, so the rebuild command needs none
     assert {k: recipe[k] for k in asdict(FleetModelRecipe())} == {
         **asdict(FleetModelRecipe()), "noise_snr_db": list(FleetModelRecipe().noise_snr_db)}
