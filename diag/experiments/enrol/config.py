@@ -39,6 +39,9 @@ class SyntheticDrones:
     # the ceiling: labelled faulty flights of every kind in the enrolment's own place, which a
     # classifier on the same embedding is trained on beside the enrolment audio; 0: none
     ceiling_faults_per_kind: int = spec(8, ge=0, le=100)
+    # ...and healthy audio this many times the enrolment amount (the enrolment's own flights
+    # and more of them, in the same place): the ceiling of 25 times the audio
+    ceiling_audio_times: int = spec(25, ge=1, le=100)
 
 
 @dataclass(frozen=True)

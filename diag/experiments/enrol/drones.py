@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -35,6 +36,7 @@ RATE = 16000  # the shipped model's rate; every clip is judged at it
 THRUSTS = ("low", "medium", "high")
 COLOURS = ("white", "pink", "brown")
 TEST_SEED_OFFSET = 500_000
+CEILING_SEED_OFFSET = 200_000  # the ceiling's further healthy flights; under the judged ones
 REAL_MARGIN_S = 1.0  # judged flights never share a seed with enrolment flights
 
 
@@ -61,6 +63,8 @@ class Drone:
     # of 1 s clips is given this much more audio, so that it is enrolled on the amount asked
     margin_s: float = 0.0
     labelled_faults: list = field(default_factory=list)  # the ceiling's (synthetic drones only)
+    # the ceiling's healthy audio: seconds -> flights (the enrolment's, then more in its place)
+    ceiling_healthy: Callable[[float], Iterator[np.ndarray]] | None = None
 
 
 def synthetic_drones(config, seed: int) -> list:
@@ -94,9 +98,22 @@ def synthetic_drone(frame: Airframe, flights_seed: int, config, seconds: float) 
                                      config.test_s))
                 for j, kind in enumerate(k for k in KINDS
                                          for _ in range(config.ceiling_faults_per_kind))]
-    return Drone(frame.name, frame.propeller.blades, [np.asarray(x, np.float32) for x in enrol],
-                 judged, synthetic=True, note=f"judged {_where(frame, away)}",
-                 labelled_faults=labelled)
+    enrol = [np.asarray(x, np.float32) for x in enrol]
+
+    def ceiling_healthy(seconds: float) -> Iterator[np.ndarray]:
+        """``config.ceiling_audio_times`` x ``seconds`` of healthy flights in the enrolment's
+        own place: the first ``seconds`` enrolled, then flights of further seeds, one at a
+        time (at 300 s the whole would be two gigabytes of windows)."""
+        wanted = config.ceiling_audio_times * seconds
+        for k in range(math.ceil(wanted / config.flight_s)):
+            yield (enrol[k] if k * config.flight_s < seconds and k < len(enrol) else
+                   render(sample_recipe(frame, "healthy", THRUSTS[k % 3],
+                                        flights_seed + CEILING_SEED_OFFSET + k,
+                                        config.flight_s)).astype(np.float32))
+
+    return Drone(frame.name, frame.propeller.blades, enrol, judged, synthetic=True,
+                 note=f"judged {_where(frame, away)}", labelled_faults=labelled,
+                 ceiling_healthy=ceiling_healthy)
 
 
 def elsewhere(frame: Airframe) -> Airframe:

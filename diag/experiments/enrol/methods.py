@@ -63,11 +63,12 @@ LEFT_OUT = "left_out"  # diag enroll with one stand-in kind left out, scored on 
 
 def fit_methods(paths: list[Path], enrol_audio: list, blades: int, trunk: LoadedModel,
                 rate: float, noise: str, seed: int, labelled_faults: list = (),
-                five_commands_epochs: int | None = None):
+                five_commands_epochs: int | None = None, ceiling_healthy=None):
     """For one drone enrolled on ``paths`` (its audio ``enrol_audio``): a function from clips to
     {method: scores}, and what the enrolment said of itself. With ``labelled_faults`` (clips
-    of this drone broken) the ceiling is fitted too; with ``five_commands_epochs`` the five
-    commands' classifier, fine-tuned for that many epochs."""
+    of this drone broken) the ceiling is fitted too, on ``ceiling_healthy`` (flights, the
+    enrolment audio when None); with ``five_commands_epochs`` the five commands'
+    classifier, fine-tuned for that many epochs."""
     config = EnrolConfig(false_alarm_rate=rate, noise=noise, blades=blades, seed=seed)
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "drone.pt"
@@ -80,7 +81,8 @@ def fit_methods(paths: list[Path], enrol_audio: list, blades: int, trunk: Loaded
     shaft_orders = shaft_order_scorer(enrol_audio, blades, rate)
     shaft_lines, lines_spread = shaft_line_scorer(enrol_audio, blades, rate)
 
-    ceiling = (ceiling_scorer(trunk, enrol_audio, labelled_faults, seed)
+    ceiling = (ceiling_scorer(trunk, enrol_audio if ceiling_healthy is None else ceiling_healthy,
+                              labelled_faults, seed)
                if len(labelled_faults) else None)
     optional = {"ceiling": ceiling, "five_commands": (
         None if five_commands_epochs is None else
@@ -94,17 +96,20 @@ def fit_methods(paths: list[Path], enrol_audio: list, blades: int, trunk: Loaded
     return judge, dict(model.metrics)
 
 
-def ceiling_scorer(trunk: LoadedModel, enrol_audio: list, faults: list, seed: int):
+def ceiling_scorer(trunk: LoadedModel, healthy_flights, faults: list, seed: int):
     """What the same embedding tells when shown this drone broken: a logistic regression on
-    the trunk's embeddings of 1 s windows, the enrolment's healthy ones against those of
-    labelled faulty flights of every kind (in the enrolment's own place); a clip scores the
-    mean log-odds of its windows. Ranked only: its threshold would need faulty recordings."""
+    the trunk's embeddings of 1 s windows, healthy flights (the enrolment's, and by default 25
+    times as much audio in its place) against labelled faulty flights of every kind (in the
+    enrolment's own place); a clip scores the mean log-odds of its windows. Ranked only: its
+    threshold would need faulty recordings. The flights are embedded one at a time, so the
+    audio is never all held at once."""
     from sklearn.linear_model import LogisticRegression
     from sklearn.preprocessing import StandardScaler
 
-    healthy, _ = windows_of(enrol_audio)
-    broken, _ = windows_of(faults)
-    rows = embeddings(trunk, healthy + broken)
+    healthy = np.concatenate([embeddings(trunk, windows_of([flight])[0])
+                              for flight in healthy_flights])
+    broken = embeddings(trunk, windows_of(faults)[0])
+    rows = np.concatenate([healthy, broken])
     scaler = StandardScaler().fit(rows)
     classifier = LogisticRegression(C=1.0, max_iter=2000, class_weight="balanced",
                                     random_state=seed)

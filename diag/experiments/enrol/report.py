@@ -53,9 +53,12 @@ def write_enrol_report(exp: EnrolExperiment, summary: dict, run_dir: Path) -> Pa
               "only (no threshold of their own).",
               *_five_commands_note(exp),
               "- The ceiling (synthetic drones) is a logistic regression on the same embedding, "
-              "trained on the enrolment audio and labelled faulty flights of every kind of this "
-              "drone in its enrolment place: what no owner has. Where it is low too, the "
-              "embedding, not the healthy-only method, is what cannot hear the fault.", ""]
+              f"trained on {exp.synthetic.ceiling_audio_times} times the enrolment audio "
+              "(healthy flights in its place, the enrolment's among them) and labelled faulty "
+              f"flights of every kind of this drone in its enrolment place "
+              f"({exp.synthetic.ceiling_faults_per_kind} per kind): what no owner has. Where it "
+              "is low too, the embedding, not the healthy-only method, is what cannot hear the "
+              "fault.", ""]
     plot_enrol(summary, NAMES, run_dir / "report.png")
     lines[4:4] = ["![ROC-AUC of every detector](report.png)", ""]
     path = run_dir / "report.md"

@@ -122,7 +122,8 @@ def judge_drone(exp: EnrolExperiment, make, trunk, bank, enrol_noise: str, seed:
             judge, enrolled = fit_methods(
                 paths, audio, drone.blades, trunk, exp.false_alarms, enrol_noise, seed,
                 drone.labelled_faults,
-                exp.five_commands_epochs if "five_commands" in exp.baselines else None)
+                exp.five_commands_epochs if "five_commands" in exp.baselines else None,
+                None if drone.ceiling_healthy is None else drone.ceiling_healthy(seconds))
             scores = {band: {part: judge(clips) for part, clips in heard.items()}
                       for band, heard in drone.judged.bands.items()}
             out["amounts"][f"{seconds:g}"] = {

@@ -132,6 +132,19 @@ def test_judged_in_same_flies_the_judged_flights_where_the_drone_was_enrolled(tm
         load_enrol_experiment(bad)
 
 
+def test_the_ceiling_hears_the_enrolment_and_as_many_times_more_in_its_place():
+    frame = load_airframe("quad_a")
+    config = SyntheticDrones(healthy_tests=2, faults_per_kind=1, ceiling_faults_per_kind=1,
+                             ceiling_audio_times=3)
+    drone = synthetic_drone(frame, 0, config, 10.0)
+    flights = list(drone.ceiling_healthy(10.0))
+    assert sum(len(f) for f in flights) / 16000 == pytest.approx(30.0)
+    assert all(np.array_equal(a, b) for a, b in zip(flights[:2], drone.enrol_audio))
+    later = flights[2:]
+    assert not any(np.array_equal(a, b) for a in later for b in drone.enrol_audio)
+    assert all(np.array_equal(a, b) for a, b in zip(later, list(drone.ceiling_healthy(10.0))[2:]))
+
+
 def _recordings(folder, n_recordings=6, clips=3):
     """Stand-in recordings of a 2-blade drone, named as the real dataset's (recording-clip)."""
     frame = load_airframe("quad_b")
@@ -159,7 +172,7 @@ def test_a_small_benchmark_runs_reports_and_resumes(tmp_path, capsys):
     config.write_text(yaml.safe_dump({
         "name": "small", "kind": "enrol", "enrol_seconds": [10.0],
         "synthetic": {"airframes": 1, "healthy_tests": 3, "faults_per_kind": 1,
-                      "ceiling_faults_per_kind": 1},
+                      "ceiling_faults_per_kind": 1, "ceiling_audio_times": 2},
         "real": {"root": str(tmp_path / "recordings"),
                  "drones": [{"folder": "drone", "blades": 2}], "enrol_share": 0.5},
         "test_noise": "synthetic", "five_commands_epochs": 1, "seeds": [0],
