@@ -2,8 +2,10 @@
 # terms: each drone enrolled on healthy audio alone and scored by ROC-AUC and pAUC (FPR <= 0.1),
 # with false alarms and detections at the threshold enrolment sets without test data. About an
 # hour on two CPU cores, and the five commands' fine-tunings beside (baselines below; about 30 s
-# a drone at 60 s on one thread, five times that at 300 s); every drone of every seed is saved
-# when done and skipped by a rerun.
+# a drone at 60 s on one thread, five times that at 300 s), and the ceiling's 25 times each
+# amount of healthy audio (synthetic.ceiling_audio_times; 1,500 s a drone at 60 s, 15 s of one
+# core to render and embed; at 300 s five times that, about 40 more minutes on two cores for
+# 20 drones and 3 seeds); every drone of every seed is saved when done and skipped by a rerun.
 name: enrol
 kind: enrol
 description: >
