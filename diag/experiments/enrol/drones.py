@@ -103,7 +103,7 @@ def synthetic_drone(frame: Airframe, flights_seed: int, config, seconds: float) 
     def ceiling_healthy(seconds: float) -> Iterator[np.ndarray]:
         """``config.ceiling_audio_times`` x ``seconds`` of healthy flights in the enrolment's
         own place: the first ``seconds`` enrolled, then flights of further seeds, one at a
-        time (at 300 s the whole would be two gigabytes of windows)."""
+        time (at 300 s the whole would be a gigabyte of windows)."""
         wanted = config.ceiling_audio_times * seconds
         for k in range(math.ceil(wanted / config.flight_s)):
             yield (enrol[k] if k * config.flight_s < seconds and k < len(enrol) else

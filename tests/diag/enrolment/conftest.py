@@ -1,6 +1,8 @@
 """Recordings of one synthetic drone, rendered once: healthy flights to enrol and judge, and
 the same drone with a broken blade."""
 
+import json
+
 import numpy as np
 import pytest
 import soundfile as sf
@@ -52,3 +54,12 @@ def silent(tmp_path):
     path = tmp_path / "silent.wav"
     sf.write(path, np.zeros(FS * 20, np.float32), FS)
     return path
+
+
+def predicted(capsys, model, files) -> list:
+    """``diag predict --json``'s P(faulty) of each file under ``model`` (.pt or .onnx)."""
+    from diag.cli import main
+
+    capsys.readouterr()
+    assert main(["predict", "--model", str(model), "--json", *map(str, files)]) == 0
+    return [row["p_faulty"] for row in json.loads(capsys.readouterr().out)]

@@ -12,7 +12,7 @@ from diag.cli import main
 from diag.core.features import spectrogram
 from diag.core.model_file import load_model
 from diag.online.detector_file import read_detector_file
-from tests.diag.enrolment.conftest import FS
+from tests.diag.enrolment.conftest import FS, predicted
 
 
 def _enrol(capsys, flights, out, *extra):
@@ -123,13 +123,9 @@ def test_the_export_judges_as_the_model_does(enrolled, flights, tmp_path, capsys
     exported = tmp_path / "my_drone.onnx"
     assert main(["export", "--model", str(enrolled), "--out", str(exported)]) == 0
     assert (tmp_path / "my_drone.onnx.detector.json").is_file()  # its own, beside the .pt's
-    capsys.readouterr()
-    files = [str(flights[k]) for k in ("healthy_a", "broken_a")]  # 3 s: several windows each
-    answers = []
-    for model in (enrolled, exported):
-        assert main(["predict", "--model", str(model), "--json", *files]) == 0
-        answers.append([row["p_faulty"] for row in json.loads(capsys.readouterr().out)])
-    assert np.allclose(answers[0], answers[1], atol=1e-4)
+    files = [flights[k] for k in ("healthy_a", "broken_a")]  # 3 s: several windows each
+    assert np.allclose(predicted(capsys, enrolled, files), predicted(capsys, exported, files),
+                       atol=1e-4)
 
 
 def test_a_second_enrolment_into_the_same_folder_at_once_is_refused(silent, tmp_path, capsys):

@@ -2,8 +2,6 @@
 detector is judged the same by torch and by ONNX Runtime; a model that cannot embed is refused
 in one line, and an older file (no trunk_model recorded) still has a propnet trunk."""
 
-import json
-
 import numpy as np
 import pytest
 import torch
@@ -14,6 +12,7 @@ from diag.core.model_file import load_model, save_model
 from diag.core.models import EnrolledDetector, PropNet, build_model, window_arguments
 from diag.enrolment.recordings import WINDOW_S
 from propsim.io.errors import UserError
+from tests.diag.enrolment.conftest import predicted
 
 SETTINGS = FeatureSettings()
 
@@ -64,14 +63,9 @@ def test_the_export_of_a_streamnet_enrolled_detector_judges_as_the_model_does(
     pytest.importorskip("onnxruntime")
     exported = tmp_path / "my_drone.onnx"
     assert main(["export", "--model", str(stream_enrolled), "--out", str(exported)]) == 0
-    capsys.readouterr()
-    files = [str(flights[k]) for k in ("healthy_a", "broken_a")]
-    answers = []
-    for model in (stream_enrolled, exported):
-        assert main(["predict", "--model", str(model), "--json", *files]) == 0
-        answers.append([row["p_faulty"] for row in json.loads(capsys.readouterr().out)])
-    assert np.allclose(answers[0], answers[1], atol=1e-4)
-
+    files = [flights[k] for k in ("healthy_a", "broken_a")]
+    assert np.allclose(predicted(capsys, stream_enrolled, files),
+                       predicted(capsys, exported, files), atol=1e-4)
 
 def test_a_model_that_cannot_embed_is_refused_in_one_line(silent, tmp_path, capsys):
     trunk = _trunk(tmp_path, "paper_cnn")
