@@ -44,3 +44,17 @@ def test_noise_we_may_not_redistribute_is_refused(tmp_path, bank):
     with pytest.raises(UserError, match=refused):
         build_fleet_model(FleetModelRecipe(noise=bank), tmp_path / "work", tmp_path / "m.pt")
     assert not (tmp_path / "work").exists()
+
+
+@pytest.mark.slow
+def test_a_streamnet_trunk_is_built_on_the_same_recipe(tmp_path):
+    family = tmp_path / "tiny.yaml"
+    family.write_text(TINY_FAMILY)
+    recipe = FleetModelRecipe(family=str(family), airframes=2, clips_per_cell=1,
+                              duration_s=0.5, fleet_seed=3, epochs=1, window_s=0.5,
+                              model="streamnet")
+    out = build_fleet_model(recipe, tmp_path / "work", tmp_path / "s.pt", workers=1,
+                            progress=False)
+    loaded = load_model(tmp_path / "s.pt")
+    assert loaded.name == "streamnet" and loaded.train_config["recipe"]["model"] == "streamnet"
+    assert out["metrics"]["n_train"] > 0
