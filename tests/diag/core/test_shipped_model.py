@@ -24,8 +24,8 @@ def test_the_shipped_model_is_small_and_a_binary_propnet():
 
 
 def test_it_records_the_recipe_that_rebuilds_it():
-    # the recipe's model was recorded from the streamnet trunk on; the shipped file's is in
-    # its train_config, as in every model file
+    # recipes name their model since a streamnet could be built on one; the shipped file is
+    # older, and its model is named in its train_config, as in every model file
     recipe = {"model": SHIPPED.train_config["model"], **SHIPPED.train_config["recipe"]}
     # the builder's defaults are the shipped file's recipe, so the rebuild command needs none
     assert {k: recipe[k] for k in asdict(FleetModelRecipe())} == {

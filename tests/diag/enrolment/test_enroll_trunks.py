@@ -67,6 +67,7 @@ def test_the_export_of_a_streamnet_enrolled_detector_judges_as_the_model_does(
     assert np.allclose(predicted(capsys, stream_enrolled, files),
                        predicted(capsys, exported, files), atol=1e-4)
 
+
 def test_a_model_that_cannot_embed_is_refused_in_one_line(silent, tmp_path, capsys):
     trunk = _trunk(tmp_path, "paper_cnn")
     code = main(["enroll", str(silent), "--out", str(tmp_path / "m.pt"), "--model", str(trunk)])
