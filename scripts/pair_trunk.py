@@ -42,11 +42,12 @@ from diag.core.model_file import load_model, save_model  # noqa: E402
 from diag.core.shipped_model import shipped_model_path  # noqa: E402
 from diag.experiments.enrol.config import SyntheticDrones  # noqa: E402
 from diag.experiments.enrol.drones import synthetic_drone  # noqa: E402
+from diag.experiments.enrol.methods import windows_of  # noqa: E402
 from propsim.datasets.family import FAMILIES, draw_airframes, load_family  # noqa: E402
 from propsim.datasets.noise_bank import noise_mix, noisy_copy  # noqa: E402
 from propsim.listening.inject import AUDIBLE_SIGNATURE_DB  # noqa: E402
 
-RATE, WINDOW = 16000, 16000
+RATE = 16000
 REFERENCE_S = 30.0
 DRONES = SyntheticDrones(flight_s=5.0, test_s=2.0, healthy_tests=12, faults_per_kind=4,
                          ceiling_faults_per_kind=0)
@@ -74,11 +75,6 @@ def family_file(work: Path) -> Path:
     return path
 
 
-def windows(clips: list) -> list:
-    """Non-overlapping 1 s windows of each clip."""
-    return [c[s:s + WINDOW] for c in clips for s in range(0, len(c) - WINDOW + 1, WINDOW)]
-
-
 def pair_of(frame, index: int, seed: int, settings) -> dict:
     """One airframe's reference and query windows as spectrograms, and the queries' labels."""
     drone = synthetic_drone(frame, 7_000_003 * seed + 10_007 * index, DRONES, REFERENCE_S)
@@ -86,13 +82,18 @@ def pair_of(frame, index: int, seed: int, settings) -> dict:
                if s >= AUDIBLE_SIGNATURE_DB]
     rng = np.random.default_rng([seed, index])
     mix = noise_mix("synthetic", (0.0, 20.0))
-    noisy = lambda clips: [noisy_copy(np.asarray(c, np.float64), mix, RATE, rng)[0]  # noqa: E731
-                           for c in clips]
-    healthy = windows(drone.judged.healthy + noisy(drone.judged.healthy))
-    faulty = windows(audible + noisy(audible))
-    spec = lambda ws: torch.stack([spectrogram(np.asarray(w, np.float32), settings)  # noqa: E731
-                                   for w in ws])
-    return {"reference": spec(windows(drone.enrol_audio)), "query": spec(healthy + faulty),
+
+    def with_noisy(clips: list) -> list:
+        """The clips' 1 s windows, and those of a copy of each in the distractors."""
+        noisy = [noisy_copy(np.asarray(c, np.float64), mix, RATE, rng)[0] for c in clips]
+        return windows_of(clips + noisy)[0]
+
+    def specs(windows: list) -> torch.Tensor:
+        return torch.stack([spectrogram(np.asarray(w, np.float32), settings) for w in windows])
+
+    healthy, faulty = with_noisy(drone.judged.healthy), with_noisy(audible)
+    return {"reference": specs(windows_of(drone.enrol_audio)[0]),
+            "query": specs(healthy + faulty),
             "faulty": torch.tensor([0.0] * len(healthy) + [1.0] * len(faulty))}
 
 
